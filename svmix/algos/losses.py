@@ -1,0 +1,131 @@
+"""Returns, advantages and PPO losses as small pure functions (time-major tensors).
+
+Conventions: T time steps, B parallel environments, N agent slots. Step t holds the
+transition o_t --a_t--> (r_t, o_{t+1}). ``terminated[t]`` means o_{t+1} is terminal (a
+collision): nothing is bootstrapped past it. ``truncated[t]`` means the episode was cut after
+step t (horizon) although o_{t+1} is not terminal: the return bootstraps from V(o_{t+1}),
+given in ``next_values[t]``, and step t+1 (if any) starts a new episode.
+"""
+
+from __future__ import annotations
+
+import torch
+
+__all__ = ["discounted_returns", "advantages", "ppo_clip_loss", "value_loss"]
+
+
+def discounted_returns(
+    rewards: torch.Tensor,
+    terminated: torch.Tensor,
+    next_values: torch.Tensor,
+    gamma: float,
+    truncated: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Bootstrapped discounted returns, computed backwards in time.
+
+    Args:
+        rewards: (T, B) r_t.
+        terminated: (T, B) bool, o_{t+1} terminal.
+        next_values: (T, B) V(o_{t+1}) for each step, or (B,) V(o_T) for the last step only.
+            Read only where a bootstrap is needed: the last step and truncated steps.
+        gamma: discount factor.
+        truncated: (T, B) bool or None, episode cut after step t (bootstrap from next_values[t]).
+
+    Returns:
+        (T, B) G_t = r_t + gamma * (1 - terminated_t) * X_t, where X_t = next_values[t] if
+        t = T-1 or truncated[t], else G_{t+1}. ``terminated`` wins where both flags are set.
+
+    For one segment j = 1..|B| with no flag set before its end this is the SPEC's
+    G_j = sum_{k=j}^{|B|} gamma^{k-j} r_k + (1 - done) gamma^{|B|-j+1} V(o_{|B|+1}), with
+    done = terminated[-1]. (The paper's eq. (advantage_in_batch) writes gamma^{|B|-j}; the n-step return needs
+    |B|-j+1, as in the SPEC.) Pass next_values detached: returns are regression targets.
+    """
+    if rewards.dim() != 2:
+        raise ValueError(f"rewards must be (T, B), got {tuple(rewards.shape)}")
+    t_len = rewards.shape[0]
+    if next_values.dim() == 1:
+        if truncated is not None and bool(truncated[:-1].any()):
+            raise ValueError("truncation before the last step needs next_values of shape (T, B)")
+        boot_last = next_values
+        next_values = torch.zeros_like(rewards)
+        next_values[-1] = boot_last
+    if next_values.shape != rewards.shape:
+        raise ValueError(f"next_values must be (T, B) or (B,), got {tuple(next_values.shape)}")
+    continues = (~terminated.to(torch.bool)).to(rewards.dtype)
+    cut = torch.zeros_like(terminated, dtype=torch.bool) if truncated is None else truncated.to(torch.bool)
+    returns = torch.empty_like(rewards)
+    following = next_values[-1]
+    for t in range(t_len - 1, -1, -1):
+        returns[t] = rewards[t] + gamma * continues[t] * following
+        if t > 0:
+            # Step t-1 continues into G_t unless its episode was cut there.
+            following = torch.where(cut[t - 1], next_values[t - 1], returns[t])
+    return returns
+
+
+def advantages(returns: torch.Tensor, values: torch.Tensor) -> torch.Tensor:
+    """A = G - V, any matching shapes, e.g. (T, B). Keeps V's graph so ``value_loss`` can use it."""
+    return returns - values
+
+
+def _masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    if mask is None:
+        return x.mean()
+    m = mask.to(x.dtype)
+    return (x * m).sum() / m.sum().clamp(min=1.0)
+
+
+def ppo_clip_loss(
+    logp_new: torch.Tensor,
+    logp_old: torch.Tensor,
+    advantages: torch.Tensor,
+    agent_mask: torch.Tensor,
+    eps: float = 0.2,
+    joint: bool = True,
+    sample_mask: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """PPO clipped surrogate loss.
+
+    Args:
+        logp_new: (T, B, N) log pi_i(a_i | o_i) under the current policy (with grad).
+        logp_old: (T, B, N) the same under the policy that collected the data.
+        advantages: (T, B) A_t; detached here, the policy loss must not train the critic.
+        agent_mask: (T, B, N) bool, present agents.
+        eps: clip range.
+        joint: ratio of the joint policy, rho = exp(sum_i mask_i (logp_new - logp_old))
+            (paper eq. (eq12); absent agents contribute a factor 1). If False, one ratio per agent
+            and the loss is averaged over present agents.
+        sample_mask: (T, B) bool or None, valid samples (padding steps are False).
+
+    Returns:
+        loss: scalar, -mean(min(rho A, clip(rho, 1-eps, 1+eps) A)) over valid samples
+            (and present agents when joint=False).
+        info: detached scalars ``clip_fraction`` (share of ratios outside [1-eps, 1+eps]) and
+            ``approx_kl`` (mean of (rho - 1) - log rho, an unbiased non-negative estimate of
+            KL(old || new), for the joint policy when joint=True).
+    """
+    agent_mask = agent_mask.to(torch.bool)
+    adv = advantages.detach()
+    diff = (logp_new - logp_old.detach()).masked_fill(~agent_mask, 0.0)
+    if joint:
+        log_ratio = diff.sum(-1)  # (T, B)
+        weight = None if sample_mask is None else sample_mask
+    else:
+        log_ratio = diff  # (T, B, N)
+        adv = adv.unsqueeze(-1)
+        weight = agent_mask if sample_mask is None else agent_mask & sample_mask.to(torch.bool).unsqueeze(-1)
+    ratio = log_ratio.exp()
+    surrogate = torch.minimum(ratio * adv, ratio.clamp(1.0 - eps, 1.0 + eps) * adv)
+    loss = -_masked_mean(surrogate, weight)
+    with torch.no_grad():
+        clipped = ((ratio - 1.0).abs() > eps).to(ratio.dtype)
+        info = {
+            "clip_fraction": _masked_mean(clipped, weight),
+            "approx_kl": _masked_mean((ratio - 1.0) - log_ratio, weight),
+        }
+    return loss, info
+
+
+def value_loss(advantages: torch.Tensor, sample_mask: torch.Tensor | None = None) -> torch.Tensor:
+    """mean(1/2 A^2) over valid samples (paper eq. (eq11)); advantages (T, B) carry V's gradient."""
+    return _masked_mean(0.5 * advantages.pow(2), sample_mask)

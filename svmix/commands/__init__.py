@@ -1,0 +1,1 @@
+"""One module per `svmix` subcommand (see svmix/cli.py)."""

@@ -1,0 +1,110 @@
+"""The paper's MDP on top of a kernel: observations, global state, reward terms, graphs.
+
+Pure functions of the kernel's arrays; shapes use B envs, M vehicle slots, N agent slots.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..scenarios import FigureEight, Scenario
+
+_EPS32 = float(np.finfo(np.float32).eps)  # C1 in eq. (2)
+
+
+def obs_dim(sc: Scenario) -> int:
+    return 9 if sc.obs_mode == "paper" else 5
+
+
+def state_dim(sc: Scenario) -> int:
+    if isinstance(sc, FigureEight):
+        return 3 * sc.num_vehicles
+    return sc.num_agents * obs_dim(sc)
+
+
+def _gather(arr: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """arr (B, M[, k]) at slot indices idx (B, K) -> (B, K[, k]); -1 gives zeros."""
+    safe = np.maximum(idx, 0)
+    out = np.take_along_axis(arr, safe if arr.ndim == 2 else safe[..., None], axis=1)
+    mask = idx >= 0
+    return np.where(mask if arr.ndim == 2 else mask[..., None], out, 0.0)
+
+
+def vehicle_features(k) -> np.ndarray:
+    """(B, M, 3): normalised (v, x, y) of every slot; zeros for empty slots."""
+    sc = k.scenario
+    f = np.concatenate([(k.v / sc.speed_limit_mps)[..., None], k.xy / k.half_extent], axis=-1)
+    return np.where(k.alive[..., None], f, 0.0)
+
+
+def observations(k, feats: np.ndarray | None = None) -> np.ndarray:
+    """(B, N, d) float32. Paper mode: (v, x, y) of the vehicle ahead, the agent's own, and the
+    vehicle behind, normalised (speeds by the speed limit, positions by the network's half
+    extent) and zero-padded for missing neighbours or empty agent slots. Relative mode (Flow):
+    own speed, leader speed difference, leader gap, follower speed difference, follower gap."""
+    sc = k.scenario
+    me = k.agent_vehicle
+    present = me >= 0
+    ahead = np.where(present, _gather(k.leader, me).astype(np.int64), -1)
+    behind = np.where(present, _gather(k.follower, me).astype(np.int64), -1)
+    ahead = np.where(present & (_gather(k.leader, me) >= 0), ahead, -1)
+    behind = np.where(present & (_gather(k.follower, me) >= 0), behind, -1)
+    if sc.obs_mode == "paper":
+        feats = vehicle_features(k) if feats is None else feats
+        obs = np.concatenate([_gather(feats, ahead), _gather(feats, me), _gather(feats, behind)],
+                             axis=-1)
+    else:
+        vmax = sc.speed_limit_mps
+        length = getattr(k.road, "length", 1.0)
+        v_me = _gather(k.v, me)
+        v_a, v_b = _gather(k.v, ahead), _gather(k.v, behind)
+        gap_a = np.where(ahead >= 0, _gather(k.gap, me), 0.0)
+        gap_b = np.where(behind >= 0, _gather(k.gap, behind), 0.0)
+        obs = np.stack([v_me / vmax, np.where(ahead >= 0, (v_a - v_me) / vmax, 0.0),
+                        gap_a / length, np.where(behind >= 0, (v_me - v_b) / vmax, 0.0),
+                        gap_b / length], axis=-1)
+        obs = np.where(present[..., None], obs, 0.0)
+    return np.clip(obs, -1.0, 1.0).astype(np.float32)
+
+
+def global_state(k, obs: np.ndarray, feats: np.ndarray | None = None) -> np.ndarray:
+    """(B, S) float32. Figure Eight: (v, x, y) of all M vehicles. Merge: the N observations
+    concatenated (zeros for empty slots), as in the paper."""
+    if isinstance(k.scenario, FigureEight):
+        feats = vehicle_features(k) if feats is None else feats
+        return np.clip(feats.reshape(k.num_envs, -1), -1.0, 1.0).astype(np.float32)
+    return obs.reshape(k.num_envs, -1)
+
+
+def reward_terms(k, collided: np.ndarray) -> dict[str, np.ndarray]:
+    """Eq. (2) as named terms, each (B,): `speed` (Flow's desired-velocity term, clipped at
+    0), `headway_penalty` (alpha * D), and their difference `reward`, 0 on a collision."""
+    sc = k.scenario
+    vd = sc.desired_speed_mps
+    n = k.alive.sum(axis=1)
+    cost = np.sqrt(np.sum(np.where(k.alive, (vd - k.v) ** 2, 0.0), axis=1))
+    max_cost = vd * np.sqrt(n)
+    speed = np.where(n > 0, np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32), 0.0)
+    if sc.penalty_coef > 0:
+        lead_xy = _gather(k.xy, k.leader)
+        dist = np.linalg.norm(lead_xy - k.xy, axis=-1)
+        close = np.where(k.alive & (k.leader >= 0),
+                         np.maximum(sc.desired_gap_m - dist, 0.0), 0.0)
+        penalty = sc.penalty_coef * close.sum(axis=1)
+    else:
+        penalty = np.zeros_like(speed)
+    reward = np.where(collided, 0.0, speed - penalty)
+    return {"reward": reward, "speed": speed, "headway_penalty": penalty}
+
+
+def agent_graph(mask: np.ndarray) -> np.ndarray:
+    """(B, N, N) bool: G+, the complete graph over present agents (no self loops)."""
+    n = mask.shape[-1]
+    return mask[:, :, None] & mask[:, None, :] & ~np.eye(n, dtype=bool)
+
+
+def v2v_graph(k, mask: np.ndarray) -> np.ndarray:
+    """(B, N, N) bool: G_t, present agents within the communication range of each other."""
+    pos = _gather(k.xy, k.agent_vehicle)
+    d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
+    return agent_graph(mask) & (d <= k.scenario.comm_range_m)

@@ -1,0 +1,140 @@
+"""Batched environment: B copies of a scenario stepping together (the training API)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..scenarios import Scenario, get_scenario
+from ..sim.kernel import make_kernel
+from . import mdp
+
+
+class VecEnv:
+    """B environments of one scenario, stepped together.
+
+    reset(seed) -> obs (B, N, d), state (B, S), mask (B, N)
+    step(actions (B, N)) -> obs, state, reward (B,), terminated (B,), truncated (B,), info
+
+    `terminated` is a collision (reward 0 for that step), `truncated` the horizon L. With
+    `auto_reset=True`, finished environments restart at once: the returned obs/state/mask are
+    the new episode's first, and the last ones of the finished episode are in
+    info["final_obs"], info["final_state"], info["final_mask"] (for bootstrapping).
+    info["episode_utility"] holds U = (1/L) sum_t r_t of each finished episode (NaN where the
+    env did not finish this step), with info["episode_length"] and
+    info["episode_mean_speed"].
+    """
+
+    def __init__(self, scenario: Scenario | str, num_envs: int = 1, backend: str = "native",
+                 seed: int | None = None, auto_reset: bool = True, **overrides: Any):
+        self.scenario = get_scenario(scenario, **overrides)
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} is invalid: must be an integer >= 1")
+        self.num_envs = int(num_envs)
+        self.backend = backend
+        self.auto_reset = auto_reset
+        self.kernel = make_kernel(self.scenario, self.num_envs, seed, backend)
+        self.num_agents = self.scenario.num_agents
+        self.obs_dim = mdp.obs_dim(self.scenario)
+        self.state_dim = mdp.state_dim(self.scenario)
+        self.horizon = self.scenario.horizon_steps
+        B = self.num_envs
+        self._t = np.zeros(B, np.int64)
+        self._ret = np.zeros(B)
+        self._speed_sum = np.zeros(B)
+        self._needs_reset = True
+
+    # -- API ------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if seed is not None:
+            self.kernel.seed(seed)
+        self.kernel.reset()
+        self._t[:] = 0
+        self._ret[:] = 0.0
+        self._speed_sum[:] = 0.0
+        self._needs_reset = False
+        return self._observe()
+
+    def step(self, actions: np.ndarray):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        a = self._check_actions(actions)
+        k = self.kernel
+        ev = k.step(a)
+        self._t += 1
+        terms = mdp.reward_terms(k, ev.collided)
+        reward = terms["reward"]
+        terminated = ev.collided.copy()
+        truncated = (self._t >= self.horizon) & ~terminated
+        self._ret += reward
+        mean_speed = self._mean_speed()
+        self._speed_sum += mean_speed
+        obs, state, mask = self._observe()
+        done = terminated | truncated
+        info: dict[str, Any] = {
+            "reward_terms": {n: t for n, t in terms.items() if n != "reward"},
+            "mean_speed": mean_speed,
+            "num_vehicles": k.alive.sum(axis=1),
+            "collided": ev.collided, "rear_end": ev.rear_end, "conflict": ev.conflict,
+            "inserted": ev.inserted, "exited": ev.exited, "waiting": ev.waiting,
+            "agent_graph": mdp.agent_graph(mask),
+            "v2v_graph": mdp.v2v_graph(k, mask),
+            "t": self._t.copy(),
+        }
+        nan = np.full(self.num_envs, np.nan)
+        info["episode_utility"] = np.where(done, self._ret / self.horizon, nan)
+        info["episode_length"] = np.where(done, self._t, 0)
+        info["episode_mean_speed"] = np.where(done, self._speed_sum / np.maximum(self._t, 1), nan)
+        if done.any():
+            if self.auto_reset:
+                info["final_obs"], info["final_state"], info["final_mask"] = obs, state, mask
+                k.reset(done)
+                self._t[done] = 0
+                self._ret[done] = 0.0
+                self._speed_sum[done] = 0.0
+                obs, state, mask = self._observe()
+            elif done.all():
+                self._needs_reset = True
+        return obs, state, reward, terminated, truncated, info
+
+    def close(self) -> None:
+        self.kernel.close()
+
+    # -- helpers --------------------------------------------------------------------------
+    def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = self.kernel
+        feats = mdp.vehicle_features(k) if self.scenario.obs_mode == "paper" or \
+            self.state_dim == 3 * k.num_slots else None
+        obs = mdp.observations(k, feats)
+        return obs, mdp.global_state(k, obs, feats), k.agent_vehicle >= 0
+
+    def _mean_speed(self) -> np.ndarray:
+        k = self.kernel
+        n = k.alive.sum(axis=1)
+        return np.where(n > 0, np.sum(np.where(k.alive, k.v, 0.0), axis=1) / np.maximum(n, 1),
+                        0.0)
+
+    def _check_actions(self, actions) -> np.ndarray | None:
+        if actions is None:  # every vehicle drives as a human (the IDM baseline)
+            return None
+        a = np.asarray(actions, dtype=np.float64)
+        want = (self.num_envs, self.num_agents)
+        if a.shape == want + (1,):
+            a = a[..., 0]
+        if a.shape != want:
+            raise ValueError(f"actions have shape {a.shape}: expected (num_envs, num_agents) "
+                             f"= {want} accelerations in m/s^2")
+        if not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(f"actions contain NaN or infinite values (first at env {bad[0]}, "
+                             f"agent {bad[1]})")
+        return a
+
+
+def make_vec_env(scenario: Scenario | str, num_envs: int = 1, backend: str = "native",
+                 seed: int | None = None, **overrides: Any) -> VecEnv:
+    """A batched env for a preset name ("figureeight1", "merge1", ...) or a scenario object;
+    `overrides` replace scenario fields (e.g. horizon_steps=500)."""
+    return VecEnv(scenario, num_envs=num_envs, backend=backend, seed=seed, **overrides)

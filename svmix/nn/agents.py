@@ -1,0 +1,231 @@
+"""Per-agent actor and critic MLPs, batched over the agent axis.
+
+Every agent owns its own weights (the paper: "each agent has its own parameters"), but the N
+networks are evaluated together: weights are stacked into tensors of shape (N, in, out) and
+applied with a single einsum, so a forward pass costs one kernel per layer whatever N is.
+``share_parameters=True`` stores a single set (1, in, out) used by every agent.
+
+Every parameter tensor keeps the agent axis first (size N, or 1 when shared); the per-agent
+parameter count relies on that.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+__all__ = [
+    "BatchedLinear",
+    "AgentMLP",
+    "GaussianActor",
+    "AgentCritic",
+    "parameter_count_per_agent",
+]
+
+
+class BatchedLinear(nn.Module):
+    """N independent affine maps applied in one call.
+
+    Args:
+        num_agents: N.
+        in_features, out_features: layer widths.
+        share_parameters: store one (1, in, out) set broadcast to every agent.
+        gain: orthogonal-init gain, applied to each agent's matrix separately.
+
+    Shapes: input (..., N, in) -> output (..., N, out).
+    """
+
+    def __init__(
+        self,
+        num_agents: int,
+        in_features: int,
+        out_features: int,
+        share_parameters: bool = False,
+        gain: float = math.sqrt(2.0),
+    ) -> None:
+        super().__init__()
+        if num_agents < 1:
+            raise ValueError(f"num_agents must be >= 1, got {num_agents}")
+        self.num_agents = num_agents
+        self.in_features = in_features
+        self.out_features = out_features
+        self.share_parameters = share_parameters
+        sets = 1 if share_parameters else num_agents
+        self.weight = nn.Parameter(torch.empty(sets, in_features, out_features))
+        self.bias = nn.Parameter(torch.zeros(sets, out_features))
+        self.reset_parameters(gain)
+
+    @torch.no_grad()
+    def reset_parameters(self, gain: float = math.sqrt(2.0)) -> None:
+        """Orthogonal weights per agent (so agents start different but equally scaled), zero bias."""
+        # A single orthogonal_ call on the 3-D tensor would flatten the agent axis into the
+        # matrix and couple the agents; each agent gets its own orthogonal matrix instead.
+        for w in self.weight:
+            nn.init.orthogonal_(w, gain=gain)
+        self.bias.zero_()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.shape[-2] != self.num_agents:
+            raise ValueError(
+                f"expected agent axis of size {self.num_agents} at dim -2, got shape {tuple(x.shape)}"
+            )
+        if self.share_parameters:
+            return x @ self.weight[0] + self.bias[0]
+        return torch.einsum("...ni,nio->...no", x, self.weight) + self.bias
+
+    def extra_repr(self) -> str:
+        return (
+            f"num_agents={self.num_agents}, in_features={self.in_features}, "
+            f"out_features={self.out_features}, share_parameters={self.share_parameters}"
+        )
+
+
+class AgentMLP(nn.Module):
+    """Stack of :class:`BatchedLinear` layers with an activation between them.
+
+    Args:
+        num_agents: N.
+        in_dim: per-agent input width d.
+        hidden: hidden widths, e.g. (64, 64).
+        out_dim: per-agent output width.
+        share_parameters: one set of weights for all agents.
+        activation: module class used between layers (Tanh, the usual PPO choice).
+        output_gain: orthogonal gain of the last layer (small for policy means, 1 for values).
+
+    Shapes: (..., N, in_dim) -> (..., N, out_dim).
+    """
+
+    def __init__(
+        self,
+        num_agents: int,
+        in_dim: int,
+        hidden: Sequence[int],
+        out_dim: int,
+        share_parameters: bool = False,
+        activation: type[nn.Module] = nn.Tanh,
+        output_gain: float = 1.0,
+    ) -> None:
+        super().__init__()
+        widths = [in_dim, *hidden]
+        layers: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:]):
+            layers.append(BatchedLinear(num_agents, a, b, share_parameters, gain=math.sqrt(2.0)))
+            layers.append(activation())
+        layers.append(BatchedLinear(num_agents, widths[-1], out_dim, share_parameters, gain=output_gain))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x)
+
+
+def _inverse_softplus(y: float) -> float:
+    return y + math.log(-math.expm1(-y))
+
+
+class GaussianActor(nn.Module):
+    """Per-agent Gaussian policy over a scalar action: o_i -> (mu_i, sigma_i).
+
+    Args:
+        num_agents: N.
+        obs_dim: d.
+        hidden: hidden widths of each agent's MLP.
+        share_parameters: one policy for all agents.
+        log_std_init: log of the initial standard deviation.
+        state_dependent_std: the MLP outputs sigma as a second head (the paper's actor outputs
+            mu_i and sigma_i); otherwise sigma is a free per-agent parameter.
+        min_std: floor added to sigma so log-probabilities stay finite.
+
+    sigma = min_std + softplus(raw + c), with c chosen so that sigma = exp(log_std_init) when
+    raw = 0. Softplus instead of exp keeps sigma from exploding for large raw outputs while
+    keeping a gradient everywhere (a hard clamp would not). The action bounds of the
+    environment are not applied here; the environment clips.
+
+    Shapes: obs (..., N, d) -> mean (..., N), std (..., N).
+    """
+
+    def __init__(
+        self,
+        num_agents: int,
+        obs_dim: int,
+        hidden: Sequence[int] = (64, 64),
+        share_parameters: bool = False,
+        log_std_init: float = 0.0,
+        state_dependent_std: bool = True,
+        min_std: float = 1e-3,
+    ) -> None:
+        super().__init__()
+        init_std = math.exp(log_std_init)
+        if not init_std > min_std:
+            raise ValueError(f"exp(log_std_init)={init_std} must exceed min_std={min_std}")
+        self.num_agents = num_agents
+        self.obs_dim = obs_dim
+        self.state_dependent_std = state_dependent_std
+        self.min_std = min_std
+        self._std_offset = _inverse_softplus(init_std - min_std)
+        out_dim = 2 if state_dependent_std else 1
+        # gain 0.01 on the output: near-zero means and near-initial std at the start, so early
+        # exploration is set by log_std_init rather than by random weights.
+        self.body = AgentMLP(num_agents, obs_dim, hidden, out_dim, share_parameters, output_gain=0.01)
+        if not state_dependent_std:
+            sets = 1 if share_parameters else num_agents
+            self.std_param = nn.Parameter(torch.zeros(sets, 1))
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """obs (..., N, d) -> (mean (..., N), std (..., N)), std >= min_std > 0."""
+        out = self.body(obs)
+        mean = out[..., 0]
+        if self.state_dependent_std:
+            raw = out[..., 1]
+        else:
+            raw = self.std_param[:, 0].expand(mean.shape)
+        std = self.min_std + F.softplus(raw + self._std_offset)
+        return mean, std
+
+    def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        """Independent Normal per agent, batch shape (..., N)."""
+        mean, std = self(obs)
+        return torch.distributions.Normal(mean, std)
+
+    def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """obs (..., N, d), actions (..., N) -> log pi_i(a_i | o_i) of shape (..., N)."""
+        return self.distribution(obs).log_prob(actions)
+
+
+class AgentCritic(nn.Module):
+    """Per-agent state-value MLP: o_i -> V_i(o_i).
+
+    Shapes: obs (..., N, d) -> values (..., N).
+    """
+
+    def __init__(
+        self,
+        num_agents: int,
+        obs_dim: int,
+        hidden: Sequence[int] = (64, 64),
+        share_parameters: bool = False,
+    ) -> None:
+        super().__init__()
+        self.num_agents = num_agents
+        self.obs_dim = obs_dim
+        self.body = AgentMLP(num_agents, obs_dim, hidden, 1, share_parameters, output_gain=1.0)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.body(obs)[..., 0]
+
+
+def parameter_count_per_agent(*modules: nn.Module) -> int:
+    """Number of scalars in one agent's networks (e.g. ``parameter_count_per_agent(actor, critic)``).
+
+    Counts one agent's slice of every parameter (the agent axis is always first), so the answer
+    is the same with or without ``share_parameters``. With obs_dim 9 and the default (64, 64)
+    widths: actor 4,930 + critic 4,865 = 9,795 (the paper's 11,653 matches no natural choice).
+    """
+    total = 0
+    for module in modules:
+        for p in module.parameters():
+            total += p[0].numel()
+    return total

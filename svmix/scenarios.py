@@ -1,0 +1,284 @@
+"""The two benchmark scenarios of the paper, as frozen dataclasses in SI units.
+
+Every number comes from ../shared/SPEC.md (sections 1-2): Flow's `figureeight0/1/2` and
+`merge0/1/2` benchmarks, rebuilt because Flow no longer installs. A scenario object is the only
+thing the simulator, the MDP layer and the SUMO backend need to agree on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+def _require(ok: bool, name: str, allowed: str, value: Any) -> None:
+    if not ok:
+        raise ValueError(f"{name}={value!r} is invalid: must be {allowed}")
+
+
+@dataclass(frozen=True)
+class IDMParams:
+    """Intelligent Driver Model parameters (Treiber et al.)."""
+
+    v0_mps: float = 30.0  #: desired speed
+    time_headway_s: float = 1.0  #: T
+    accel_mps2: float = 1.0  #: a, maximum acceleration
+    decel_mps2: float = 1.5  #: b, comfortable deceleration
+    delta: float = 4.0  #: acceleration exponent
+    min_gap_m: float = 2.0  #: s0, jam distance
+
+    def __post_init__(self) -> None:
+        for name in ("v0_mps", "time_headway_s", "accel_mps2", "decel_mps2", "delta"):
+            _require(getattr(self, name) > 0, name, "> 0", getattr(self, name))
+        _require(self.min_gap_m >= 0, "min_gap_m", ">= 0", self.min_gap_m)
+
+
+#: Flow's IDMController defaults as used in the figure-eight benchmark (SPEC 1.1).
+FLOW_IDM = IDMParams()
+#: SUMO's own IDM defaults, used by the merge benchmark's human drivers (SPEC 1.2).
+SUMO_IDM = IDMParams(accel_mps2=2.6, decel_mps2=4.5, min_gap_m=2.5)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Fields shared by both scenarios. Subclasses set their own defaults."""
+
+    vehicle_length_m: float = 5.0
+    lane_width_m: float = 3.2  #: sets the size of the crossing / merge conflict zone
+    dt_s: float = 0.1  #: seconds per action (one MDP step)
+    sim_substeps: int = 1  #: simulation steps per action (Flow's sims_per_step)
+    horizon_steps: int = 1500  #: L, MDP steps per episode
+    speed_limit_mps: float = 30.0
+    rl_accel_min_mps2: float = -3.0
+    rl_accel_max_mps2: float = 3.0
+    human: IDMParams = FLOW_IDM
+    human_noise_std: float = 0.0  #: std of the IDM acceleration noise, scaled by sqrt(dt)
+    emergency_decel_mps2: float = 9.0  #: failsafe braking limit (SUMO's emergency decel)
+    gap_acceptance_s: float = 1.0  #: extra time margin a yielding driver demands
+    rl_yields: bool = False  #: make RL vehicles respect the right of way (evaluation option)
+    desired_speed_mps: float = 20.0  #: v_d in eq. (2)
+    penalty_coef: float = 0.0  #: alpha in eq. (2)
+    desired_gap_m: float = 10.0  #: C2 of the distance penalty (front to front)
+    comm_range_m: float = 100.0  #: V2V range for the graph G_t
+    obs_mode: str = "paper"  #: "paper" (v, x, y of ahead/self/behind) or "relative" (Flow)
+
+    # -- validation ----------------------------------------------------------------------
+    def __post_init__(self) -> None:
+        positive = ("vehicle_length_m", "lane_width_m", "dt_s", "speed_limit_mps",
+                    "emergency_decel_mps2", "desired_speed_mps", "desired_gap_m",
+                    "comm_range_m")
+        for name in positive:
+            _require(getattr(self, name) > 0, name, "> 0", getattr(self, name))
+        _require(isinstance(self.sim_substeps, int) and self.sim_substeps >= 1,
+                 "sim_substeps", "an integer >= 1", self.sim_substeps)
+        _require(isinstance(self.horizon_steps, int) and self.horizon_steps >= 1,
+                 "horizon_steps", "an integer >= 1", self.horizon_steps)
+        _require(self.rl_accel_min_mps2 < 0 < self.rl_accel_max_mps2, "rl_accel_min_mps2",
+                 "< 0 < rl_accel_max_mps2", (self.rl_accel_min_mps2, self.rl_accel_max_mps2))
+        _require(self.emergency_decel_mps2 >= -self.rl_accel_min_mps2, "emergency_decel_mps2",
+                 f">= -rl_accel_min_mps2 = {-self.rl_accel_min_mps2}", self.emergency_decel_mps2)
+        _require(self.human_noise_std >= 0, "human_noise_std", ">= 0", self.human_noise_std)
+        _require(self.gap_acceptance_s >= 0, "gap_acceptance_s", ">= 0", self.gap_acceptance_s)
+        _require(self.penalty_coef >= 0, "penalty_coef", ">= 0", self.penalty_coef)
+        _require(self.obs_mode in ("paper", "relative"), "obs_mode",
+                 "one of 'paper', 'relative'", self.obs_mode)
+        if not isinstance(self.human, IDMParams):
+            raise ValueError(f"human={self.human!r} is invalid: must be an IDMParams")
+
+    @property
+    def sim_dt_s(self) -> float:
+        """Length of one simulation step."""
+        return self.dt_s / self.sim_substeps
+
+    @property
+    def num_agents(self) -> int:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    @property
+    def max_vehicles(self) -> int:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (for configs and hashing), with the scenario kind and preset name."""
+        out = dataclasses.asdict(self)
+        out["kind"] = type(self).__name__
+        return out
+
+
+@dataclass(frozen=True)
+class FigureEight(Scenario):
+    """Flow's figure eight: a closed loop of two 3/4 rings joined by two roads that cross.
+
+    Route order (Flow edge names): bottom (0,-r) -> centre -> top (0,r) -> upper_ring ->
+    right (r,0) -> centre -> left (-r,0) -> lower_ring -> bottom. The bottom->top road is the
+    major approach of the crossing; right->left is minor.
+    """
+
+    name: str = "figureeight"
+    radius_m: float = 30.0
+    num_vehicles: int = 14
+    num_rl: int = 7
+    human_noise_std: float = 0.2
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _require(self.radius_m > 0, "radius_m", "> 0", self.radius_m)
+        _require(isinstance(self.num_vehicles, int) and self.num_vehicles >= 1,
+                 "num_vehicles", "an integer >= 1", self.num_vehicles)
+        _require(isinstance(self.num_rl, int) and 0 <= self.num_rl <= self.num_vehicles,
+                 "num_rl", f"an integer in [0, num_vehicles={self.num_vehicles}]", self.num_rl)
+        spacing = self.loop_length_m / self.num_vehicles
+        need = self.vehicle_length_m + self.human.min_gap_m
+        _require(spacing >= need, "num_vehicles",
+                 f"<= {int(self.loop_length_m // need)} so that vehicles fit on the "
+                 f"{self.loop_length_m:.1f} m loop", self.num_vehicles)
+
+    @property
+    def ring_length_m(self) -> float:
+        return 1.5 * math.pi * self.radius_m
+
+    @property
+    def loop_length_m(self) -> float:
+        return 2 * (2 * self.radius_m) + 2 * self.ring_length_m
+
+    @property
+    def num_agents(self) -> int:
+        return self.num_rl
+
+    @property
+    def max_vehicles(self) -> int:
+        return self.num_vehicles
+
+    def rl_indices(self) -> list[int]:
+        """Loop-order indices of the RL vehicles, spread evenly (figureeight1: 1, 3, ..., 13,
+        i.e. human, RL, human, RL, ... as in Flow)."""
+        m, n = self.num_vehicles, self.num_rl
+        return [round((k + 1) * m / n) - 1 for k in range(n)] if n else []
+
+
+@dataclass(frozen=True)
+class Merge(Scenario):
+    """Flow's on-ramp merge: a single-lane main road with one on-ramp joining at 45 degrees.
+
+    Main road: inflow edge + pre-merge stretch up to the merge point + post-merge stretch;
+    vehicles leave at its end. On-ramp: inflow edge + ramp, joining at the merge point.
+    """
+
+    name: str = "merge"
+    main_inflow_edge_m: float = 100.0
+    pre_merge_m: float = 500.0
+    post_merge_m: float = 100.0
+    ramp_inflow_edge_m: float = 100.0
+    ramp_m: float = 100.0
+    merge_angle_deg: float = 45.0
+    main_inflow_vph: float = 2000.0  #: all main-road vehicles, RL included
+    rl_fraction: float = 0.25  #: share of the main inflow that is RL
+    ramp_inflow_vph: float = 100.0  #: human only
+    main_depart_speed_mps: float = 10.0
+    ramp_depart_speed_mps: float = 7.5
+    agents: int = 13  #: N, controlled RL slots (first in, first out)
+    vehicle_slots: int = 96  #: M, simulator slots; a vehicle with no free slot waits
+    merge_patience_s: float = 5.0  #: wait after which a ramp driver forces its way in
+    dt_s: float = 1.0
+    sim_substeps: int = 2
+    horizon_steps: int = 750
+    rl_accel_min_mps2: float = -1.5
+    rl_accel_max_mps2: float = 1.5
+    human: IDMParams = SUMO_IDM
+    human_noise_std: float = 0.0
+    penalty_coef: float = 0.1
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_inflow_edge_m",
+                     "ramp_m", "main_depart_speed_mps", "ramp_depart_speed_mps"):
+            _require(getattr(self, name) > 0, name, "> 0", getattr(self, name))
+        _require(0 < self.merge_angle_deg < 90, "merge_angle_deg", "in (0, 90)",
+                 self.merge_angle_deg)
+        _require(self.merge_patience_s >= 0, "merge_patience_s", ">= 0", self.merge_patience_s)
+        _require(0.0 <= self.rl_fraction <= 1.0, "rl_fraction", "in [0, 1]", self.rl_fraction)
+        _require(self.main_inflow_vph >= 0, "main_inflow_vph", ">= 0", self.main_inflow_vph)
+        _require(self.ramp_inflow_vph >= 0, "ramp_inflow_vph", ">= 0", self.ramp_inflow_vph)
+        _require(isinstance(self.agents, int) and self.agents >= 1, "agents",
+                 "an integer >= 1", self.agents)
+        _require(isinstance(self.vehicle_slots, int) and self.vehicle_slots >= self.agents,
+                 "vehicle_slots", f"an integer >= agents={self.agents}", self.vehicle_slots)
+        for stream, rate, speed in (("main_inflow_vph", self.main_inflow_vph,
+                                     self.main_depart_speed_mps),
+                                    ("ramp_inflow_vph", self.ramp_inflow_vph,
+                                     self.ramp_depart_speed_mps)):
+            # A stream fits only if consecutive departures are at least one vehicle plus the
+            # jam gap apart when they leave at the depart speed.
+            cap = 3600.0 * speed / (self.vehicle_length_m + self.human.min_gap_m)
+            _require(rate <= cap, stream,
+                     f"<= {cap:.0f} veh/h (at {speed} m/s a {self.vehicle_length_m} m vehicle "
+                     f"needs {self.vehicle_length_m + self.human.min_gap_m} m at the entry)",
+                     rate)
+        _require(self.speed_limit_mps >= max(self.main_depart_speed_mps,
+                                             self.ramp_depart_speed_mps),
+                 "speed_limit_mps", ">= the depart speeds", self.speed_limit_mps)
+
+    @property
+    def merge_x_m(self) -> float:
+        """Main-road coordinate of the merge point."""
+        return self.main_inflow_edge_m + self.pre_merge_m
+
+    @property
+    def main_length_m(self) -> float:
+        return self.merge_x_m + self.post_merge_m
+
+    @property
+    def ramp_length_m(self) -> float:
+        return self.ramp_inflow_edge_m + self.ramp_m
+
+    @property
+    def num_agents(self) -> int:
+        return self.agents
+
+    @property
+    def max_vehicles(self) -> int:
+        return self.vehicle_slots
+
+    def inflow_streams(self) -> list[tuple[str, float, bool, float]]:
+        """(road, veh/h, is_rl, depart speed) per stream, as SUMO flows."""
+        main_rl = self.main_inflow_vph * self.rl_fraction
+        streams = [("main", self.main_inflow_vph - main_rl, False, self.main_depart_speed_mps),
+                   ("main", main_rl, True, self.main_depart_speed_mps),
+                   ("ramp", self.ramp_inflow_vph, False, self.ramp_depart_speed_mps)]
+        return [s for s in streams if s[1] > 0]
+
+
+PRESETS: dict[str, Scenario] = {
+    "figureeight0": FigureEight(name="figureeight0", num_rl=1),
+    "figureeight1": FigureEight(name="figureeight1", num_rl=7),
+    "figureeight2": FigureEight(name="figureeight2", num_rl=14),
+    "merge0": Merge(name="merge0", rl_fraction=0.1, agents=5),
+    "merge1": Merge(name="merge1", rl_fraction=0.25, agents=13),
+    "merge2": Merge(name="merge2", rl_fraction=1.0 / 3.0, agents=17),
+}
+
+
+def get_scenario(scenario: str | Scenario, **overrides: Any) -> Scenario:
+    """A preset by name (or a scenario object), with fields replaced by `overrides`."""
+    if isinstance(scenario, str):
+        if scenario not in PRESETS:
+            raise ValueError(f"scenario={scenario!r} is unknown: must be one of "
+                             f"{', '.join(sorted(PRESETS))}")
+        base = PRESETS[scenario]
+    elif isinstance(scenario, Scenario):
+        base = scenario
+    else:
+        raise ValueError(f"scenario={scenario!r} is invalid: must be a preset name or a "
+                         "FigureEight / Merge object")
+    if not overrides:
+        return base
+    names = {f.name for f in dataclasses.fields(base)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(f"unknown {type(base).__name__} field(s) {', '.join(unknown)}: "
+                         f"valid fields are {', '.join(sorted(names))}")
+    if isinstance(overrides.get("human"), dict):
+        overrides = {**overrides, "human": dataclasses.replace(base.human, **overrides["human"])}
+    return dataclasses.replace(base, **overrides)

@@ -1,0 +1,89 @@
+"""Road geometry: a longitudinal coordinate along each route -> (x, y), and conflict points.
+
+Vehicles live on one longitudinal coordinate per scenario (the loop position in Figure Eight,
+the main-road position in Merge, where the ramp is mapped onto the same axis so that its end
+meets the main road at the merge point). Positions are those of the front bumper, as in SUMO.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..scenarios import FigureEight, Merge
+
+
+class FigureEightRoad:
+    """The closed figure-eight loop, coordinate s in [0, length).
+
+    s = 0 at the bottom point (0, -r), heading north through the centre (the major approach),
+    then the upper 3/4 ring around (r, r), the right point (r, 0), west through the centre
+    (the minor approach), the lower 3/4 ring around (-r, -r), and back to the bottom.
+    """
+
+    def __init__(self, sc: FigureEight):
+        r = sc.radius_m
+        self.r = r
+        self.ring = sc.ring_length_m
+        self.length = sc.loop_length_m
+        # Starts of the four edges: bottom->top, upper ring, right->left, lower ring.
+        self.edges = np.array([0.0, 2 * r, 2 * r + self.ring, 4 * r + self.ring])
+        self.edge_names = ("bottom_top", "upper_ring", "right_left", "lower_ring")
+        self.major_conflict = r  # centre crossed northbound
+        self.minor_conflict = 3 * r + self.ring  # centre crossed westbound
+        self.half_extent = 2 * r  # |x|, |y| <= 2r
+
+    def xy(self, s: np.ndarray) -> np.ndarray:
+        """(...,) loop coordinate -> (..., 2) position."""
+        r, ring = self.r, self.ring
+        s = np.mod(s, self.length)
+        x = np.empty_like(s)
+        y = np.empty_like(s)
+        e1, e2, e3 = self.edges[1], self.edges[2], self.edges[3]
+        a = s < e1
+        x[a] = 0.0
+        y[a] = s[a] - r
+        b = (s >= e1) & (s < e2)
+        th = math.pi - (s[b] - e1) / r
+        x[b] = r + r * np.cos(th)
+        y[b] = r + r * np.sin(th)
+        c = (s >= e2) & (s < e3)
+        x[c] = r - (s[c] - e2)
+        y[c] = 0.0
+        d = s >= e3
+        th = 0.5 * math.pi + (s[d] - e3) / r
+        x[d] = -r + r * np.cos(th)
+        y[d] = -r + r * np.sin(th)
+        return np.stack([x, y], axis=-1)
+
+    def edge_of(self, s: np.ndarray) -> np.ndarray:
+        """Index into `edge_names` of each coordinate."""
+        return np.searchsorted(self.edges, np.mod(s, self.length), side="right") - 1
+
+
+class MergeRoad:
+    """Main road along y = 0 from x = 0 to its end; the ramp comes up from below at the merge
+    angle and ends at the merge point. A ramp vehicle's coordinate is its main-road-aligned
+    position: ramp start = merge_x - ramp_length, ramp end = merge_x."""
+
+    def __init__(self, sc: Merge):
+        self.merge_x = sc.merge_x_m
+        self.length = sc.main_length_m
+        self.ramp_length = sc.ramp_length_m
+        self.ramp_start = self.merge_x - self.ramp_length
+        ang = math.radians(sc.merge_angle_deg)
+        self.cos, self.sin = math.cos(ang), math.sin(ang)
+        self.half_extent = self.length  # positions are normalised by the road length
+        self.sections = (("main_inflow", 0.0, sc.main_inflow_edge_m),
+                         ("pre_merge", sc.main_inflow_edge_m, self.merge_x),
+                         ("post_merge", self.merge_x, self.length),
+                         ("ramp_inflow", self.ramp_start, self.ramp_start + sc.ramp_inflow_edge_m),
+                         ("ramp", self.ramp_start + sc.ramp_inflow_edge_m, self.merge_x))
+
+    def xy(self, x: np.ndarray, on_ramp: np.ndarray) -> np.ndarray:
+        """(...,) coordinate and ramp flag -> (..., 2) position."""
+        to_merge = self.merge_x - x
+        px = np.where(on_ramp, self.merge_x - to_merge * self.cos, x)
+        py = np.where(on_ramp, -to_merge * self.sin, 0.0)
+        return np.stack([px, py], axis=-1)
