@@ -2,17 +2,30 @@
 
 Vehicles never overtake on the single-lane loop, so each vehicle's leader is fixed: the next
 slot in loop order. That keeps the step free of sorting.
+
+Layout: the state is stored vehicle-major, (M, B), and exposed as (B, M) views (`x`, `v`,
+`committed`, `gap`, `xy`). With B large and M = 14, reductions over the vehicles of an env
+(is anybody inside the crossing? the earliest foe arrival) then run across long contiguous
+rows instead of along 14-element ones, which NumPy does several times faster; writing into
+the views (as tests do) writes the state. After writing x or v from outside, call
+`_refresh()`: the step keeps gaps and crossing geometry from the end of the previous step.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..scenarios import FigureEight
-from .drivers import idm_free, idm_interaction, safe_speed
-from .junction import arrival_time, brake_lookahead, yield_decision, zone_relation
 from .kernel import Kernel, StepEvents
 from .road import FigureEightRoad
+
+# Angle table for cos/sin of the ring positions: NumPy's float64 cos and sin are scalar loops
+# on this CPU (no AVX-512), ~30x slower than an add; a table lookup plus a short Taylor
+# correction around the nearest knot is exact to a few ulps (|delta| < 1e-3 rad, the first
+# dropped terms are below 1e-20).
+_TH_MIN, _TH_MAX, _TH_N = -0.5 * math.pi - 0.01, 2.0 * math.pi + 0.01, 4096
 
 
 class FigureEightKernel(Kernel):
@@ -48,14 +61,49 @@ class FigureEightKernel(Kernel):
         self._maj_start = self.road.major_conflict - hw
         self._min_start = self.road.minor_conflict - hw
         self._start = self._start_positions()
+        self._constants()
 
-        self.x = np.zeros((B, M))
-        self.v = np.zeros((B, M))
-        self.gap = np.zeros((B, M))
-        self.xy = np.zeros((B, M, 2))
+        self._x = np.zeros((M, B))
+        self._v = np.zeros((M, B))
+        self._c = np.zeros((M, B), dtype=bool)
+        self._gap = np.zeros((M, B))
+        self._xy = np.zeros((2, M, B))
+        self._rel = np.zeros((2, M, B))  # position relative to each zone's entry, in [0, L)
+        self._ins = np.zeros((2, M, B), dtype=bool)  # inside each zone
         self.time_s = np.zeros(B)
-        self.committed = np.zeros((B, M), dtype=bool)
         self.reset()
+
+    def _constants(self) -> None:
+        """Scalars and per-slot columns of the step, computed once (same values, and the
+        same operation order, as the plain formulas in drivers.py and junction.py)."""
+        sc, p = self.scenario, self.scenario.human
+        dt = sc.sim_dt_s
+        col = lambda a: np.asarray(a, float)[:, None]  # noqa: E731 - (M,) -> (M, 1)
+        self._amax = col(self._accel_max)
+        self._half_amax = col(0.5 * self._accel_max)
+        self._two_amax = col(2.0 * self._accel_max)
+        self._yield_col = self._yields[:, None]
+        self._starts = np.array([self._maj_start, self._min_start])[:, None, None]
+        self._sqrt_ab2 = 2.0 * np.sqrt(p.accel_mps2 * p.decel_mps2)
+        self._two_b = 2.0 * p.decel_mps2
+        self._noise = np.sqrt(dt) * sc.human_noise_std
+        be = sc.emergency_decel_mps2
+        self._u = be * dt
+        self._be_dt = be * dt
+        self._dtu = dt * self._u
+        th = _TH_MIN + (_TH_MAX - _TH_MIN) * np.arange(_TH_N + 1) / _TH_N
+        self._th_tab = th
+        self._cos_tab = np.cos(th)
+        self._sin_tab = np.sin(th)
+        self._th_inv_h = _TH_N / (_TH_MAX - _TH_MIN)
+
+    # -- (B, M) views of the state --------------------------------------------------------
+    x = property(lambda self: self._x.T, lambda self, a: self._x.T.__setitem__(..., a))
+    v = property(lambda self: self._v.T, lambda self, a: self._v.T.__setitem__(..., a))
+    committed = property(lambda self: self._c.T,
+                         lambda self, a: self._c.T.__setitem__(..., a))
+    gap = property(lambda self: self._gap.T)
+    xy = property(lambda self: self._xy.transpose(2, 1, 0))
 
     # -- setup ---------------------------------------------------------------------------
     def _start_positions(self) -> np.ndarray:
@@ -82,109 +130,182 @@ class FigureEightKernel(Kernel):
     # -- Kernel API ----------------------------------------------------------------------
     def reset(self, envs: np.ndarray | None = None) -> None:
         idx = slice(None) if envs is None else np.asarray(envs, dtype=bool)
-        self.x[idx] = self._start
-        self.v[idx] = 0.0
+        self._x[:, idx] = self._start[:, None]
+        self._v[:, idx] = 0.0
         self.time_s[idx] = 0.0
-        self.committed[idx] = False
+        self._c[:, idx] = False
         self._refresh()
 
     def _refresh(self) -> None:
-        L = self.road.length
-        self.gap = np.mod(self.x[:, self._lead_cols] - self.x, L) - self.scenario.vehicle_length_m
+        """Recompute everything derived from x: gaps, crossing geometry, positions."""
+        self._x %= self.road.length  # positions written from outside may be unwrapped
+        self._geometry()
+        self._positions()
+
+    def _geometry(self) -> tuple[np.ndarray, np.ndarray]:
+        """Gaps, zone-relative positions and occupancy from x; returns (rear-end overlap,
+        crossing conflict), each (B,)."""
+        sc, X, L = self.scenario, self._x, self.road.length
+        # x is in [0, L), so a difference is in (-L, L): wrapping it is one conditional add
+        # (bit-identical to np.mod here, and several times cheaper).
+        g = X[self._lead_cols] - X
+        g += L * (g < 0.0)
+        g -= sc.vehicle_length_m
         if self.num_slots == 1:
-            self.gap[:] = np.inf
-        self.xy = self.road.xy(self.x)
+            g[:] = np.inf
+        self._gap = g
+        rel = X - self._starts
+        rel += L * (rel < 0.0)
+        self._rel = rel
+        self._ins = ins = rel < self._zone_len
+        rear = (g < -1e-6).any(axis=0)
+        conflict = ins[0].any(axis=0) & ins[1].any(axis=0)
+        return rear, conflict
+
+    def _positions(self) -> None:
+        """xy of every front bumper into self._xy (2, M, B)."""
+        road, s = self.road, self._x
+        r = road.r
+        e1, e2, e3 = road.edges[1], road.edges[2], road.edges[3]
+        a = s < e1
+        lower_half = s >= e2  # right->left straight or lower ring
+        c = lower_half & (s < e3)
+        arc = ~(a | c)
+        # angle on either ring (garbage, but inside the table, on the straights)
+        th = np.where(lower_half, 0.5 * math.pi + (s - e3) / r, math.pi - (s - e1) / r)
+        if s.size <= 256:
+            cos, sin = np.cos(th), np.sin(th)
+        else:
+            k = ((th - _TH_MIN) * self._th_inv_h + 0.5).astype(np.intp)
+            d = th - self._th_tab.take(k)
+            d2 = d * d
+            cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0))
+            sd = d * (1.0 - d2 * ((1.0 / 6.0) - d2 * (1.0 / 120.0)))
+            ck, sk = self._cos_tab.take(k), self._sin_tab.take(k)
+            cos = ck * cd - sk * sd
+            sin = sk * cd + ck * sd
+        cx = r - (2.0 * r) * lower_half  # ring centres (r, r) and (-r, -r)
+        out = self._xy
+        out[0] = np.where(arc, cx + r * cos, np.where(c, r - (s - e2), 0.0))
+        out[1] = np.where(arc, cx + r * sin, np.where(a, s - r, 0.0))
 
     def step(self, rl_accel: np.ndarray) -> StepEvents:
         sc = self.scenario
         B = self.num_envs
-        rear = np.zeros(B, bool)
-        conflict = np.zeros(B, bool)
         # rl_accel=None drives the RL vehicles as humans (the IDM baseline).
         cmd = None if rl_accel is None else np.clip(
-            rl_accel, sc.rl_accel_min_mps2, sc.rl_accel_max_mps2)
-        for _ in range(sc.sim_substeps):
+            rl_accel, sc.rl_accel_min_mps2, sc.rl_accel_max_mps2).T
+        rear, conflict = self._substep(cmd)
+        for _ in range(sc.sim_substeps - 1):
             r, c = self._substep(cmd)
             rear |= r
             conflict |= c
         self.time_s += sc.dt_s
-        self._refresh()
+        self._positions()
         zeros = np.zeros(B, dtype=np.int64)
         return StepEvents(collided=rear | conflict, rear_end=rear, conflict=conflict,
                           inserted=zeros, exited=zeros, waiting=zeros)
 
     # -- physics -------------------------------------------------------------------------
+    def _safe_speed(self, budget: np.ndarray) -> np.ndarray:
+        """drivers.safe_speed with the leader's stopping distance already in `budget`."""
+        sc = self.scenario
+        dt, u = sc.sim_dt_s, self._u
+        budget = np.minimum(budget, 1e7)
+        n = np.floor((np.sqrt(1.0 + 8.0 * budget / self._dtu) - 1.0) * 0.5)
+        v = (budget / dt + u * n * (n + 1.0) * 0.5) / (n + 1.0)
+        v -= 1e-9
+        return np.maximum(v, 0.0, out=v)
+
     def _substep(self, cmd: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """One simulation step; the rules and formulas are those of drivers.py (IDM,
+        failsafe) and junction.py (zones, gap acceptance, commitment), evaluated for both
+        crossing approaches at once on stacked (2, M, B) arrays."""
         sc, p = self.scenario, self.scenario.human
         dt, L = sc.sim_dt_s, self.road.length
-        be = sc.emergency_decel_mps2
-        x, v = self.x, self.v
-        single = self.num_slots == 1
+        X, V = self._x, self._v
+        gap, rel, ins = self._gap, self._rel, self._ins
+        zl, vmax, s0 = self._zone_len, sc.speed_limit_mps, p.min_gap_m
+        v_lead = V[self._lead_cols]
 
-        gap = np.mod(x[:, self._lead_cols] - x, L) - sc.vehicle_length_m
-        v_lead = v[:, self._lead_cols]
-        if single:
-            gap = np.full_like(x, np.inf)
-
-        # Crossing: who is inside which approach's zone, how far the others are from it.
-        in_maj, d_maj = zone_relation(x, self._maj_start, self._zone_len, L)
-        in_min, d_min = zone_relation(x, self._min_start, self._zone_len, L)
-        occ_maj = in_maj.any(axis=1, keepdims=True)
-        occ_min = in_min.any(axis=1, keepdims=True)
-        look = brake_lookahead(v, p, dt)
+        # Crossing, per approach (0 major, 1 minor): distance to the zone entry (0 inside).
+        out = ~ins
+        d = (L - rel) * out
+        occ = ins.any(axis=1)  # (2, B)
+        look = V * V / self._two_b + V * dt + s0 + 5.0  # junction.brake_lookahead
         # Everyone brakes for a foe already inside the crossing if it would get there before
-        # the foe has cleared it.
-        vc = np.maximum(v, 0.5)
-        t_clear_maj = np.max(np.where(in_maj, self._remaining(x, self._maj_start) / vc, 0.0),
-                             axis=1, keepdims=True)
-        t_clear_min = np.max(np.where(in_min, self._remaining(x, self._min_start) / vc, 0.0),
-                             axis=1, keepdims=True)
-        reach_maj = d_maj < v * t_clear_min + 0.5 * self._accel_max * t_clear_min ** 2 + p.min_gap_m
-        reach_min = d_min < v * t_clear_maj + 0.5 * self._accel_max * t_clear_maj ** 2 + p.min_gap_m
-        stop_maj = occ_min & ~in_maj & reach_maj & (d_maj < look)
-        stop_min = occ_maj & ~in_min & reach_min & (d_min < look)
+        # the foe has cleared it: the clearing time of the other approach's occupants.
+        t_clear = ((zl - rel) / np.maximum(V, 0.5) * ins).max(axis=1)[::-1, None, :]
+        reach = d < V * t_clear + self._half_amax * (t_clear * t_clear) + s0
+        stop = occ[::-1, None, :] & out & reach & (d < look)
 
-        # Gap acceptance on the minor approach.
-        foe_t = np.min(arrival_time(d_maj, v, in_maj, self._accel_max, sc.speed_limit_mps),
-                       axis=1, keepdims=True)
-        must_stop, committed = yield_decision(
-            d_min, v, self._zone_len, self._accel_max, sc.speed_limit_mps, foe_t,
-            sc.gap_acceptance_s, self.committed, be, dt, look)
-        must_stop &= (self._yields if cmd is not None else True) & ~in_min
-        # Commitment lasts until the vehicle has left the crossing.
-        self.committed = committed & (in_min | (d_min < look))
-        stop_min |= must_stop
+        # Gap acceptance on the minor approach: time_to_cover for the major vehicles'
+        # earliest arrival (0) and the minor vehicles' clearing time (1) at once.
+        vm = np.minimum(V, vmax)
+        t_acc = (vmax - vm) / self._amax
+        d_acc = vm * t_acc + self._half_amax * t_acc * t_acc
+        dist = d.copy()
+        dist[1] += zl
+        t_in = (np.sqrt(vm * vm + self._two_amax * np.maximum(dist, 0.0)) - vm) / self._amax
+        ttc = np.where(dist <= d_acc, t_in, t_acc + (dist - d_acc) / vmax)
+        foe_t = (ttc[0] * out[0]).min(axis=0)
+        # Failsafe speeds: behind the leader, and for a stop at either zone entry.
+        budget = np.empty((3,) + X.shape)
+        budget[0] = np.maximum(gap, 0.0) + self._stopping_distance(v_lead)
+        np.maximum(d, 0.0, out=budget[1:])
+        safe = self._safe_speed(budget)
 
-        d_obs = np.where(stop_maj, d_maj, np.where(stop_min, d_min, np.inf))
-        has_obs = stop_maj | stop_min
-
-        # Human drivers: IDM against the nearer constraint, plus Flow's noise.
-        inter = idm_interaction(v, v_lead, gap, p)
-        if single:
-            inter = np.zeros_like(v)
-        inter = np.where(has_obs, np.maximum(inter, idm_interaction(v, 0.0, d_obs, p)), inter)
-        acc = p.accel_mps2 * (idm_free(v, p) - inter)
-        if sc.human_noise_std > 0:
-            acc += np.sqrt(dt) * sc.human_noise_std * self.rng.standard_normal(acc.shape)
+        near = d[1] < look
+        accept = foe_t > ttc[1] + sc.gap_acceptance_s
+        cannot_stop = safe[2] < V - self._be_dt
+        committed = self._c | (near & (accept | cannot_stop))
+        must_stop = near & ~committed & out[1]
         if cmd is not None:
-            acc[:, self._rl_cols] = cmd
+            must_stop &= self._yield_col
+        # Commitment lasts until the vehicle has left the crossing.
+        self._c = committed & (ins[1] | (d[1] < look))
+        stop_maj, stop_min = stop[0], stop[1] | must_stop
 
-        # Failsafe: never faster than what allows stopping behind the leader / obstacle.
-        v_new = np.minimum(v + acc * dt, sc.speed_limit_mps)
-        v_new = np.minimum(v_new, safe_speed(gap, v_lead, be, dt))
-        v_new = np.where(has_obs, np.minimum(v_new, safe_speed(d_obs, 0.0, be, dt)), v_new)
-        v_new = np.maximum(v_new, np.maximum(v - be * dt, 0.0))
+        # IDM against the leader and against the stop line, if any (none: inf, no braking).
+        g2 = np.empty((2,) + X.shape)
+        g2[0] = gap
+        g2[1] = np.where(stop_maj, d[0], np.where(stop_min, d[1], np.inf))
+        dv = np.empty_like(g2)
+        np.subtract(V, v_lead, out=dv[0])
+        dv[1] = V
+        ratio = (s0 + np.maximum(0.0, V * p.time_headway_s + V * dv / self._sqrt_ab2)) / \
+            np.maximum(g2, 1e-3)
+        ratio *= ratio
+        q = V / p.v0_mps
+        if p.delta == 4.0:
+            q *= q
+            free = 1.0 - q * q
+        else:
+            free = 1.0 - np.power(np.abs(q), p.delta)
+        acc = p.accel_mps2 * (free - np.maximum(ratio[0], ratio[1]))
+        if sc.human_noise_std > 0:
+            acc += self._noise * self.rng.standard_normal((self.num_envs, self.num_slots)).T
+        if cmd is not None:
+            acc[self._rl_cols] = cmd
 
-        x_new = np.mod(x + v_new * dt, L)
-        self.x[:] = x_new
-        self.v[:] = v_new
+        # Failsafe: never faster than what allows stopping behind the leader / stop line;
+        # never braking harder than the emergency deceleration.
+        v_new = np.minimum(V + acc * dt, vmax)
+        np.minimum(v_new, safe[0], out=v_new)
+        np.minimum(v_new, np.where(stop_maj, safe[1], np.where(stop_min, safe[2], np.inf)),
+                   out=v_new)
+        np.maximum(v_new, np.maximum(V - self._be_dt, 0.0), out=v_new)
+        x_new = X + v_new * dt
+        x_new -= L * (x_new >= L)
+        self._x[...] = x_new
+        self._v[...] = v_new
+        return self._geometry()
 
-        gap_new = np.mod(x_new[:, self._lead_cols] - x_new, L) - sc.vehicle_length_m
-        rear = np.zeros(self.num_envs, bool) if single else (gap_new < -1e-6).any(axis=1)
-        in_maj, _ = zone_relation(x_new, self._maj_start, self._zone_len, L)
-        in_min, _ = zone_relation(x_new, self._min_start, self._zone_len, L)
-        conflict = in_maj.any(axis=1) & in_min.any(axis=1)
-        return rear, conflict
+    def _stopping_distance(self, v: np.ndarray) -> np.ndarray:
+        """drivers.stopping_distance at the emergency deceleration."""
+        u, dt = self._u, self.scenario.sim_dt_s
+        n = np.floor(v / u)
+        return dt * (n * v - u * n * (n + 1.0) * 0.5)
 
     def _remaining(self, x: np.ndarray, zone_start: float) -> np.ndarray:
         """Distance a vehicle inside a zone still has to travel until its rear has left."""

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..scenarios import Merge
 from .drivers import idm_free, idm_interaction, safe_speed, stopping_distance, time_to_cover
-from .junction import brake_lookahead, yield_decision
+from .junction import brake_lookahead
 from .kernel import Kernel, StepEvents
 from .road import MergeRoad
 from .traffic import InflowSchedule, assign_agents, insertion_clear
@@ -120,7 +120,8 @@ class MergeKernel(Kernel):
 
     # -- neighbours ----------------------------------------------------------------------
     def _refresh(self) -> tuple[np.ndarray, np.ndarray]:
-        """Recompute leaders, followers, gaps and positions; report collisions."""
+        """Recompute leaders, followers, gaps and positions, take the ramp drivers' merge
+        decisions; report collisions."""
         sc = self.scenario
         x, rows = self.x, self._rows
         # The previous order is almost right, so sorting through it is cheap.
@@ -128,14 +129,8 @@ class MergeKernel(Kernel):
         perm = np.argsort(np.take_along_axis(key, self._order, 1), axis=1, kind="stable")
         order = np.take_along_axis(self._order, perm, 1)
         self._order = order
-        in_zone = self.on_ramp & (x >= self._zone_start)
-        # Committed ramp vehicles have "registered" at the junction: main-road drivers brake
-        # for them as for a leader at their axis position.
-        main_m = self.alive & (~self.on_ramp | in_zone | self.committed)
-        ramp_m = self.alive & self.on_ramp
-        m_next, m_prev = _view_neighbours(main_m[rows, order])
-        r_next, r_prev = _view_neighbours(ramp_m[rows, order])
-
+        ramp = self.alive & self.on_ramp
+        in_zone = ramp & (x >= self._zone_start)
         M = self.num_slots
         padded = np.concatenate([order, np.full((self.num_envs, 1), -1)], axis=1)
 
@@ -145,9 +140,21 @@ class MergeKernel(Kernel):
             out[rows, order] = padded[rows, np.where(sorted_idx < 0, M, sorted_idx)]
             return out
 
-        main_lead, main_follow = back(m_next), back(m_prev)
-        self._main_lead, self._main_follow = main_lead, main_follow
+        def main_view() -> tuple[np.ndarray, np.ndarray]:
+            # Committed ramp vehicles have "registered" at the junction: main-road drivers
+            # brake for them as for a leader at their axis position.
+            main_m = self.alive & (~self.on_ramp | in_zone | self.committed)
+            m_next, m_prev = _view_neighbours(main_m[rows, order])
+            return back(m_next), back(m_prev)
+
+        main_lead, main_follow = main_view()
+        r_next, r_prev = _view_neighbours(ramp[rows, order])
         ramp_lead, ramp_follow = back(r_next), back(r_prev)
+        if self._decide_merge(main_lead, main_follow, ramp_lead):
+            # A driver who has just committed is a leader in the main view from this step
+            # on, so the drivers behind it see it before they next choose a speed.
+            main_lead, main_follow = main_view()
+        self._main_lead, self._main_follow = main_lead, main_follow
         ramp_sees_main = self.on_ramp & (self.committed | in_zone)
         x_main = np.where(main_lead >= 0, x[rows, main_lead], np.inf)
         x_ramp = np.where(ramp_lead >= 0, x[rows, ramp_lead], np.inf)
@@ -158,13 +165,65 @@ class MergeKernel(Kernel):
         self.follower = np.where(self.alive, np.where(self.on_ramp, ramp_follow, main_follow), -1)
         self.gap = np.where(lead >= 0, x[rows, lead] - sc.vehicle_length_m - x, np.inf)
         self.xy = self.road.xy(np.where(self.alive, x, 0.0), self.on_ramp)
-        rear = (self.gap < -1e-6).any(axis=1)
-        # A ramp vehicle in the zone overlapping a main-road vehicle beside it is a side
-        # collision; as both are in the main view it shows as a negative gap there too.
-        m_gap = np.where(main_lead >= 0, x[rows, main_lead] - sc.vehicle_length_m - x, np.inf)
-        conflict = (main_m & (m_gap < -1e-6) & (in_zone | in_zone[rows, np.maximum(main_lead, 0)])
-                    ).any(axis=1)
-        return rear & ~conflict, conflict
+        # Overlap with the leader: on one lane a rear-end collision; between a ramp vehicle
+        # and a main-road one (a committed ramp vehicle is its main-road follower's leader)
+        # only where both bodies are on the merged lane, i.e. the follower's front is past
+        # the start of the zone where the lanes overlap — a side collision at the merge.
+        li = np.maximum(lead, 0)
+        overlap = self.gap < -1e-6
+        cross = self.on_ramp != self.on_ramp[rows, li]
+        conflict = (overlap & cross & (x > self._zone_start)).any(axis=1)
+        rear = (overlap & ~cross).any(axis=1)
+        return rear, conflict
+
+    def _decide_merge(self, main_lead: np.ndarray, main_follow: np.ndarray,
+                      ramp_lead: np.ndarray) -> bool:
+        """Gap acceptance at the merge (SUMO's rule for links merging into one lane), taken
+        once per ramp driver: from the moment it commits it is a leader in the main view at
+        its axis position, until it has joined. A driver near the junction commits when
+
+        - the vehicle ahead of it on the ramp has committed (or there is none): first come,
+          first served on the ramp;
+        - the main-view vehicle behind it can keep the failsafe behind it braking at most at
+          the comfortable deceleration now (the one it would see it at), and could brake for
+          it landing at the merge point comfortably;
+        - it can itself keep the failsafe behind the main-view vehicle ahead braking at most
+          comfortably, and that vehicle leaves room to land at the merge point.
+
+        A driver who has waited `merge_patience_s` settles for emergency deceleration in
+        both follower checks — without this, ramp drivers facing 1.8 s headways would wait
+        forever (SUMO would teleport them); as the follower can still brake for it, this
+        never causes a collision. A driver that can no longer stop before the zone goes
+        (the only way a merge collision can happen). Returns whether anybody committed."""
+        sc, p = self.scenario, self.scenario.human
+        dt, be = sc.sim_dt_s, sc.emergency_decel_mps2
+        x, v, rows = self.x, self.v, self._rows
+        L = sc.vehicle_length_m
+        mx = self.road.merge_x
+        cand = self.alive & self.on_ramp & ~self.committed
+        d_r = np.maximum(self._zone_start - x, 0.0)
+        cand &= d_r < brake_lookahead(v, p, dt)
+        if not cand.any():
+            return False
+        ramp_first = (ramp_lead < 0) | self.committed[rows, np.maximum(ramp_lead, 0)]
+        decel = np.where(self.wait_s >= sc.merge_patience_s, be, p.decel_mps2)
+        fol, ldr = main_follow, main_lead
+        fi, li = np.maximum(fol, 0), np.maximum(ldr, 0)
+        v_f, x_f = v[rows, fi], x[rows, fi]
+        g_land = mx - L - x_f
+        brake_ok = v_f * dt + stopping_distance(v_f, decel, dt) <= g_land + stopping_distance(
+            v, decel, dt)
+        now_ok = safe_speed(x - L - x_f, v, be, dt) >= v_f - decel * dt
+        ok = (fol < 0) | ((g_land >= p.min_gap_m) & brake_ok & now_ok)
+        t_reach = time_to_cover(mx - x, v, p.accel_mps2, sc.speed_limit_mps)
+        v_l, x_l = v[rows, li], x[rows, li]
+        land = x_l + v_l * t_reach - L - mx
+        lead_ok = safe_speed(x_l - L - x, v_l, be, dt) >= v - decel * dt
+        ok &= (ldr < 0) | ((land >= p.min_gap_m) & lead_ok)
+        cannot_stop = safe_speed(d_r, 0.0, be, dt) < v - be * dt
+        new = cand & ((ok & ramp_first) | cannot_stop)
+        self.committed |= new
+        return bool(new.any())
 
     # -- physics -------------------------------------------------------------------------
     def _move(self, cmd: np.ndarray | None) -> None:
@@ -177,36 +236,10 @@ class MergeKernel(Kernel):
         v_lead = np.where(lead >= 0, v[rows, np.maximum(lead, 0)], 0.0)
 
         controlled = alive & (self.agent_of >= 0) if cmd is not None else np.zeros_like(alive)
-        accel_max = np.where(controlled, sc.rl_accel_max_mps2, p.accel_mps2)
-        # Gap acceptance at the merge (SUMO's rule for links merging into one lane): a ramp
-        # vehicle may go if the main-road vehicle behind could brake for it, landing at the
-        # merge point, with comfortable deceleration, and the one ahead leaves room to land.
-        # A driver who has waited `merge_patience_s` settles for a follower that can brake for
-        # it at all (emergency deceleration) — without this, ramp drivers facing 1.8 s
-        # headways would wait forever (SUMO would teleport them).
+        # Ramp drivers that have not committed (see _decide_merge) stop at the zone entry.
         d_r = np.maximum(self._zone_start - x, 0.0)
-        look = brake_lookahead(v, p, dt)
-        L = sc.vehicle_length_m
-        mx = self.road.merge_x
-        t_reach = time_to_cover(mx - x, v, accel_max, sc.speed_limit_mps)
-        fol, ldr = self._main_follow, self._main_lead
-        fi, li = np.maximum(fol, 0), np.maximum(ldr, 0)
-        v_f = v[rows, fi]
-        g_f = mx - L - x[rows, fi]
-        decel = np.where(self.wait_s >= sc.merge_patience_s, be, p.decel_mps2)
-        brake_ok = v_f * dt + stopping_distance(v_f, decel, dt) <= g_f + stopping_distance(
-            np.minimum(v, 1e9), decel, dt)
-        ok = (fol < 0) | ((g_f >= p.min_gap_m) & brake_ok)
-        land = x[rows, li] + v[rows, li] * t_reach - L - mx
-        ok &= (ldr < 0) | (land >= p.min_gap_m)
-        foe_t = np.where(ok, np.inf, 0.0)
-        # Re-decided every step (as SUMO does) until the driver can no longer stop.
-        must_stop, committed = yield_decision(
-            d_r, v, self._zone_len, accel_max, sc.speed_limit_mps, foe_t, sc.gap_acceptance_s,
-            np.zeros_like(alive), be, dt, look)
-        in_zone = ramp & (x >= self._zone_start)
-        must_stop &= alive & ramp & ~in_zone
-        self.committed = committed & alive & ramp
+        must_stop = alive & ramp & ~self.committed & (x < self._zone_start) & (
+            d_r < brake_lookahead(v, p, dt))
         self.wait_s = np.where(alive & ramp, self.wait_s + np.where(v < 0.1, dt, 0.0), 0.0)
 
         has_lead = lead >= 0

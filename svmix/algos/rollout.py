@@ -1,0 +1,120 @@
+"""Collecting experience for Algorithm 1 and running test episodes.
+
+A training *round* starts B episodes together (``env.reset()``) and runs until each of them
+has ended once. The learner is updated whenever N_batch time steps are stored or the round's
+episodes have all ended (Algorithm 1: ``counter = N_batch or done``). An env whose episode
+ended early (a collision) is auto-reset by the VecEnv and keeps stepping until the round is
+over; those steps are stored as padding (``valid = False``) so every round is exactly B whole
+episodes that started together, which keeps episode counting, evaluation points and resume
+points simple. With B = 1 (the paper's protocol) there is never any padding.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+
+from .vd_ppo import VDPPO, Segment
+
+__all__ = ["train_round", "evaluate", "episode_record", "current_mask"]
+
+
+def current_mask(env) -> np.ndarray:
+    """(B,N) agent mask of the env's current observation.
+
+    VecEnv.step returns obs and state but not the mask (reset does); it is the kernel's
+    slot assignment, exactly what VecEnv._observe returns.
+    """
+    return env.kernel.agent_vehicle >= 0
+
+
+def episode_record(info: dict, b: int, terminated: np.ndarray) -> dict:
+    """Per-episode numbers of env b from the step info where its episode ended."""
+    return {
+        "utility": float(info["episode_utility"][b]),
+        "mean_speed": float(info["episode_mean_speed"][b]),
+        "collided": int(bool(terminated[b])),
+        "length": int(info["episode_length"][b]),
+    }
+
+
+class _Buffer:
+    def __init__(self) -> None:
+        self.rows: dict[str, list[np.ndarray]] = {}
+
+    def add(self, **arrays: np.ndarray) -> None:
+        for k, v in arrays.items():
+            self.rows.setdefault(k, []).append(np.asarray(v))
+
+    def __len__(self) -> int:
+        return len(self.rows.get("rewards", []))
+
+    def segment(self) -> Segment:
+        t = {k: torch.as_tensor(np.stack(v)) for k, v in self.rows.items()}
+        f32 = lambda x: x.to(torch.float32)  # noqa: E731 - the env's float64 rewards/actions
+        seg = Segment(obs=f32(t["obs"]), state=f32(t["state"]), mask=t["mask"].bool(),
+                      actions=f32(t["actions"]), logp=f32(t["logp"]), rewards=f32(t["rewards"]),
+                      terminated=t["terminated"].bool(), truncated=t["truncated"].bool(),
+                      next_obs=f32(t["next_obs"]), next_state=f32(t["next_state"]),
+                      next_mask=t["next_mask"].bool(), valid=t["valid"].bool())
+        self.rows = {}
+        return seg
+
+
+def train_round(learner: VDPPO, env) -> tuple[list[dict], list[dict], int]:
+    """Run one round of B training episodes with updates.
+
+    Returns (episodes: B dicts with return/utility/mean_speed/collided/length, in env order;
+    updates: one dict of losses per update; env_steps: B x steps stepped).
+    """
+    B = env.num_envs
+    obs, state, mask = env.reset()
+    active = np.ones(B, dtype=bool)
+    ep_return = np.zeros(B)
+    episodes: list[dict | None] = [None] * B
+    updates: list[dict] = []
+    buf = _Buffer()
+    steps = 0
+    while active.any():
+        actions, logp = learner.act(obs)
+        nobs, nstate, reward, term, trunc, info = env.step(actions)
+        nmask = current_mask(env)
+        steps += B
+        done = term | trunc
+        next_obs, next_state, next_mask = nobs, nstate, nmask
+        if done.any():
+            # o_{t+1} of the episode that ended, not the first one of the auto-reset episode.
+            d2 = done[:, None]
+            next_obs = np.where(done[:, None, None], info["final_obs"], nobs)
+            next_state = np.where(d2, info["final_state"], nstate)
+            next_mask = np.where(d2, info["final_mask"], nmask)
+        buf.add(obs=obs, state=state, mask=mask, actions=actions, logp=logp, rewards=reward,
+                terminated=term, truncated=trunc, next_obs=next_obs, next_state=next_state,
+                next_mask=next_mask, valid=active.copy())
+        ep_return += np.where(active, reward, 0.0)
+        for b in np.flatnonzero(done & active):
+            episodes[b] = {"return": float(ep_return[b]), **episode_record(info, b, term)}
+        active &= ~done
+        obs, state, mask = nobs, nstate, nmask
+        if len(buf) == learner.config.batch_size or not active.any():
+            updates.append(learner.update(buf.segment()))
+    return episodes, updates, steps  # type: ignore[return-value]
+
+
+def evaluate(act: Callable[[np.ndarray], np.ndarray | None], env) -> list[dict]:
+    """One test episode per env of ``env`` (reset first), actions from ``act(obs)``.
+
+    Returns one record per env (utility, mean_speed, collided, length), in env order.
+    """
+    B = env.num_envs
+    obs, _, _ = env.reset()
+    pending = np.ones(B, dtype=bool)
+    out: list[dict | None] = [None] * B
+    while pending.any():
+        obs, _, _, term, trunc, info = env.step(act(obs))
+        for b in np.flatnonzero((term | trunc) & pending):
+            out[b] = episode_record(info, b, term)
+        pending &= ~(term | trunc)
+    return out  # type: ignore[return-value]

@@ -1,0 +1,304 @@
+"""Value-decomposition PPO (paper Algorithm 1): one learner, a mixer each.
+
+PPO actors pi_i(a_i | o_i) and critics V_i(o_i) per agent; a mixer from
+:mod:`svmix.nn.mixers` turns the V_i into V_tot(o_t). ``algo`` names the mixer:
+
+    svmix -> SGNN + VMIX,  qmix -> VMIX on the raw V_i,  vdn -> sum,  mgan -> attention.
+
+One update (:meth:`VDPPO.update`) takes a :class:`Segment` (up to N_batch time steps of B
+envs) and runs N_epoch full-batch epochs. Each epoch recomputes V_tot(o_j), the detached
+bootstrap V_tot(o_{|B|+1}), the returns G and A = G - V_tot(o_j); the value path (critics +
+mixer) minimises 1/2 A^2, the actors the PPO clip loss with A detached, each with its own
+optimiser and gradient clipping.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..nn.agents import AgentCritic, GaussianActor, parameter_count_per_agent
+from ..nn.mixers import make_mixer
+from .losses import discounted_returns, ppo_clip_loss, value_loss
+
+__all__ = ["VD_ALGOS", "VDPPOConfig", "Segment", "bootstrap_rows", "segment_returns", "VDPPO"]
+
+#: --algo choices served by this learner (all are mixer registry names).
+VD_ALGOS = ("svmix", "qmix", "vdn", "mgan")
+
+
+@dataclass(frozen=True)
+class VDPPOConfig:
+    """Hyperparameters of the value-decomposition PPO learner.
+
+    Paper values (SPEC 3): gamma, clip_eps, num_filters F, order K, keep_prob p. SPEC's
+    suggestions: batch_size N_batch = 256, epochs N_epoch = 4 (N_epoch * N_batch = 1024),
+    embed_dim C = 32. Everything else is our choice (the paper is silent), picked as common
+    PPO defaults: (64, 64) tanh MLPs, Adam with lr 3e-4 (actor) / 1e-3 (value path), global
+    gradient-norm clip 0.5, initial sigma = exp(log_std_init) = 1 m/s^2, no entropy bonus and
+    no advantage normalisation (the paper's loss, eq. (10), has neither).
+    """
+
+    algo: str = "svmix"  #: mixer name: svmix | qmix | vdn | mgan
+    gamma: float = 0.99
+    clip_eps: float = 0.2
+    batch_size: int = 256  #: N_batch, time steps per segment (of all B envs)
+    epochs: int = 4  #: N_epoch, full-batch epochs per segment
+    lr_actor: float = 3e-4
+    lr_value: float = 1e-3  #: critics + SGNN + VMIX (one optimiser)
+    max_grad_norm: float = 0.5  #: per optimiser, global L2 norm
+    hidden: tuple[int, ...] = (64, 64)  #: actor and critic hidden widths
+    share_parameters: bool = False  #: one actor/critic for all agents (paper: separate)
+    log_std_init: float = 0.0
+    state_dependent_std: bool = True  #: sigma_i(o_i) from the actor MLP, as in the paper
+    entropy_coef: float = 0.0
+    normalize_advantages: bool = False  #: actor sees (A - mean) / std; not the paper's
+    per_agent_ratio: bool = False  #: one ratio per agent instead of the joint ratio
+    bootstrap_truncation: bool = False  #: horizon is not terminal: bootstrap V_tot(final obs)
+    # SGNN (svmix only)
+    num_filters: int = 32  #: F
+    order: int = 3  #: K
+    keep_prob: float = 0.7  #: p, RES edge keep probability
+    shift: str = "adjacency"  #: S_k = A_k + I ("adjacency") or L_k ("laplacian")
+    normalise_shift: bool = False
+    readout_hidden: int = 64
+    # VMIX (svmix, qmix)
+    embed_dim: int = 32  #: C
+    hypernet_hidden: int = 64
+    # MGAN
+    mgan_heads: int = 4
+    mgan_width: int = 32
+
+    def __post_init__(self) -> None:
+        if self.algo not in VD_ALGOS:
+            raise ValueError(f"algo={self.algo!r} is invalid: must be one of {VD_ALGOS}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma={self.gamma!r} is invalid: must be in [0, 1]")
+        if not self.clip_eps > 0:
+            raise ValueError(f"clip_eps={self.clip_eps!r} is invalid: must be > 0")
+        for name in ("batch_size", "epochs", "num_filters", "embed_dim", "mgan_heads", "mgan_width"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}={getattr(self, name)!r} is invalid: must be >= 1")
+        if self.order < 0:
+            raise ValueError(f"order={self.order!r} is invalid: must be >= 0")
+        if not 0.0 <= self.keep_prob <= 1.0:
+            raise ValueError(f"keep_prob={self.keep_prob!r} is invalid: must be in [0, 1]")
+        for name in ("lr_actor", "lr_value", "max_grad_norm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r} is invalid: must be > 0")
+        # YAML round trips give lists; keep the dataclass hashable and comparable.
+        object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "VDPPOConfig":
+        """Build from a dict, ignoring unknown keys (so a run's config.yaml can be fed back)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+    def mixer_kwargs(self) -> dict:
+        if self.algo == "svmix":
+            return dict(num_filters=self.num_filters, order=self.order, keep_prob=self.keep_prob,
+                        shift=self.shift, normalise=self.normalise_shift,
+                        readout_hidden=self.readout_hidden, embed_dim=self.embed_dim,
+                        hypernet_hidden=self.hypernet_hidden)
+        if self.algo == "qmix":
+            return dict(embed_dim=self.embed_dim, hypernet_hidden=self.hypernet_hidden)
+        if self.algo == "mgan":
+            return dict(num_heads=self.mgan_heads, width=self.mgan_width,
+                        hypernet_hidden=self.hypernet_hidden)
+        return {}
+
+
+@dataclass
+class Segment:
+    """One batch B of Algorithm 1, time-major: T <= N_batch steps of B envs.
+
+    obs (T,B,N,d), state (T,B,S), mask (T,B,N) bool: o_t; actions (T,B,N) raw Gaussian
+    samples (before the env's clipping) and logp (T,B,N) their log-probs at collection;
+    rewards (T,B); terminated/truncated (T,B) bool, kept apart; next_obs/next_state/next_mask:
+    o_{t+1} of the same episode (the final observation where the episode ended, not the
+    auto-reset one); valid (T,B) bool, False for steps of an env whose episode of this round
+    had already ended (those rows are padding and weigh nothing).
+    """
+
+    obs: torch.Tensor
+    state: torch.Tensor
+    mask: torch.Tensor
+    actions: torch.Tensor
+    logp: torch.Tensor
+    rewards: torch.Tensor
+    terminated: torch.Tensor
+    truncated: torch.Tensor
+    next_obs: torch.Tensor
+    next_state: torch.Tensor
+    next_mask: torch.Tensor
+    valid: torch.Tensor = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.valid is None:
+            self.valid = torch.ones(self.rewards.shape, dtype=torch.bool)
+
+
+def _episode_flags(seg: Segment, bootstrap_truncation: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """(stop, cut) (T,B) bool: rows whose return has no successor term / bootstraps instead."""
+    term = seg.terminated.bool()
+    trunc = seg.truncated.bool() & ~term
+    if not bootstrap_truncation:
+        # The paper's done: the horizon counts as terminal.
+        return term | trunc, torch.zeros_like(trunc)
+    return term, trunc
+
+
+def bootstrap_rows(seg: Segment, bootstrap_truncation: bool) -> torch.Tensor:
+    """(T,B) bool, rows whose return reads V_tot(o_{t+1}): the last row unless its episode
+    ended there, and (with ``bootstrap_truncation``) rows that hit the horizon."""
+    stop, cut = _episode_flags(seg, bootstrap_truncation)
+    need = cut.clone()
+    need[-1] |= ~stop[-1]
+    return need & seg.valid
+
+
+def segment_returns(
+    seg: Segment,
+    next_values: torch.Tensor,
+    gamma: float,
+    bootstrap_truncation: bool,
+) -> torch.Tensor:
+    """Returns G_j (T,B) of a segment (paper eq. (advantage_in_batch) with done).
+
+    Args:
+        seg: the segment.
+        next_values: (T,B) detached V_tot(o_{t+1}); read only at :func:`bootstrap_rows`.
+        gamma: discount.
+        bootstrap_truncation: False = the paper's ``done = 1 at t = T`` (no bootstrap at the
+            horizon); True = a time limit is not terminal, bootstrap V_tot(final obs).
+
+    A collision (terminated) never bootstraps. Every episode end also stops the sum from
+    running into the rows that follow it (the next episode, or padding).
+    """
+    stop, cut = _episode_flags(seg, bootstrap_truncation)
+    return discounted_returns(seg.rewards, stop, next_values, gamma, truncated=cut)
+
+
+class VDPPO(nn.Module):
+    """The learner: actors, critics, a mixer, two optimisers.
+
+    Args:
+        config: :class:`VDPPOConfig`.
+        num_agents, obs_dim, state_dim: from the env.
+    """
+
+    def __init__(self, config: VDPPOConfig, num_agents: int, obs_dim: int, state_dim: int) -> None:
+        super().__init__()
+        self.config = config
+        self.num_agents, self.obs_dim, self.state_dim = num_agents, obs_dim, state_dim
+        c = config
+        self.actor = GaussianActor(num_agents, obs_dim, c.hidden, c.share_parameters,
+                                   log_std_init=c.log_std_init,
+                                   state_dependent_std=c.state_dependent_std)
+        self.critic = AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters)
+        self.mixer = make_mixer(c.algo, num_agents, state_dim, obs_dim, **c.mixer_kwargs())
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr_actor)
+        value_params = list(self.critic.parameters()) + list(self.mixer.parameters())
+        self.value_params = value_params
+        self.value_opt = torch.optim.Adam(value_params, lr=c.lr_value)
+
+    # -- acting -------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """obs (B,N,d) -> (actions (B,N), logp (B,N)). Raw samples: the env clips to its bounds,
+        the log-prob stays that of the sample. ``deterministic`` gives mu_i (evaluation)."""
+        o = torch.as_tensor(obs, dtype=torch.float32)
+        mean, std = self.actor(o)
+        if deterministic:
+            return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
+        dist = torch.distributions.Normal(mean, std)
+        a = dist.sample()
+        return a.numpy().astype(np.float64), dist.log_prob(a).numpy()
+
+    def v_tot(self, obs: torch.Tensor, state: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """(...,N,d), (...,S), (...,N) -> V_tot (...)."""
+        return self.mixer(self.critic(obs), state, mask, obs=obs)
+
+    # -- learning -----------------------------------------------------------------------
+    def bootstrap_values(self, seg: Segment, need: torch.Tensor) -> torch.Tensor:
+        """(T,B) detached V_tot(o_{t+1}), evaluated only where ``need`` (zeros elsewhere)."""
+        out = torch.zeros(seg.rewards.shape)
+        if bool(need.any()):
+            with torch.no_grad():
+                out[need] = self.v_tot(seg.next_obs[need], seg.next_state[need], seg.next_mask[need])
+        return out
+
+    def returns(self, seg: Segment) -> torch.Tensor:
+        """G (T,B) with the current value path for the bootstrap (detached)."""
+        c = self.config
+        need = bootstrap_rows(seg, c.bootstrap_truncation)
+        return segment_returns(seg, self.bootstrap_values(seg, need), c.gamma, c.bootstrap_truncation)
+
+    def update(self, seg: Segment) -> dict[str, float]:
+        """N_epoch full-batch epochs on one segment; returns means of the logged quantities."""
+        c = self.config
+        valid = seg.valid
+        present = seg.mask & valid.unsqueeze(-1)
+        logs: dict[str, list[float]] = {k: [] for k in (
+            "actor_loss", "value_loss", "clip_fraction", "approx_kl", "entropy", "mean_std",
+            "actor_grad_norm", "value_grad_norm")}
+        for _ in range(c.epochs):
+            g = self.returns(seg)
+            adv = g - self.v_tot(seg.obs, seg.state, seg.mask)
+            v_loss = value_loss(adv, valid)
+            actor_adv = adv.detach()
+            if c.normalize_advantages:
+                sel = actor_adv[valid]
+                actor_adv = (actor_adv - sel.mean()) / (sel.std(unbiased=False) + 1e-8)
+            mean, std = self.actor(seg.obs)
+            dist = torch.distributions.Normal(mean, std)
+            logp = dist.log_prob(seg.actions)
+            pi_loss, info = ppo_clip_loss(logp, seg.logp, actor_adv, seg.mask, c.clip_eps,
+                                          joint=not c.per_agent_ratio, sample_mask=valid)
+            m = present.to(std.dtype)
+            n_present = m.sum().clamp(min=1.0)
+            entropy = (dist.entropy() * m).sum() / n_present
+            a_loss = pi_loss - c.entropy_coef * entropy
+
+            self.actor_opt.zero_grad(set_to_none=True)
+            a_loss.backward()
+            a_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), c.max_grad_norm)
+            self.actor_opt.step()
+
+            self.value_opt.zero_grad(set_to_none=True)
+            v_loss.backward()
+            v_norm = nn.utils.clip_grad_norm_(self.value_params, c.max_grad_norm)
+            self.value_opt.step()
+
+            logs["actor_loss"].append(float(pi_loss.detach()))
+            logs["value_loss"].append(float(v_loss.detach()))
+            logs["clip_fraction"].append(float(info["clip_fraction"]))
+            logs["approx_kl"].append(float(info["approx_kl"]))
+            logs["entropy"].append(float(entropy.detach()))
+            logs["mean_std"].append(float((std.detach() * m).sum() / n_present))
+            logs["actor_grad_norm"].append(float(a_norm))
+            logs["value_grad_norm"].append(float(v_norm))
+        return {k: float(np.mean(v)) for k, v in logs.items()}
+
+    # -- bookkeeping --------------------------------------------------------------------
+    def parameter_counts(self) -> dict[str, int]:
+        """Per-agent actor / critic / total and the mixer's total parameter count."""
+        actor = parameter_count_per_agent(self.actor)
+        critic = parameter_count_per_agent(self.critic)
+        return {"actor_per_agent": actor, "critic_per_agent": critic,
+                "agent_total": actor + critic,
+                "mixer": sum(p.numel() for p in self.mixer.parameters())}
+
+    def checkpoint_state(self) -> dict:
+        return {"model": self.state_dict(), "actor_opt": self.actor_opt.state_dict(),
+                "value_opt": self.value_opt.state_dict()}
+
+    def load_checkpoint_state(self, d: dict) -> None:
+        self.load_state_dict(d["model"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.value_opt.load_state_dict(d["value_opt"])

@@ -1,0 +1,120 @@
+"""`svmix train`: one training run under the paper's protocol, into a run folder."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+import torch
+
+from ..algos.vd_ppo import VDPPOConfig
+from ..cli import CLIError, emit
+from ..experiments import protocol
+
+# CLI flag -> VDPPOConfig field, for the hyperparameters exposed on the command line.
+_LEARNER_FLAGS = {
+    "lr_actor": float, "lr_value": float, "batch": int, "epochs": int, "filters": int,
+    "order": int, "keep_prob": float, "gamma": float, "clip_eps": float, "max_grad_norm": float,
+    "embed_dim": int, "entropy_coef": float, "log_std_init": float, "shift": str,
+}
+_FIELD = {"batch": "batch_size", "filters": "num_filters"}
+
+
+def add_parser(subparsers) -> None:
+    d = VDPPOConfig()
+    p = subparsers.add_parser(
+        "train", help="train one method on one scenario (paper protocol)",
+        description="Train and evaluate one run; writes runs/<scenario>/<algo>/seed<k>/.")
+    p.add_argument("--scenario", default="figureeight1", help="preset, e.g. figureeight1, merge1")
+    p.add_argument("--algo", default="svmix", choices=protocol.ALGOS)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes", type=int, default=300, help="training episodes N_episode")
+    p.add_argument("--runs-dir", default="runs", help="root of the run folders")
+    p.add_argument("--num-envs", type=int, default=1, help="episodes in parallel (paper: 1)")
+    p.add_argument("--eval-every", type=int, default=10)
+    p.add_argument("--test-episodes", type=int, default=5)
+    p.add_argument("--horizon", type=int, default=None, help="override the scenario horizon L")
+    p.add_argument("--resume", action="store_true", help="continue from checkpoints/latest.pt")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the resolved config and parameter counts, then exit")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch.set_num_threads (default 1: the networks are tiny, more threads only add overhead)")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-tensorboard", action="store_true")
+    p.add_argument("--json", action="store_true")
+    g = p.add_argument_group("learner hyperparameters (defaults: SPEC 3 and VDPPOConfig)")
+    for flag, typ in _LEARNER_FLAGS.items():
+        field = _FIELD.get(flag, flag)
+        g.add_argument("--" + flag.replace("_", "-"), type=typ, default=None,
+                       help=f"{field} (default {getattr(d, field)})")
+    g.add_argument("--per-agent-ratio", action="store_true", help="per-agent PPO ratios")
+    g.add_argument("--bootstrap-truncation", action="store_true",
+                   help="bootstrap V_tot at the horizon (paper: done at t=T)")
+    g.add_argument("--normalize-advantages", action="store_true")
+    g.add_argument("--share-parameters", action="store_true")
+    p.set_defaults(func=run)
+
+
+def _configs(args) -> tuple[protocol.ProtocolConfig, VDPPOConfig]:
+    pc = protocol.ProtocolConfig(
+        scenario=args.scenario, algo=args.algo, seed=args.seed, episodes=args.episodes,
+        num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
+        horizon=args.horizon)
+    kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
+    for flag in ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
+                 "share_parameters"):
+        if getattr(args, flag):
+            kw[flag] = True
+    lc = VDPPOConfig(algo=args.algo if args.algo != "idm" else "svmix", **kw)
+    return pc, lc
+
+
+def _fmt_config(cfg: dict) -> str:
+    lines = []
+    for section, vals in cfg.items():
+        lines.append(f"{section}:")
+        for k, v in vals.items():
+            lines.append(f"  {k}: {v}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    try:
+        pc, lc = _configs(args)
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+    if args.dry_run:
+        env = protocol.build_env(pc, pc.num_envs, seed=pc.seed)
+        policy = protocol.build_policy(pc, lc, env)
+        cfg = protocol.resolved_config(pc, lc, env)
+        counts = policy.parameter_counts()
+        text = (_fmt_config(cfg) + "\nparameters:\n"
+                f"  actor per agent: {counts['actor_per_agent']}\n"
+                f"  critic per agent: {counts['critic_per_agent']}\n"
+                f"  total per agent: {counts['agent_total']}\n"
+                f"  mixer: {counts['mixer']}")
+        emit({"config": cfg, "parameter_counts": counts}, args.json, text)
+        return 0
+    if args.resume and args.overwrite:
+        raise CLIError("--resume and --overwrite exclude each other")
+    if args.resume and not args.json:
+        print("resuming: the run's own config.yaml is used; only --episodes is taken from the "
+              "command line", file=sys.stderr)
+    if not args.json and not args.resume:
+        print("learner config: " + ", ".join(
+            f"{k}={v}" for k, v in dataclasses.asdict(lc).items()) if pc.algo != "idm" else
+            "algo idm: no learner")
+    s = protocol.train(pc, lc, runs_dir=args.runs_dir, resume=args.resume,
+                       overwrite=args.overwrite, progress=not args.no_progress,
+                       tensorboard=not args.no_tensorboard)
+    text = (f"{s['algo']} on {s['scenario']} seed {s['seed']}: {s['episodes_trained']} training "
+            f"episodes, final test U {s['final_test_utility_mean']:.4f} +- "
+            f"{s['final_test_utility_std']:.4f} (episode {s['final_episode']}), collision rate "
+            f"{s['final_collision_rate']:.2f}, wall time {s['wall_s']:.1f} s\n"
+            f"run folder: {s['run_dir']} (curve.png, metrics.csv, train.csv)")
+    emit(s, args.json, text)
+    return 0

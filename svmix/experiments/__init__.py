@@ -1,0 +1,1 @@
+"""Training/evaluation protocol (protocol.py) and self-describing run folders (runs.py)."""

@@ -1,0 +1,288 @@
+"""The paper's protocol (SPEC 5): train N_episode episodes, test with mu_i every 10.
+
+Evaluation happens once before training (episode 0) and whenever the number of training
+episodes crosses a multiple of ``eval_every`` (and at the end): ``test_episodes`` episodes,
+run in parallel on a separate env that is reseeded from (seed, evaluation index), so every
+method sees the same test traffic at the same evaluation point and evaluation consumes no
+training randomness. Evaluation points are episode boundaries, so the checkpoint written there
+(model, optimisers, RNG states of torch / numpy / the env kernel, counters, CSV rows) is enough
+for ``resume`` to reproduce an uninterrupted run exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..algos.idm import IDMPolicy
+from ..algos.rollout import evaluate, train_round
+from ..algos.vd_ppo import VD_ALGOS, VDPPO, VDPPOConfig
+from ..envs.vec import make_vec_env
+from . import runs
+
+__all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "train",
+           "evaluate_checkpoint"]
+
+ALGOS = (*VD_ALGOS, "idm")
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """What is trained where, and how it is evaluated (SPEC 5 defaults)."""
+
+    scenario: str = "figureeight1"
+    algo: str = "svmix"
+    seed: int = 0
+    episodes: int = 300  #: N_episode training episodes
+    num_envs: int = 1  #: B episodes in parallel per round (the paper: 1)
+    eval_every: int = 10  #: training episodes between evaluations
+    test_episodes: int = 5  #: test episodes per evaluation (actions mu_i)
+    horizon: int | None = None  #: override the scenario's horizon L (quick runs)
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo={self.algo!r} is invalid: must be one of {ALGOS}")
+        for name in ("episodes", "num_envs", "eval_every", "test_episodes"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < (0 if name == "episodes" else 1):
+                raise ValueError(f"{name}={v!r} is invalid: must be an integer >= "
+                                 f"{0 if name == 'episodes' else 1}")
+        if self.horizon is not None and self.horizon < 1:
+            raise ValueError(f"horizon={self.horizon!r} is invalid: must be >= 1")
+
+    def overrides(self) -> dict[str, Any]:
+        return {} if self.horizon is None else {"horizon_steps": int(self.horizon)}
+
+
+def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None):
+    return make_vec_env(pc.scenario, num_envs=num_envs, seed=seed, **pc.overrides())
+
+
+def build_policy(pc: ProtocolConfig, lc: VDPPOConfig, env) -> VDPPO | IDMPolicy:
+    if pc.algo == "idm":
+        return IDMPolicy()
+    return VDPPO(lc, env.num_agents, env.obs_dim, env.state_dim)
+
+
+def eval_seed(seed: int, index: int) -> int:
+    """Seed of the test env at evaluation ``index`` of the run seeded ``seed``."""
+    return int(np.random.SeedSequence([seed, index, 0x7E57]).generate_state(1)[0])
+
+
+def _run_tests(policy, eval_env, seed: int, index: int) -> list[dict]:
+    eval_env.kernel.seed(eval_seed(seed, index))
+    return evaluate(lambda obs: policy.act(obs, deterministic=True)[0], eval_env)
+
+
+def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env) -> dict:
+    cfg = {"protocol": dataclasses.asdict(pc)}
+    if pc.algo != "idm":
+        cfg["learner"] = dataclasses.asdict(lc)
+    cfg["scenario"] = {"name": pc.scenario, "type": type(env.scenario).__name__,
+                       **dataclasses.asdict(env.scenario)}
+    cfg["env"] = {"num_agents": env.num_agents, "obs_dim": env.obs_dim,
+                  "state_dim": env.state_dim, "horizon": env.horizon}
+    return cfg
+
+
+def configs_from_dict(cfg: dict) -> tuple[ProtocolConfig, VDPPOConfig]:
+    pc = ProtocolConfig(**cfg["protocol"])
+    lc = VDPPOConfig.from_dict(cfg.get("learner", {"algo": "svmix"}))
+    return pc, lc
+
+
+def _rng_state(env) -> dict:
+    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
+            "env": env.kernel.rng.bit_generator.state}
+
+
+def _set_rng_state(env, st: dict) -> None:
+    torch.set_rng_state(st["torch"])
+    np.random.set_state(st["numpy"])
+    env.kernel.rng.bit_generator.state = st["env"]
+
+
+def _summary(pc: ProtocolConfig, policy, env, metric_rows, counters, wall_s) -> dict:
+    last = [r for r in metric_rows if r["episode"] == metric_rows[-1]["episode"]]
+    u = np.array([r["utility"] for r in last])
+    out = {
+        "scenario": pc.scenario, "algo": pc.algo, "seed": pc.seed,
+        "episodes_trained": counters["episodes"], "env_steps": counters["env_steps"],
+        "final_episode": last[0]["episode"],
+        "final_test_utility_mean": float(u.mean()), "final_test_utility_std": float(u.std()),
+        "final_collision_rate": float(np.mean([r["collided"] for r in last])),
+        "final_mean_speed": float(np.mean([r["mean_speed"] for r in last])),
+        "wall_s": float(wall_s),
+        "parameter_counts": policy.parameter_counts(),
+    }
+    if isinstance(policy, VDPPO):
+        c = policy.config
+        # SPEC 4: value-decomposition methods exchange N x N_epoch x N_batch values per update.
+        out["comm_overhead_per_update"] = env.num_agents * c.epochs * c.batch_size
+    return out
+
+
+def train(
+    pc: ProtocolConfig,
+    lc: VDPPOConfig,
+    runs_dir: str | Path = "runs",
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: bool = True,
+    tensorboard: bool = True,
+) -> dict:
+    """Run (or resume) one training run; returns its summary dict (also in summary.json).
+
+    On resume, the run's own config.yaml is used; only ``pc.episodes`` is taken from the
+    arguments (so a run can be extended).
+    """
+    path = runs.run_dir(runs_dir, pc.scenario, pc.algo, pc.seed)
+    runs.prepare_run_dir(path, overwrite=overwrite, resume=resume)
+    if resume:
+        saved_pc, lc = configs_from_dict(runs.read_config(path / "config.yaml"))
+        pc = dataclasses.replace(saved_pc, episodes=pc.episodes)
+    if pc.algo != "idm" and lc.algo != pc.algo:
+        lc = dataclasses.replace(lc, algo=pc.algo)
+
+    torch.manual_seed(pc.seed)
+    np.random.seed(pc.seed % 2**32)
+    env = build_env(pc, pc.num_envs, seed=pc.seed)
+    eval_env = build_env(pc, pc.test_episodes, seed=None)
+    policy = build_policy(pc, lc, env)
+    cfg = resolved_config(pc, lc, env)
+    runs.write_config(path / "config.yaml", cfg)
+
+    metric_rows: list[dict] = []
+    train_rows: list[dict] = []
+    counters = {"episodes": 0, "env_steps": 0, "evals": 0, "wall_s": 0.0}
+    if resume:
+        ck = torch.load(path / "checkpoints" / "latest.pt", weights_only=False)
+        policy.load_checkpoint_state(ck["policy"])
+        _set_rng_state(env, ck["rng"])
+        counters = dict(ck["counters"])
+        metric_rows, train_rows = ck["metric_rows"], ck["train_rows"]
+
+    writer = None
+    if tensorboard:
+        from torch.utils.tensorboard import SummaryWriter
+
+        # purge_step drops events a killed run wrote after its last checkpoint.
+        writer = SummaryWriter(str(path / "tb"), purge_step=counters["episodes"] if resume else None)
+
+    t0 = time.perf_counter()
+    wall_before = counters["wall_s"]
+
+    def checkpoint(name: str) -> None:
+        counters["wall_s"] = wall_before + time.perf_counter() - t0
+        torch.save({"policy": policy.checkpoint_state(), "rng": _rng_state(env),
+                    "counters": dict(counters), "metric_rows": metric_rows,
+                    "train_rows": train_rows, "config": cfg},
+                   path / "checkpoints" / name)
+
+    def run_eval() -> float:
+        recs = _run_tests(policy, eval_env, pc.seed, counters["evals"])
+        for i, r in enumerate(recs):
+            metric_rows.append({"episode": counters["episodes"], "test_index": i, **r})
+        counters["evals"] += 1
+        u = float(np.mean([r["utility"] for r in recs]))
+        if writer is not None:
+            writer.add_scalar("test/utility", u, counters["episodes"])
+            writer.add_scalar("test/collision_rate",
+                              float(np.mean([r["collided"] for r in recs])), counters["episodes"])
+            writer.add_scalar("test/mean_speed",
+                              float(np.mean([r["mean_speed"] for r in recs])), counters["episodes"])
+        runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, metric_rows)
+        runs.write_csv(path / "train.csv", runs.TRAIN_COLUMNS, train_rows)
+        checkpoint("latest.pt")
+        return u
+
+    last_u = float("nan")
+    if counters["evals"] == 0:
+        last_u = run_eval()
+    elif metric_rows:
+        last_u = float(np.mean([r["utility"] for r in metric_rows
+                                if r["episode"] == metric_rows[-1]["episode"]]))
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=pc.episodes, initial=min(counters["episodes"], pc.episodes), unit="ep",
+               file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    steps_this_session = 0
+    try:
+        while counters["episodes"] < pc.episodes:
+            before = counters["episodes"]
+            if isinstance(policy, IDMPolicy):
+                # Nothing to learn: jump to the next evaluation point.
+                counters["episodes"] = min(pc.episodes, (before // pc.eval_every + 1) * pc.eval_every)
+            else:
+                episodes, updates, steps = train_round(policy, env)
+                counters["env_steps"] += steps
+                steps_this_session += steps
+                mean_up = {k: float(np.mean([u[k] for u in updates])) for k in updates[0]}
+                for ep in episodes:
+                    counters["episodes"] += 1
+                    row = {"episode": counters["episodes"], "env_steps": counters["env_steps"],
+                           **ep, **mean_up, "updates": len(updates)}
+                    train_rows.append(row)
+                    if writer is not None:
+                        for k in ("return", "utility", "collided", "actor_loss", "value_loss",
+                                  "clip_fraction", "entropy", "mean_std"):
+                            writer.add_scalar(f"train/{k}", row[k], counters["episodes"])
+            crossed = counters["episodes"] // pc.eval_every > before // pc.eval_every
+            if crossed or counters["episodes"] >= pc.episodes:
+                last_u = run_eval()
+            bar.update(min(counters["episodes"], pc.episodes) - min(before, pc.episodes))
+            sps = steps_this_session / max(time.perf_counter() - t0, 1e-9)
+            bar.set_postfix(test_U=f"{last_u:.3f}", steps_per_s=f"{sps:.0f}")
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+
+    if not (path / "checkpoints" / "latest.pt").exists() or counters["evals"] == 0:
+        run_eval()
+    checkpoint("final.pt")
+    runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, metric_rows)
+    runs.write_csv(path / "train.csv", runs.TRAIN_COLUMNS, train_rows)
+    runs.plot_curve(metric_rows, path / "curve.png",
+                    f"{pc.algo} on {pc.scenario}, seed {pc.seed}")
+    summary = _summary(pc, policy, env, metric_rows, counters, counters["wall_s"])
+    summary["run_dir"] = str(path)
+    summary["steps_per_s_this_session"] = steps_this_session / max(time.perf_counter() - t0, 1e-9)
+    runs.write_json(path / "summary.json", summary)
+    return summary
+
+
+def evaluate_checkpoint(run: str | Path, episodes: int = 5, checkpoint: str = "final",
+                        seed_index: int = 10_000) -> dict:
+    """Re-evaluate a run's checkpoint on ``episodes`` fresh test episodes (mu_i actions).
+
+    The test env is seeded from (run seed, ``seed_index``), an index no training-time
+    evaluation uses, so the numbers are fresh traffic but reproducible.
+    """
+    path = Path(run)
+    cfg_path = path / "config.yaml"
+    if not cfg_path.is_file():
+        raise FileNotFoundError(f"{path} is not a run folder (no config.yaml)")
+    ck_path = path / "checkpoints" / f"{checkpoint}.pt"
+    if not ck_path.is_file():
+        raise FileNotFoundError(f"no checkpoint {ck_path}")
+    pc, lc = configs_from_dict(runs.read_config(cfg_path))
+    env = build_env(pc, episodes, seed=None)
+    policy = build_policy(pc, lc, env)
+    ck = torch.load(ck_path, weights_only=False)
+    policy.load_checkpoint_state(ck["policy"])
+    recs = _run_tests(policy, env, pc.seed, seed_index)
+    u = np.array([r["utility"] for r in recs])
+    return {"run_dir": str(path), "checkpoint": checkpoint,
+            "episodes_trained": ck["counters"]["episodes"], "episodes": recs,
+            "utility_mean": float(u.mean()), "utility_std": float(u.std()),
+            "collision_rate": float(np.mean([r["collided"] for r in recs])),
+            "mean_speed": float(np.mean([r["mean_speed"] for r in recs]))}

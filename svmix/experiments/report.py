@@ -1,0 +1,226 @@
+"""`svmix report`: report.md, figures and results.csv, built only from run folders.
+
+The pieces: report_data (read folders and manifests), report_tables (numbers and Markdown),
+report_figures (plots), stats (IQM, bootstrap). This module puts them on the page.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import math
+from pathlib import Path
+from typing import Any
+
+from . import report_figures as figs
+from . import report_tables as tabs
+from .paper_numbers import PAPER_OVERHEAD, paper_family
+from .report_data import Run, discover
+from .stats import iqm, stratified_bootstrap_ci
+
+RESULT_COLUMNS = ["scenario", "algo", "seed", "episode", "test_index", "utility",
+                  "mean_speed", "collided", "length", "variant", "run"]
+
+
+def write_results_csv(runs: list[Run], path: Path) -> int:
+    """The tidy long table behind every number in the report: one row per test episode."""
+    n = 0
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(RESULT_COLUMNS)
+        for r in runs:
+            for m in sorted(r.metrics, key=lambda m: (m["episode"], m["test_index"])):
+                w.writerow([r.scenario, r.algo, r.seed, m["episode"], m["test_index"],
+                            m["utility"], m["mean_speed"], m["collided"], m["length"],
+                            r.variant, r.rel])
+                n += 1
+    return n
+
+
+def reduced_note(runs: list[Run], override: str | None) -> str | None:
+    """The 'reduced' label every caption carries: given explicitly, or taken from the
+    manifest notes of the runs (a `reproduce --quick` sweep writes one)."""
+    if override:
+        return override
+    notes = sorted({r.note for r in runs if r.note})
+    return "; ".join(notes) if notes else None
+
+
+def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = None,
+                 bootstrap_reps: int = 2000, seed: int = 0, title: str | None = None,
+                 command: str | None = None) -> dict[str, Any]:
+    """Write out/report.md, out/results.csv and out/*.png|svg; returns what was written and
+    the incomplete runs."""
+    root, out = Path(runs_dir), Path(out)
+    runs = discover(root)
+    out.mkdir(parents=True, exist_ok=True)
+    red = reduced_note(runs, reduced)
+    cap = f" *{red}.*" if red else ""
+    groups = tabs.group_runs(runs)
+    incomplete = [(r, r.problems()) for r in runs if r.problems()]
+    figures: list[str] = []
+    md: list[str] = [f"# {title or 'svmix reproduction report'}", ""]
+    if red:
+        md += [f"> **REDUCED RUN — {red}.** Fewer seeds, episodes and/or a shorter horizon "
+               "than the paper's protocol; the numbers below are not a reproduction of the "
+               "paper's tables.", ""]
+    md += [f"Built from {sum(1 for r in runs if r.exists)} run folders under `{root}` on "
+           f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC"
+           + (f" by `{command}`" if command else "") + ". Every number is recomputed from "
+           "the runs' `metrics.csv` (also in `results.csv`).", ""]
+
+    md += ["## Incomplete or missing runs" + (f" ({red})" if red else ""), ""]
+    if incomplete:
+        md += ["Listed here, never dropped silently; their available tests are included in "
+               "the tables below.", "", "| run | problem |", "|---|---|"]
+        md += [f"| `{r.rel}` | {'; '.join(p)} |" for r, p in incomplete]
+    else:
+        md.append("None: every run has its final checkpoint and all its evaluations.")
+    md.append("")
+
+    agg_all: dict[str, dict[str, list[float]]] = {}
+    for scen, g in groups.items():
+        plain = {v: rs for v, rs in g.items() if "-" not in v}
+        variants = {v: rs for v, rs in g.items() if "-" in v}
+        md += [f"## {scen}", ""]
+        if plain:
+            md += _utility_section(scen, plain, cap)
+            md += _idm_section(plain, cap)
+            md += ["### Collision rate and mean speed", "",
+                   f"Per seed over its test episodes, then mean ± std across seeds.{cap}", "",
+                   tabs.md_safety_table(tabs.safety_rows(plain)), ""]
+            figures += figs.curves(scen, plain, out, red)
+            md += [f"![test utility curves, {scen}](curves_{scen}.png)", "",
+                   f"*Figure: test U per method, mean ± std across seeds; dashed: IDM.{cap}*",
+                   ""]
+            agg = figs.aggregate_scores(plain, reps=bootstrap_reps, seed=seed)
+            if agg:
+                figures += figs.aggregate_plot(scen, agg, out, "final test utility U", red)
+                md += _aggregate_section(scen, agg, bootstrap_reps, cap)
+            idm = tabs.idm_baseline(plain)
+            if idm is not None and math.isfinite(idm[0]) and idm[0] != 0:
+                for v, rs in plain.items():
+                    scores = [figs.run_score(r) for r in rs]
+                    agg_all.setdefault(v, {})[scen] = [s / idm[0] for s in scores
+                                                       if s is not None]
+        if variants:
+            eps = tabs.table_episodes([r for rs in variants.values() for r in rs])
+            md += ["### Hyperparameter variants", "",
+                   f"Test U mean ± std across seeds after e training episodes.{cap}", "",
+                   tabs.md_utility_table(tabs.utility_rows(variants, eps), eps, scen,
+                                         with_paper=False), ""]
+
+    md += _overhead_section(groups, cap)
+    figures += _study_section(runs, out, red, md, cap)
+    figures += _all_scenarios(agg_all, out, red, md, bootstrap_reps, seed, cap)
+
+    n_rows = write_results_csv(runs, out / "results.csv")
+    md += ["## Files", "", f"- `results.csv`: {n_rows} test episodes (tidy long table)."]
+    md += [f"- `{f}`" for f in figures]
+    (out / "report.md").write_text("\n".join(md) + "\n")
+    return {"out": str(out), "report": str(out / "report.md"),
+            "results_csv": str(out / "results.csv"), "figures": figures,
+            "runs": sum(1 for r in runs if r.exists), "scenarios": list(groups),
+            "reduced": red,
+            "incomplete": [{"run": r.rel, "problems": p} for r, p in incomplete]}
+
+
+def _utility_section(scen: str, plain: dict[str, list[Run]], cap: str) -> list[str]:
+    eps = tabs.table_episodes([r for rs in plain.values() for r in rs])
+    fam = paper_family(scen)
+    paper_txt = (" The paper's numbers (its Flow/SUMO Figure Eight / Merge) in italics under "
+                 "ours." if fam else "")
+    return ["### Test utility", "",
+            "Test U: per seed the mean of the test episodes after e training episodes, then "
+            f"mean ± std (ddof=1) across seeds; best per column in **bold**.{paper_txt}{cap}",
+            "", tabs.md_utility_table(tabs.utility_rows(plain, eps), eps, scen), ""]
+
+
+def _idm_section(plain: dict[str, list[Run]], cap: str) -> list[str]:
+    idm = tabs.idm_baseline(plain)
+    if idm is None:
+        return ["**IDM baseline:** no IDM runs.", ""]
+    return [f"**IDM baseline** (every vehicle driven by IDM; per seed the mean over all its "
+            f"tests): U = {tabs.fmt_ms(*idm)} over {idm[2]} seed(s).{cap}", ""]
+
+
+def _aggregate_section(scen: str, agg: list[dict[str, Any]], reps: int, cap: str) -> list[str]:
+    lines = ["### Aggregate score", "",
+             "Interquartile mean (IQM) across seeds of each run's final test U, with a 95 % "
+             f"stratified-bootstrap confidence interval ({reps} resamples).{cap}", "",
+             "| method | runs | IQM | 95 % CI |", "|---|---|---|---|"]
+    lines += [f"| {a['label']} | {a['n']} | {a['iqm']:.3f} | [{a['lo']:.3f}, {a['hi']:.3f}] |"
+              for a in agg]
+    lines += ["", f"![aggregate, {scen}](aggregate_{scen}.png)", ""]
+    return lines
+
+
+def _overhead_section(groups: dict[str, dict[str, list[Run]]], cap: str) -> list[str]:
+    lines = ["## Communication overhead per update", "",
+             "Value decomposition: N·N_epoch·N_batch values; FIRL: N·N_para/τ parameters "
+             "(SPEC 4), read from each run's config.yaml / summary.json (n/a when not "
+             f"recorded). Paper: FIRL {PAPER_OVERHEAD['FIRL']:,.1f}, value decomposition "
+             f"{PAPER_OVERHEAD['value decomposition']:,.0f} "
+             f"({PAPER_OVERHEAD['saving_vs_firl_pct']:+.2f} % vs FIRL).{cap}", ""]
+    for scen, g in groups.items():
+        lines += [f"**{scen}**", "", tabs.md_overhead_table(g), ""]
+    return lines
+
+
+def _study_section(runs: list[Run], out: Path, red: str | None, md: list[str],
+                   cap: str) -> list[str]:
+    written: list[str] = []
+    for short in ("p", "K", "F"):
+        g = figs.study_groups(runs, short)
+        if not g:
+            continue
+        if not written:
+            md += ["## SGNN hyperparameter study", "",
+                   f"SVMIX test U from the tests after 100, 110, …, 200 training episodes, "
+                   f"all seeds pooled (paper Fig. 7).{cap}", ""]
+        written += figs.box_plot(short, g, out, red)
+        md += [f"### {figs.STUDY_NAMES[short]}", "", "| value | runs | median U | IQM U |",
+               "|---|---|---|---|"]
+        for v, rs in g.items():
+            vals = figs.box_values(rs)
+            med = f"{sorted(vals)[len(vals) // 2]:.3f}" if vals else "—"
+            iq = f"{iqm(vals):.3f}" if vals else "—"
+            md.append(f"| {v} | {len(rs)} | {med} | {iq} |")
+        md += ["", f"![box plot {short}](box_{short}.png)", ""]
+    return written
+
+
+def _all_scenarios(agg_all: dict[str, dict[str, list[float]]], out: Path, red: str | None,
+                   md: list[str], reps: int, seed: int, cap: str) -> list[str]:
+    """Across scenarios, U is made comparable by dividing by that scenario's IDM baseline;
+    the bootstrap resamples runs within each scenario (the strata)."""
+    multi = {v: d for v, d in agg_all.items() if len(d) > 1 and v != "idm"}
+    if not multi:
+        return []
+    rows = []
+    for v, by_scen in multi.items():
+        point, lo, hi = stratified_bootstrap_ci(list(by_scen.values()), iqm, reps=reps,
+                                                seed=seed)
+        rows.append({"variant": v, "label": tabs.label(v),
+                     "n": sum(len(x) for x in by_scen.values()), "iqm": point, "lo": lo,
+                     "hi": hi})
+    written = figs.aggregate_plot("all", rows, out, "final test U / IDM baseline U", red)
+    md += ["## Aggregate over scenarios", "",
+           "IQM of final test U divided by the scenario's IDM baseline, 95 % CI from a "
+           f"bootstrap stratified by scenario.{cap}", "", "| method | runs | IQM | 95 % CI |",
+           "|---|---|---|---|"]
+    md += [f"| {r['label']} | {r['n']} | {r['iqm']:.3f} | [{r['lo']:.3f}, {r['hi']:.3f}] |"
+           for r in rows]
+    md += ["", "![aggregate over scenarios](aggregate_all.png)", ""]
+    return written
+
+
+def format_result(res: dict[str, Any]) -> str:
+    lines = [f"report: {res['report']} ({res['runs']} runs, scenarios: "
+             f"{', '.join(res['scenarios']) or 'none'})",
+             f"  results: {res['results_csv']}", f"  figures: {len(res['figures'])} files"]
+    if res["reduced"]:
+        lines.append(f"  marked reduced: {res['reduced']}")
+    for inc in res["incomplete"]:
+        lines.append(f"  incomplete: {inc['run']}: {'; '.join(inc['problems'])}")
+    return "\n".join(lines)

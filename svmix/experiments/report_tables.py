@@ -1,0 +1,242 @@
+"""The report's numbers and their Markdown tables.
+
+Table protocol (SPEC 5): for each run (seed) take the mean test utility U of the test
+episodes after e training episodes; a cell is the mean +- sample std (ddof=1) of those per-seed
+means across seeds. Best mean per column in bold, among the learners (IDM is the baseline
+line, not a contender).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from .paper_numbers import PAPER_EPISODES, PAPER_OVERHEAD, PAPER_TABLES, paper_family
+from .report_data import Run
+from .stats import mean_std
+
+VALUE_DECOMPOSITION = ("svmix", "qmix", "mgan", "vdn")
+METHOD_ORDER = ("svmix", "qmix", "mgan", "vdn", "firl", "ippo", "mappo", "idm")
+
+
+def label(variant: str) -> str:
+    """'svmix' -> 'SVMIX'; 'svmix-keep_prob=0.5' -> 'SVMIX (keep_prob=0.5)'."""
+    if "-" in variant:
+        algo, rest = variant.split("-", 1)
+        return f"{algo.upper()} ({rest.replace('+', ', ')})"
+    return variant.upper()
+
+
+def method_sort_key(variant: str) -> tuple:
+    algo = variant.split("-", 1)[0]
+    rank = METHOD_ORDER.index(algo) if algo in METHOD_ORDER else len(METHOD_ORDER)
+    return (rank, variant)
+
+
+def group_runs(runs: Iterable[Run]) -> dict[str, dict[str, list[Run]]]:
+    """{scenario: {variant: [runs with test results, by seed]}}."""
+    out: dict[str, dict[str, list[Run]]] = {}
+    for r in runs:
+        if r.metrics:
+            out.setdefault(r.scenario, {}).setdefault(r.variant, []).append(r)
+    return {s: dict(sorted(v.items(), key=lambda kv: method_sort_key(kv[0])))
+            for s, v in sorted(out.items())}
+
+
+def rows_at(run: Run, episode: int, window: int | None = None) -> list[dict[str, float]]:
+    """The test rows of the evaluation after `episode` training episodes: an exact match,
+    else the first evaluation in (episode, episode + window) (B > 1 envs overshoot)."""
+    exact = [m for m in run.metrics if m["episode"] == episode]
+    if exact or not window:
+        return exact
+    later = [e for e in run.evaluations if episode < e < episode + window]
+    return [m for m in run.metrics if later and m["episode"] == later[0]]
+
+
+def _eval_every(run: Run) -> int | None:
+    ev = run.evaluations
+    return int(np.min(np.diff(ev))) if len(ev) > 1 else None
+
+
+def seed_value(run: Run, episode: int, key: str = "utility") -> float | None:
+    rows = rows_at(run, episode, _eval_every(run))
+    vals = [m[key] for m in rows if math.isfinite(m[key])]
+    return float(np.mean(vals)) if vals else None
+
+
+def table_episodes(runs: Iterable[Run]) -> list[int]:
+    """The paper's columns (30..210) the runs reach; for runs shorter than 30 episodes (a
+    reduced run) the evaluation points they have (at most 7, spread out)."""
+    evals = sorted({e for r in runs for e in r.evaluations})
+    if not evals:
+        return []
+    last = evals[-1]
+    cols = [e for e in PAPER_EPISODES if e <= last]
+    if cols:
+        return cols
+    pos = [e for e in evals if e > 0] or evals
+    if len(pos) > 7:
+        pos = [pos[int(round(i))] for i in np.linspace(0, len(pos) - 1, 7)]
+    return pos
+
+
+def utility_rows(groups: dict[str, list[Run]], episodes: Sequence[int]) -> list[dict[str, Any]]:
+    rows = []
+    for variant, runs in groups.items():
+        cells = {}
+        for e in episodes:
+            cells[e] = mean_std([seed_value(r, e) for r in runs])
+        rows.append({"variant": variant, "label": label(variant), "n": len(runs),
+                     "cells": cells})
+    return rows
+
+
+def fmt_ms(mean: float, std: float, n: int, digits: int = 3) -> str:
+    if n == 0 or not math.isfinite(mean):
+        return "—"
+    if not math.isfinite(std):
+        return f"{mean:.{digits}f} (n=1)"
+    return f"{mean:.{digits}f}±{std:.{digits}f}"
+
+
+def md_utility_table(rows: list[dict[str, Any]], episodes: Sequence[int],
+                     scenario: str | None = None, with_paper: bool = True) -> str:
+    """Our rows (best per column in bold), each paper method's row in italics under ours."""
+    best = {}
+    for e in episodes:
+        means = [r["cells"][e][0] for r in rows
+                 if not r["variant"].startswith("idm") and math.isfinite(r["cells"][e][0])]
+        best[e] = max(means) if means else None
+    fam = paper_family(scenario) if (scenario and with_paper) else None
+    paper = PAPER_TABLES.get(fam, {}) if fam else {}
+    head = "| method | seeds | " + " | ".join(str(e) for e in episodes) + " |"
+    lines = [head, "|---|---|" + "---|" * len(episodes)]
+    shown = set()
+    for r in rows:
+        cells = []
+        for e in episodes:
+            m, s, n = r["cells"][e]
+            txt = fmt_ms(m, s, n)
+            if best[e] is not None and n and m == best[e] and not r["variant"].startswith("idm"):
+                txt = f"**{txt}**"
+            cells.append(txt)
+        lines.append(f"| {r['label']} | {r['n']} | " + " | ".join(cells) + " |")
+        if r["label"] in paper:
+            lines.append(_paper_row(r["label"], paper[r["label"]], episodes))
+            shown.add(r["label"])
+    for meth, vals in paper.items():  # paper methods we have no runs of, still shown
+        if meth not in shown:
+            lines.append(_paper_row(meth, vals, episodes))
+    return "\n".join(lines)
+
+
+def _paper_row(meth: str, vals: list[tuple[float, float]], episodes: Sequence[int]) -> str:
+    by_e = dict(zip(PAPER_EPISODES, vals))
+    cells = [f"*{by_e[e][0]:.3f}±{by_e[e][1]:.3f}*" if e in by_e else "—" for e in episodes]
+    return f"| *{meth} (paper)* | — | " + " | ".join(cells) + " |"
+
+
+def safety_rows(groups: dict[str, list[Run]]) -> list[dict[str, Any]]:
+    """Collision rate and mean speed per method: at each run's last evaluation (mean +- std
+    across seeds) and over all its test episodes after training started."""
+    rows = []
+    for variant, runs in groups.items():
+        fin_c, fin_v, all_c, all_v = [], [], [], []
+        for r in runs:
+            last = r.evaluations[-1]
+            fin = [m for m in r.metrics if m["episode"] == last]
+            after = [m for m in r.metrics if m["episode"] > 0] or r.metrics
+            fin_c.append(_mean(m["collided"] for m in fin))
+            fin_v.append(_mean(m["mean_speed"] for m in fin))
+            all_c.append(_mean(m["collided"] for m in after))
+            all_v.append(_mean(m["mean_speed"] for m in after))
+        rows.append({"variant": variant, "label": label(variant), "n": len(runs),
+                     "final_collision": mean_std(fin_c), "final_speed": mean_std(fin_v),
+                     "all_collision": mean_std(all_c), "all_speed": mean_std(all_v)})
+    return rows
+
+
+def _mean(vals: Iterable[float]) -> float:
+    v = [x for x in vals if math.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
+
+
+def md_safety_table(rows: list[dict[str, Any]]) -> str:
+    lines = ["| method | seeds | collision rate (last test) | mean speed m/s (last test) | "
+             "collision rate (all tests) | mean speed m/s (all tests) |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | {r['n']} | {fmt_ms(*r['final_collision'])} | "
+                     f"{fmt_ms(*r['final_speed'], digits=2)} | {fmt_ms(*r['all_collision'])} | "
+                     f"{fmt_ms(*r['all_speed'], digits=2)} |")
+    return "\n".join(lines)
+
+
+def idm_baseline(groups: dict[str, list[Run]]) -> tuple[float, float, int] | None:
+    """IDM's test U: per seed the mean over all its tests (it does not learn), then
+    mean +- std across seeds."""
+    runs = groups.get("idm")
+    if not runs:
+        return None
+    return mean_std([_mean(m["utility"] for m in r.metrics) for r in runs])
+
+
+def _first(d: dict[str, Any], *keys: str) -> Any:
+    for k in keys:
+        if isinstance(d, dict) and d.get(k) is not None:
+            return d[k]
+    return None
+
+
+def overhead_row(variant: str, runs: list[Run]) -> dict[str, Any]:
+    """Communication per update from a run's config.yaml / summary.json; 'n/a' where the
+    numbers it needs are not recorded."""
+    algo = variant.split("-", 1)[0]
+    r = runs[0]
+    cfg, summ = r.config, r.summary
+    learner = cfg.get("learner") or {}
+    firl_cfg = cfg.get("firl") or learner
+    n = _first(cfg.get("env") or {}, "num_agents", "n_agents") or _first(cfg, "num_agents")
+    row: dict[str, Any] = {"variant": variant, "label": label(variant), "N": n,
+                           "N_epoch": None, "N_batch": None, "N_para": None, "tau": None,
+                           "formula": "—", "overhead": None}
+    if algo in VALUE_DECOMPOSITION:
+        row.update(formula="N·N_epoch·N_batch",
+                   N_epoch=_first(learner, "epochs", "n_epochs", "ppo_epochs"),
+                   N_batch=_first(learner, "batch_size", "n_batch"))
+        if None not in (n, row["N_epoch"], row["N_batch"]):
+            row["overhead"] = float(n) * float(row["N_epoch"]) * float(row["N_batch"])
+    elif algo == "firl":
+        counts = summ.get("parameter_counts") or {}
+        row.update(formula="N·N_para/τ",
+                   N_para=_first(summ, "n_para", "N_para") or _first(
+                       firl_cfg, "n_para") or _first(counts, "agent_total"),
+                   tau=_first(firl_cfg, "tau", "consensus_every", "sync_every"))
+        if None not in (n, row["N_para"], row["tau"]) and float(row["tau"]) > 0:
+            row["overhead"] = float(n) * float(row["N_para"]) / float(row["tau"])
+    if row["overhead"] is None and summ.get("comm_overhead_per_update") is not None:
+        row["overhead"] = float(summ["comm_overhead_per_update"])  # the trainer's own count
+    return row
+
+
+def md_overhead_table(groups: dict[str, list[Run]]) -> str:
+    rows = [overhead_row(v, rs) for v, rs in groups.items()
+            if v.split("-", 1)[0] in (*VALUE_DECOMPOSITION, "firl") and "-" not in v]
+    firl = next((r["overhead"] for r in rows if r["variant"] == "firl"), None)
+    na = lambda v: "n/a" if v is None else (f"{v:g}" if isinstance(v, (int, float)) else str(v))
+    lines = ["| method | formula | N | N_epoch | N_batch | N_para | τ | per update | vs FIRL | "
+             "paper |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        vs = (f"{100 * (r['overhead'] - firl) / firl:+.2f} %"
+              if firl and r["overhead"] is not None and r["variant"] != "firl" else "—")
+        paper = (PAPER_OVERHEAD["FIRL"] if r["variant"] == "firl"
+                 else PAPER_OVERHEAD["value decomposition"])
+        ov = "n/a" if r["overhead"] is None else f"{r['overhead']:,.1f}"
+        lines.append(f"| {r['label']} | {r['formula']} | {na(r['N'])} | {na(r['N_epoch'])} | "
+                     f"{na(r['N_batch'])} | {na(r['N_para'])} | {na(r['tau'])} | {ov} | {vs} | "
+                     f"{paper:,.1f} |")
+    if not rows:
+        return "(no value-decomposition or FIRL runs)"
+    return "\n".join(lines)

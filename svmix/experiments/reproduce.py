@@ -1,0 +1,78 @@
+"""The paper's experiments as sweep grids (SPEC 5), full size or reduced (`--quick`).
+
+Kept apart from the command so that the grids can be read, tested and reused (e.g. written
+out as a YAML file for `svmix sweep --config`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .sweep_grid import Grid, RunSpec, unite
+
+PAPER_ALGOS = ("svmix", "qmix", "mgan", "firl", "idm")
+EXTENDED_ALGOS = ("vdn", "ippo", "mappo")
+SCENARIOS = ("figureeight1", "merge1")
+
+
+@dataclass(frozen=True)
+class Size:
+    """How big each experiment is. `horizon` None keeps the scenario's own horizon L."""
+
+    seeds: dict[str, int]
+    episodes: int
+    eval_every: int = 10
+    test_episodes: int = 5
+    horizon: int | None = None
+    study_seeds: int = 5
+
+
+FULL = Size(seeds={"figureeight1": 10, "merge1": 5}, episodes=300)
+
+# Sized for ~15 minutes of the figureeight1 experiment on a 2-core machine. Measured: the
+# real trainer runs ~210 env steps/s per process (svmix, training + tests), so a run of 60
+# episodes at horizon 300 plus 7 evaluations x 3 tests is ~25k steps, ~2 min; 3 learners x 3
+# seeds on 2 workers is ~10 min (IDM only tests; FIRL when it exists adds 3 runs). 60
+# episodes reach the paper's first two table columns (30, 60).
+QUICK = Size(seeds={"figureeight1": 3, "merge1": 2}, episodes=60, eval_every=10,
+             test_episodes=3, horizon=300, study_seeds=2)
+
+QUICK_NOTE = "reduced run (svmix reproduce --quick): {seeds} seeds, {episodes} episodes, " \
+             "{tests} test episodes per evaluation, horizon {horizon}"
+
+
+def quick_note(size: Size, scenarios: list[str]) -> str:
+    seeds = "/".join(str(size.seeds.get(s, max(size.seeds.values()))) for s in scenarios)
+    return QUICK_NOTE.format(seeds=seeds, episodes=size.episodes, tests=size.test_episodes,
+                             horizon=size.horizon or "default")
+
+
+def _fixed(size: Size) -> dict:
+    fixed = {"eval_every": size.eval_every, "test_episodes": size.test_episodes,
+             "no_progress": True}
+    if size.horizon:
+        fixed["horizon"] = size.horizon
+    return fixed
+
+
+def paper_cells(scenarios: list[str], size: Size, extended: bool = False,
+                algos: list[str] | None = None) -> list[RunSpec]:
+    """SPEC 5's main experiment: every method on every scenario, that scenario's seeds."""
+    algos = list(algos or (PAPER_ALGOS + (EXTENDED_ALGOS if extended else ())))
+    grids = [Grid([s], algos, list(range(size.seeds[s])), size.episodes, {}, _fixed(size))
+             for s in scenarios]
+    return unite(grids)
+
+
+def sgnn_study_cells(size: Size, scenario: str = "figureeight1") -> list[RunSpec]:
+    """SPEC 5's SGNN study: p, K, F each varied with the other two held (p=0.7, K=3, F=32).
+
+    All three are in every cell's name, so the shared cell p=0.7, K=3, F=32 is one set of
+    runs, not three."""
+    seeds = list(range(size.study_seeds))
+    base = {"keep_prob": [0.7], "order": [3], "filters": [32]}
+    studies = {"keep_prob": [0.1, 0.3, 0.5, 0.7, 0.9], "order": [2, 3, 4, 5, 6],
+               "filters": [16, 32, 48, 64, 80]}
+    grids = [Grid([scenario], ["svmix"], seeds, size.episodes, {**base, name: vals},
+                  _fixed(size)) for name, vals in studies.items()]
+    return unite(grids)

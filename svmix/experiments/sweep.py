@@ -1,0 +1,418 @@
+"""Run the cells of a sweep as `svmix train` subprocesses, on local workers or on Ray.
+
+Why subprocesses: each cell is exactly the run a user gets from `svmix train`, a crash or a
+leak in one run cannot take the others down, and the trainer can change without the sweep
+changing. The command that starts a run is injectable (`trainer_cmd`), which is how the tests
+drive the sweep with a tiny fake trainer.
+
+State lives only in the run folders, so a sweep that is stopped and started again decides per
+cell: `checkpoints/final.pt` present -> skip; `checkpoints/latest.pt` present -> `--resume`;
+a folder with files but no checkpoint -> `--overwrite` (it died before its first save);
+otherwise a fresh run. A failed run is retried once (with the same rule, so a run that saved a
+checkpoint before failing resumes) and then reported; it never stops the others.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from .sweep_grid import RunSpec
+from .sweep_progress import Progress
+
+MANIFEST = "sweep-manifest.json"
+SWEEP_DIR = "_sweep"          # logs and the last summary, next to the run folders
+VARIANTS_DIR = "variants"     # hyperparameter cells when the trainer has no --run-name
+DEFAULT_TRAINER = [sys.executable, "-m", "svmix.cli", "train"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where a cell's run folder is and which trainer flags put it there."""
+
+    runs_dir: Path
+    run_name_flag: bool  # the trainer accepts --run-name NAME (folder <scenario>/NAME/seed<k>)
+
+    def run_dir(self, spec: RunSpec) -> Path:
+        if not spec.params or self.run_name_flag:
+            return self.runs_dir / spec.scenario / spec.run_name / f"seed{spec.seed}"
+        return self.trainer_runs_dir(spec) / spec.scenario / spec.algo / f"seed{spec.seed}"
+
+    def trainer_runs_dir(self, spec: RunSpec) -> Path:
+        # Without --run-name two cells that differ only in a hyperparameter would share
+        # <scenario>/<algo>/seed<k>; a runs dir of their own keeps them apart.
+        if not spec.params or self.run_name_flag:
+            return self.runs_dir
+        return self.runs_dir / VARIANTS_DIR / spec.run_name
+
+
+def trainer_supports(trainer_cmd: Sequence[str], flag: str, timeout_s: float = 60) -> bool:
+    """Does `<trainer_cmd> --help` mention `flag`? False when the help cannot be run."""
+    try:
+        out = subprocess.run([*trainer_cmd, "--help"], capture_output=True, text=True,
+                             timeout=timeout_s)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return flag in (out.stdout + out.stderr)
+
+
+def cell_state(run_dir: Path) -> str:
+    """'final' | 'partial' (resumable) | 'stale' (files, no checkpoint) | 'new'."""
+    ck = run_dir / "checkpoints"
+    if (ck / "final.pt").is_file():
+        return "final"
+    if (ck / "latest.pt").is_file():
+        return "partial"
+    if run_dir.is_dir() and any(run_dir.iterdir()):
+        return "stale"
+    return "new"
+
+
+def flag_args(params: dict[str, Any]) -> list[str]:
+    """{'keep_prob': 0.5, 'tb': True, 'x': False} -> ['--keep-prob', '0.5', '--tb']: a True
+    boolean is a bare switch, a False one is left out (the trainer's default)."""
+    out: list[str] = []
+    for k, v in params.items():
+        flag = "--" + k.replace("_", "-")
+        if v is True:
+            out.append(flag)
+        elif v is False or v is None:
+            continue
+        else:
+            out += [flag, str(v)]
+    return out
+
+
+def train_argv(spec: RunSpec, layout: Layout, state: str) -> list[str]:
+    args = ["--scenario", spec.scenario, "--algo", spec.algo, "--seed", str(spec.seed),
+            "--episodes", str(spec.episodes), "--runs-dir", str(layout.trainer_runs_dir(spec))]
+    if spec.params and layout.run_name_flag:
+        args += ["--run-name", spec.run_name]
+    args += flag_args(spec.hyperparameters())
+    if state == "partial":
+        args.append("--resume")
+    elif state == "stale":
+        args.append("--overwrite")
+    return args
+
+
+# Live child processes, so that an interrupted sweep can stop them (threads cannot be killed).
+_LIVE: set[subprocess.Popen] = set()
+_LIVE_LOCK = threading.Lock()
+_STOP = threading.Event()
+
+
+def run_cell(spec_dict: dict[str, Any], run_dir: str, trainer_argv_by_state: dict[str, list[str]],
+             log_path: str, env: dict[str, str] | None, retries: int = 1,
+             timeout_s: float | None = None) -> dict[str, Any]:
+    """Run one cell to completion (up to 1 + retries attempts); returns a result dict.
+
+    Plain data in and out so that the same function runs in a local thread and as a Ray task.
+    `trainer_argv_by_state` maps a cell state ('partial', 'stale', 'new') to the full argv.
+    """
+    rd = Path(run_dir)
+    log = Path(log_path)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    result: dict[str, Any] = {"key": spec_dict["key"], "run_dir": run_dir, "attempts": 0,
+                              "modes": [], "status": "failed", "error": None, "wall_s": 0.0}
+    t0 = time.monotonic()
+    for attempt in range(1 + retries):
+        if _STOP.is_set():
+            result["status"], result["error"] = "interrupted", "sweep stopped"
+            break
+        state = cell_state(rd)
+        if state == "final":
+            result["status"] = "done"
+            break
+        argv = trainer_argv_by_state[state]
+        result["attempts"] += 1
+        result["modes"].append({"partial": "resume", "stale": "overwrite"}.get(state, "fresh"))
+        rc, err = _attempt(argv, log, env, timeout_s, attempt)
+        if cell_state(rd) == "final":
+            # final.pt is the contract's "finished" (the next sweep would skip this run), so
+            # a trainer that fails after writing it is done, with the exit code noted.
+            result["status"], result["error"] = "done", None
+            if rc != 0:
+                result["warning"] = f"exit {rc} after checkpoints/final.pt was written"
+            break
+        result["error"] = err or (f"exit {rc}" if rc != 0 else
+                                  "trainer exited 0 without checkpoints/final.pt")
+        if _STOP.is_set():
+            result["status"] = "interrupted"
+            break
+    result["wall_s"] = round(time.monotonic() - t0, 3)
+    if result["status"] == "failed":
+        result["log_tail"] = _tail(log)
+    return result
+
+
+def _attempt(argv: list[str], log: Path, env: dict[str, str] | None,
+             timeout_s: float | None, attempt: int) -> tuple[int, str | None]:
+    with open(log, "a") as fh:
+        fh.write(f"\n=== attempt {attempt + 1} {time.strftime('%Y-%m-%dT%H:%M:%S')}: "
+                 f"{' '.join(argv)}\n")
+        fh.flush()
+        try:
+            # Own session: the sweep decides when its children stop (see stop_children),
+            # and a terminal's Ctrl-C reaches them only through it.
+            proc = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, env=env,
+                                    start_new_session=True)
+        except OSError as exc:
+            fh.write(f"cannot start trainer: {exc}\n")
+            return 127, f"cannot start trainer: {exc}"
+        with _LIVE_LOCK:
+            _LIVE.add(proc)
+        try:
+            rc = proc.wait(timeout=timeout_s)
+            return rc, None
+        except subprocess.TimeoutExpired:
+            _stop_proc(proc)
+            return -1, f"timed out after {timeout_s:g} s"
+        finally:
+            if proc.poll() is None:  # an exception (Ray cancel) while waiting
+                _stop_proc(proc)
+            with _LIVE_LOCK:
+                _LIVE.discard(proc)
+
+
+def _stop_proc(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
+    """SIGINT first (a trainer treats it like Ctrl-C and may save latest.pt), then SIGKILL."""
+    for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, 5.0)):
+        if proc.poll() is not None:
+            return
+        try:
+            os.killpg(proc.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            return
+        try:
+            proc.wait(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            pass
+
+
+def stop_children() -> None:
+    _STOP.set()
+    with _LIVE_LOCK:
+        procs = list(_LIVE)
+    threads = [threading.Thread(target=_stop_proc, args=(p,)) for p in procs]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+
+
+def _tail(path: Path, n: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
+    except OSError:
+        return ""
+
+
+def write_manifest(runs_dir: Path, layout: Layout, cells: list[RunSpec],
+                   note: str | None = None) -> Path:
+    """Record what this sweep expects, merged with earlier sweeps into the same runs dir, so
+    that the report can name runs that never produced a folder."""
+    path = runs_dir / MANIFEST
+    data: dict[str, Any] = {"version": 1, "runs": {}}
+    if path.is_file():
+        try:
+            data = json.loads(path.read_text())
+            data.setdefault("runs", {})
+        except (OSError, json.JSONDecodeError):
+            pass
+    for c in cells:
+        entry = c.to_dict()
+        entry["path"] = layout.run_dir(c).relative_to(runs_dir).as_posix()
+        if note:
+            entry["note"] = note
+        data["runs"][entry["path"]] = entry
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+    tmp.replace(path)  # atomic: a killed sweep never leaves half a manifest
+    return path
+
+
+@dataclass
+class SweepOptions:
+    runs_dir: Path
+    workers: int = 0                    # 0: the number of cores
+    trainer_cmd: list[str] = field(default_factory=lambda: list(DEFAULT_TRAINER))
+    retries: int = 1
+    run_timeout_s: float | None = None
+    use_ray: bool = False
+    ray_address: str | None = None
+    note: str | None = None             # e.g. "reduced (--quick)"; copied into the manifest
+    run_name_flag: bool | None = None   # None: ask `trainer --help`
+    progress: bool = True
+    dry_run: bool = False
+
+
+def plan(cells: list[RunSpec], opts: SweepOptions) -> tuple[Layout, list[dict[str, Any]]]:
+    """Each cell with its run folder, state and the argv per state (nothing runs)."""
+    flag = opts.run_name_flag
+    if flag is None:
+        flag = any(c.params for c in cells) and trainer_supports(opts.trainer_cmd, "--run-name")
+    layout = Layout(Path(opts.runs_dir), bool(flag))
+    rows = []
+    for c in cells:
+        rd = layout.run_dir(c)
+        rows.append({"spec": c, "run_dir": rd, "state": cell_state(rd),
+                     "argv": {s: [*opts.trainer_cmd, *train_argv(c, layout, s)]
+                              for s in ("partial", "stale", "new")}})
+    return layout, rows
+
+
+def _child_env(workers: int) -> dict[str, str]:
+    env = dict(os.environ)
+    # N workers each running torch with all cores would oversubscribe the CPU N-fold.
+    threads = str(max(1, (os.cpu_count() or 1) // max(1, workers)))
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env.setdefault(var, threads)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def run_sweep(cells: list[RunSpec], opts: SweepOptions,
+              on_result: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Run every cell; returns the summary {'done','failed','skipped','interrupted','runs'}."""
+    if not cells:
+        raise ValueError("sweep: the grid has no cells")
+    runs_dir = Path(opts.runs_dir)
+    workers = opts.workers or (os.cpu_count() or 1)
+    layout, rows = plan(cells, opts)
+    summary: dict[str, Any] = {"runs_dir": str(runs_dir), "total": len(rows),
+                               "workers": workers, "backend": "ray" if opts.use_ray else "local",
+                               "run_name_flag": layout.run_name_flag, "runs": []}
+    if opts.dry_run:
+        summary["runs"] = [{"key": r["spec"].key, "run_dir": str(r["run_dir"]),
+                            "state": r["state"], "argv": r["argv"][r["state"]]
+                            if r["state"] != "final" else None} for r in rows]
+        return _count(summary)
+    write_manifest(runs_dir, layout, cells, opts.note)
+    logs = runs_dir / SWEEP_DIR / "logs"
+    prog = Progress(len(rows), workers=workers, enabled=opts.progress)
+    todo = []
+    for r in rows:
+        if r["state"] == "final":
+            res = {"key": r["spec"].key, "run_dir": str(r["run_dir"]), "status": "skipped",
+                   "attempts": 0, "modes": [], "error": None, "wall_s": 0.0}
+            summary["runs"].append(res)
+            prog.update(res)
+        else:
+            todo.append(r)
+    env = _child_env(workers)
+    jobs = [(r["spec"].to_dict(), str(r["run_dir"]), r["argv"],
+             str(logs / (r["spec"].key.replace("/", "__") + ".log")), env, opts.retries,
+             opts.run_timeout_s) for r in todo]
+    _STOP.clear()
+    runner = _run_ray if opts.use_ray else _run_local
+    try:
+        for res in runner(jobs, workers, opts.ray_address):
+            summary["runs"].append(res)
+            prog.update(res)
+            if on_result:
+                on_result(res)
+    except KeyboardInterrupt:
+        stop_children()
+        summary["interrupted_by_user"] = True
+    finally:
+        prog.close()
+    done_keys = {r["key"] for r in summary["runs"]}
+    for r in todo:
+        if r["spec"].key not in done_keys:
+            summary["runs"].append({"key": r["spec"].key, "run_dir": str(r["run_dir"]),
+                                    "status": "interrupted", "attempts": 0, "modes": [],
+                                    "error": "sweep stopped before this run finished",
+                                    "wall_s": 0.0})
+    _count(summary)
+    (runs_dir / SWEEP_DIR).mkdir(parents=True, exist_ok=True)
+    (runs_dir / SWEEP_DIR / "last-summary.json").write_text(json.dumps(summary, indent=1))
+    return summary
+
+
+def _count(summary: dict[str, Any]) -> dict[str, Any]:
+    for k in ("done", "failed", "skipped", "interrupted"):
+        summary[k] = sum(1 for r in summary["runs"] if r.get("status") == k)
+    if "state" in (summary["runs"][0] if summary["runs"] else {}):  # a dry run's plan
+        for k, s in (("skipped", "final"), ("resume", "partial"), ("fresh", "new"),
+                     ("overwrite", "stale")):
+            summary[k] = sum(1 for r in summary["runs"] if r["state"] == s)
+    return summary
+
+
+def _run_local(jobs: list[tuple], workers: int, _address: str | None):
+    """Threads that each wait on one trainer process: the work is in the processes."""
+    if not jobs:
+        return
+    pool = ThreadPoolExecutor(max_workers=min(workers, len(jobs)),
+                              thread_name_prefix="svmix-sweep")
+    try:
+        pending = {pool.submit(run_cell, *j) for j in jobs}
+        while pending:
+            # A timeout keeps the main thread responsive to Ctrl-C / SIGTERM.
+            finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            for f in finished:
+                yield f.result()
+    finally:
+        _STOP.set()  # queued cells must not start once we leave (interrupt or error)
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _run_ray(jobs: list[tuple], workers: int, address: str | None):
+    """One Ray task per cell (1 CPU each); run folders must be on a filesystem every node
+    sees, since the trainer writes them where it runs."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise ValueError("--ray needs Ray: pip install 'svmix[ray]' (or pip install ray)"
+                         ) from exc
+    if not ray.is_initialized():
+        kw: dict[str, Any] = {"ignore_reinit_error": True, "log_to_driver": False}
+        if address:
+            kw["address"] = address
+        else:
+            kw["num_cpus"] = workers
+            kw["include_dashboard"] = False
+        ray.init(**kw)
+    # Ray retries a task whose worker died (node lost); run_cell retries a failed run.
+    task = ray.remote(num_cpus=1, max_retries=1)(run_cell)
+    refs = {task.remote(*j): j for j in jobs}
+    try:
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
+            for ref in ready:
+                job = refs.pop(ref)
+                try:
+                    yield ray.get(ref)
+                except Exception as exc:  # the task itself crashed, not the trainer
+                    yield {"key": job[0]["key"], "run_dir": job[1], "status": "failed",
+                           "attempts": 1, "modes": [], "wall_s": 0.0,
+                           "error": f"ray task failed: {type(exc).__name__}: {exc}"}
+    finally:
+        for ref in refs:
+            ray.cancel(ref)
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    lines = [f"sweep: {summary['total']} runs in {summary['runs_dir']} "
+             f"({summary['backend']}, {summary['workers']} workers): "
+             f"{summary['done']} done, {summary['failed']} failed, "
+             f"{summary['skipped']} skipped (already finished)"
+             + (f", {summary['interrupted']} interrupted" if summary["interrupted"] else "")]
+    for r in summary["runs"]:
+        if r["status"] in ("failed", "interrupted"):
+            lines.append(f"  {r['status']}: {r['key']} after {r['attempts']} attempt(s): "
+                         f"{r['error']}")
+    if summary["failed"]:
+        lines.append(f"  logs: {Path(summary['runs_dir']) / SWEEP_DIR / 'logs'}")
+    return "\n".join(lines)

@@ -1,0 +1,271 @@
+"""Pictures of an episode: the road and its vehicles, coloured as in the paper's Fig. 4.
+
+RL vehicles are red, the human vehicles an RL vehicle observes (the leader or follower of a
+controlled RL vehicle) blue, other humans light grey with a dark edge. Merge's RL vehicles
+beyond the N controlled ones drive as humans; they are drawn a paler red so that the FIFO
+agent assignment can be seen.
+
+Speed matters more than finesse here: one figure is built per episode and each frame only
+replaces the vertices and colours of a single PolyCollection, so a 750-frame GIF takes
+seconds, not minutes. matplotlib is imported on first use, never by `import svmix`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+# Vehicle classes, as returned by vehicle_classes().
+ABSENT, HUMAN, OBSERVED, RL, RL_UNCONTROLLED = 0, 1, 2, 3, 4
+CLASS_NAMES = {HUMAN: "human", OBSERVED: "human observed by RL", RL: "RL",
+               RL_UNCONTROLLED: "RL driving as human"}
+# RGBA per class (index = class code).
+COLORS = np.array([
+    [0.0, 0.0, 0.0, 0.0],        # absent: invisible
+    [0.86, 0.86, 0.86, 1.0],     # human: light grey
+    [0.12, 0.35, 0.85, 1.0],     # observed human: blue
+    [0.85, 0.10, 0.10, 1.0],     # RL: red
+    [0.98, 0.62, 0.58, 1.0],     # RL beyond the N agent slots: pale red
+])
+EDGE = (0.15, 0.15, 0.15, 1.0)
+ROAD_COLOR = "#9a9a9a"
+
+SUFFIXES = (".gif", ".png")
+
+
+def vehicle_classes(kernel: Any) -> np.ndarray:
+    """Class code of every vehicle slot, (B, M) int8 (see ABSENT ... RL_UNCONTROLLED).
+
+    Reads kernel.alive, is_rl, leader, follower (B, M) and agent_vehicle (B, N). "Observed"
+    means the leader or follower of an RL vehicle that an agent controls, as those are the
+    neighbours in o_i; RL vehicles are never downgraded to observed.
+    """
+    alive = np.asarray(kernel.alive, bool)
+    is_rl = np.asarray(kernel.is_rl, bool)
+    leader = np.asarray(kernel.leader)
+    follower = np.asarray(kernel.follower)
+    agent_vehicle = np.asarray(kernel.agent_vehicle)
+    B, M = alive.shape
+    controlled = np.zeros((B, M), bool)
+    b, j = np.nonzero(agent_vehicle >= 0)
+    controlled[b, agent_vehicle[b, j]] = True
+    observed = np.zeros((B, M), bool)
+    for nb in (leader, follower):
+        # Mark the neighbour slot of every controlled vehicle that has one.
+        bb, ii = np.nonzero(controlled & (nb >= 0))
+        observed[bb, nb[bb, ii]] = True
+    cls = np.full((B, M), HUMAN, np.int8)
+    cls[observed] = OBSERVED
+    cls[is_rl] = RL_UNCONTROLLED
+    cls[controlled] = RL
+    cls[~alive] = ABSENT
+    return cls
+
+
+def _is_merge(kernel: Any) -> bool:
+    return hasattr(kernel, "on_ramp")
+
+
+def vehicle_poses(kernel: Any, env: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Centre (M, 2) and unit heading (M, 2) of each slot of one env, from the road geometry.
+
+    The kernel stores front-bumper positions; the body centre sits half a length behind, which
+    on the figure-eight rings must be taken along the arc, not along a straight line.
+    """
+    road = kernel.road
+    half = 0.5 * kernel.scenario.vehicle_length_m
+    x = np.asarray(kernel.x[env], float)
+    eps = 0.25
+    if _is_merge(kernel):
+        ramp = np.asarray(kernel.on_ramp[env], bool)
+        x = np.where(kernel.alive[env], x, road.ramp_start)  # park absent slots on the road
+        c = road.xy(x - half, ramp)
+        d = road.xy(x - half + eps, ramp) - road.xy(x - half - eps, ramp)
+    else:
+        c = road.xy(x - half)
+        d = road.xy(x - half + eps) - road.xy(x - half - eps)
+    d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
+    return c, d
+
+
+def _rectangles(centre: np.ndarray, heading: np.ndarray, length: float,
+                width: float) -> np.ndarray:
+    """(M, 4, 2) corners of oriented rectangles."""
+    h = heading * (0.5 * length)
+    n = np.stack([-heading[:, 1], heading[:, 0]], axis=-1) * (0.5 * width)
+    return np.stack([centre + h + n, centre - h + n, centre - h - n, centre + h - n], axis=1)
+
+
+class Renderer:
+    """Draws one env of a kernel. Build once, then `frame()` per step returns RGB pixels."""
+
+    def __init__(self, kernel: Any, env: int = 0, dpi: int = 80):
+        # Figure + the Agg canvas directly, not pyplot: no global backend switch, no window.
+        import matplotlib.patches
+        from matplotlib.collections import PolyCollection
+        from matplotlib.figure import Figure
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.patches import Patch
+
+        self.env = env
+        sc = kernel.scenario
+        self.merge = _is_merge(kernel)
+        self.veh_len = sc.vehicle_length_m
+        lane = sc.lane_width_m
+        road = kernel.road
+        if self.merge:
+            ramp_start_xy = road.xy(np.array([road.ramp_start]), np.array([True]))[0]
+            xlim = (-10.0, road.length + 10.0)
+            ylim = (ramp_start_xy[1] - 15.0, 25.0)
+            # Real proportions would make 5 m cars specks on a 700 m road; widen the bodies
+            # (not their length, so queues still look like queues) to keep them visible.
+            self.veh_width = 6.0
+            size = (14.0, 14.0 * (ylim[1] - ylim[0]) / (xlim[1] - xlim[0]) + 0.9)
+        else:
+            e = 2 * road.r + 8.0
+            xlim = ylim = (-e, e)
+            self.veh_width = 0.75 * lane
+            size = (6.4, 7.0)
+        fig = Figure(figsize=size, dpi=dpi)
+        self.canvas = FigureCanvasAgg(fig)
+        # Readout on top, legend at the bottom, road in between.
+        ax = fig.add_axes([0.02, 0.07, 0.96, 0.85] if not self.merge else
+                          [0.02, 0.12, 0.96, 0.76])
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*ylim)
+        ax.set_aspect("equal")
+        ax.axis("off")
+        # Lane width in points, so the road is drawn to scale.
+        pts_per_m = ax.get_position().width * size[0] * 72.0 / (xlim[1] - xlim[0])
+        road_lw = max(lane * pts_per_m, 2.0)
+        if self.merge:
+            ramp = road.xy(np.array([road.ramp_start, road.merge_x]), np.array([True, True]))
+            ax.plot(ramp[:, 0], ramp[:, 1], color=ROAD_COLOR, lw=road_lw,
+                    solid_capstyle="butt", zorder=1)
+            ax.plot([0.0, road.length], [0.0, 0.0], color=ROAD_COLOR, lw=road_lw,
+                    solid_capstyle="butt", zorder=1)
+            ax.plot([road.merge_x] * 2, [-6, 6], color="k", lw=0.8, ls=":", zorder=2)
+            for xm in (sc.main_inflow_edge_m,):
+                ax.plot([xm] * 2, [-4, 4], color="w", lw=0.8, zorder=2)
+        else:
+            s = np.linspace(0.0, road.length, 1200)
+            p = road.xy(s)
+            ax.plot(p[:, 0], p[:, 1], color=ROAD_COLOR, lw=road_lw, solid_joinstyle="round",
+                    zorder=1)
+            # The crossing conflict zone, where two vehicles at once are a collision.
+            hw = 0.5 * lane
+            ax.add_patch(matplotlib.patches.Rectangle((-hw, -hw), 2 * hw, 2 * hw,
+                                                      facecolor="#f3d36b", edgecolor="none",
+                                                      zorder=2))
+        self.cars = PolyCollection([], edgecolors=[EDGE], linewidths=0.7, zorder=3)
+        ax.add_collection(self.cars)
+        self.text = fig.text(0.02, 0.985, "", ha="left", va="top", family="monospace",
+                             fontsize=9)
+        handles = [Patch(facecolor=COLORS[c], edgecolor=EDGE, label=CLASS_NAMES[c])
+                   for c in (RL, OBSERVED, HUMAN) + ((RL_UNCONTROLLED,) if self.merge else ())]
+        fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
+                   frameon=False, handlelength=1.5, columnspacing=1.2)
+        self.fig = fig
+
+    def frame(self, kernel: Any, t_s: float, mean_speed: float, step: int) -> np.ndarray:
+        """Draw the current state; returns (H, W, 3) uint8."""
+        e = self.env
+        cls = vehicle_classes(kernel)[e]
+        shown = cls != ABSENT
+        centre, heading = vehicle_poses(kernel, e)
+        verts = _rectangles(centre[shown], heading[shown], self.veh_len, self.veh_width)
+        self.cars.set_verts(list(verts))
+        self.cars.set_facecolors(COLORS[cls[shown]])
+        n_rl = int(np.sum(cls == RL))
+        self.text.set_text(f"t = {t_s:6.1f} s  step {step:4d}  mean speed {mean_speed:5.2f} m/s\n"
+                           f"vehicles {int(shown.sum()):3d}, RL agents {n_rl}")
+        self.canvas.draw()
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+
+def _policy(name: str, env: Any, rng: np.random.Generator):
+    sc = env.scenario
+    shape = (env.num_envs, env.num_agents)
+    if name == "idm":
+        return lambda: None  # every vehicle drives by IDM
+    if name == "zero":
+        return lambda: np.zeros(shape)
+    if name == "random":
+        lo, hi = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
+        return lambda: rng.uniform(lo, hi, shape)
+    raise ValueError(f"policy={name!r} is unknown: must be one of idm, zero, random")
+
+
+def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
+                   seed: int | None = 0, policy: str = "idm", fps: int = 10,
+                   every: int | None = None, dpi: int = 80, **overrides: Any) -> dict[str, Any]:
+    """Simulate one episode and write it to `out`: `.gif` animates every `every`-th step,
+    `.png` is a still of the state after `steps` steps. Returns a summary dict.
+
+    steps defaults to the horizon L; every defaults to what keeps a GIF near 150 frames.
+    The episode stops early at a collision (the collision frame is drawn).
+    """
+    import svmix
+    from PIL import Image
+
+    out = Path(out)
+    suffix = out.suffix.lower()
+    if suffix not in SUFFIXES:
+        raise ValueError(f"--out {str(out)!r}: unknown extension {out.suffix or '(none)'!r}, "
+                         "must be .gif (animation) or .png (still)")
+    if fps is not None and fps <= 0:
+        raise ValueError(f"fps={fps!r} is invalid: must be >= 1")
+    if steps is not None and steps < 0:
+        raise ValueError(f"steps={steps!r} is invalid: must be >= 0")
+    if every is not None and every <= 0:
+        raise ValueError(f"every={every!r} is invalid: must be >= 1")
+    if not out.parent.exists():
+        raise FileNotFoundError(f"output folder {str(out.parent)!r} does not exist")
+    env = svmix.make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False, **overrides)
+    act = _policy(policy, env, np.random.default_rng(seed))
+    steps = env.horizon if steps is None else min(int(steps), env.horizon)
+    if every is None:
+        every = max(1, steps // 150)
+    env.reset(seed)
+    k = env.kernel
+    r = Renderer(k, dpi=dpi)
+    frames: list[np.ndarray] = []
+    n0 = k.alive[0].sum()
+    mean_speed = float(np.sum(np.where(k.alive[0], k.v[0], 0.0)) / max(n0, 1))
+    if suffix == ".gif":
+        frames.append(r.frame(k, float(k.time_s[0]), mean_speed, 0))
+    collided = False
+    t = 0
+    for t in range(1, steps + 1):
+        _, _, _, term, trunc, info = env.step(act())
+        mean_speed = float(info["mean_speed"][0])
+        end = bool(term[0] or trunc[0])
+        collided = bool(term[0])
+        if suffix == ".gif" and (t % every == 0 or end or t == steps):
+            frames.append(r.frame(k, float(k.time_s[0]), mean_speed, t))
+        if end:
+            break
+    if suffix == ".png":
+        frames.append(r.frame(k, float(k.time_s[0]), mean_speed, t))
+        Image.fromarray(frames[-1]).save(out)
+    else:
+        # One shared palette keeps colours stable from frame to frame. It is built from the
+        # first frame plus a swatch of every class colour, since the first frame may not yet
+        # show every class (merge starts nearly empty).
+        swatch = np.repeat((COLORS[1:, :3] * 255).astype(np.uint8)[:, None, :],
+                           frames[0].shape[1], axis=1)
+        swatch = np.repeat(swatch, 8, axis=0)
+        pal = Image.fromarray(np.concatenate([frames[0], swatch])).quantize(
+            colors=64, method=Image.Quantize.MEDIANCUT)
+        imgs = [Image.fromarray(f).quantize(palette=pal, dither=Image.Dither.NONE)
+                for f in frames]
+        imgs[0].save(out, save_all=True, append_images=imgs[1:],
+                     duration=int(round(1000 / fps)), loop=0, optimize=False)
+    env.close()
+    return {"out": str(out), "format": suffix[1:], "frames": len(frames), "steps": t,
+            "every": every, "fps": fps, "policy": policy, "seed": seed,
+            "collided": collided, "final_mean_speed_mps": mean_speed,
+            "final_time_s": float(k.time_s[0]), "width": int(frames[-1].shape[1]),
+            "height": int(frames[-1].shape[0])}

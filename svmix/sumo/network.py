@@ -1,0 +1,239 @@
+"""SUMO network and demand files generated from the scenario dataclasses.
+
+Files are written once per set of network-relevant parameters into a user cache directory
+(`$SVMIX_CACHE` or `$XDG_CACHE_HOME/svmix/sumo`, keyed by a hash of those parameters and the
+SUMO version), so netconvert runs once per machine, not once per environment.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import subprocess
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from ..scenarios import FigureEight, Merge, Scenario
+
+#: Flow's figure-eight edge names, in route order (SPEC 1.1).
+FIGURE_EIGHT_EDGES = ("bottom", "top", "upper_ring", "right", "left", "lower_ring")
+#: Merge routes (SPEC 1.2).
+MERGE_MAIN_EDGES = ("inflow_highway", "left", "center")
+MERGE_RAMP_EDGES = ("inflow_merge", "bottom", "center")
+
+
+def sumo_home() -> str:
+    import sumo  # the eclipse-sumo wheel
+    return sumo.SUMO_HOME
+
+
+def sumo_binary(name: str) -> str:
+    return os.path.join(sumo_home(), "bin", name)
+
+
+def cache_root() -> Path:
+    root = os.environ.get("SVMIX_CACHE")
+    if root:
+        return Path(root) / "sumo"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "svmix" / "sumo"
+
+
+def _network_params(sc: Scenario) -> dict:
+    """The scenario fields that shape the network and demand files."""
+    keep = {"kind": type(sc).__name__, "lane_width_m": sc.lane_width_m,
+            "speed_limit_mps": sc.speed_limit_mps, "vehicle_length_m": sc.vehicle_length_m,
+            "human": sc.to_dict()["human"], "emergency_decel_mps2": sc.emergency_decel_mps2,
+            "rl_accel": (sc.rl_accel_min_mps2, sc.rl_accel_max_mps2),
+            "horizon_s": sc.horizon_steps * sc.dt_s, "format": 3}
+    if isinstance(sc, FigureEight):
+        keep.update(radius_m=sc.radius_m, num_vehicles=sc.num_vehicles)
+    else:
+        d = sc.to_dict()
+        for k in ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_inflow_edge_m",
+                  "ramp_m", "merge_angle_deg", "main_inflow_vph", "rl_fraction",
+                  "ramp_inflow_vph", "main_depart_speed_mps", "ramp_depart_speed_mps"):
+            keep[k] = d[k]
+    return keep
+
+
+def network_dir(sc: Scenario, start_positions=None) -> Path:
+    """Directory holding net.net.xml and routes.rou.xml for the scenario (built if missing)."""
+    params = _network_params(sc)
+    if start_positions is not None:
+        params["start"] = [round(float(s), 6) for s in start_positions]
+    try:
+        from importlib.metadata import version
+        params["sumo_version"] = version("eclipse-sumo")
+    except Exception:  # pragma: no cover
+        params["sumo_version"] = "unknown"
+    key = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
+    out = cache_root() / f"{params['kind'].lower()}-{key}"
+    if (out / "net.net.xml").exists():
+        return out
+    tmp = out.with_name(out.name + f".tmp{os.getpid()}")
+    tmp.mkdir(parents=True, exist_ok=True)
+    if isinstance(sc, FigureEight):
+        _figure_eight_plain(sc, tmp)
+    elif isinstance(sc, Merge):
+        _merge_plain(sc, tmp)
+    else:  # pragma: no cover
+        raise ValueError(f"no SUMO network for scenario type {type(sc).__name__}")
+    _netconvert(tmp)
+    (tmp / "params.json").write_text(json.dumps(params, indent=1, sort_keys=True))
+    try:
+        os.replace(tmp, out)
+    except OSError:  # another process built it first
+        pass
+    return out if (out / "net.net.xml").exists() else tmp
+
+
+def lane_chain(net_file: Path, edges: list[str] | tuple[str, ...]) -> list[tuple[str, float]]:
+    """(lane id, length) of every lane a vehicle drives through along `edges` (lane 0 of each
+    edge and the junction-internal lanes between them), in order, read from the net file."""
+    import xml.etree.ElementTree as ET
+    root = ET.parse(net_file).getroot()
+    length = {ln.get("id"): float(ln.get("length")) for ln in root.iter("lane")}
+    conns = {}
+    for c in root.iter("connection"):
+        conns[(c.get("from"), c.get("fromLane"), c.get("to"))] = c.get("via")
+    out = []
+    for k, e in enumerate(edges):
+        lane = f"{e}_0"
+        out.append((lane, length[lane]))
+        if k + 1 == len(edges):
+            break
+        nxt = edges[k + 1]
+        via = conns.get((e, "0", nxt))
+        while via:
+            out.append((via, length[via]))
+            via = conns.get((via.rsplit("_", 1)[0], via.rsplit("_", 1)[1], nxt))
+    return out
+
+
+def _netconvert(d: Path) -> None:
+    cmd = [sumo_binary("netconvert"),
+           "--node-files", str(d / "net.nod.xml"), "--edge-files", str(d / "net.edg.xml"),
+           "--connection-files", str(d / "net.con.xml"), "--type-files", str(d / "net.typ.xml"),
+           "--output-file", str(d / "net.net.xml"),
+           "--no-turnarounds", "true",
+           # the loop's ring/straight joins are tangential: no turn-speed limits anywhere
+           "--junctions.limit-turn-speed", "-1",
+           "--no-warnings", "true"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"netconvert failed ({res.returncode}): {res.stderr.strip()}")
+
+
+def _write(path: Path, root: str, lines: list[str]) -> None:
+    path.write_text(f"<{root}>\n" + "\n".join("    " + s for s in lines) + f"\n</{root}>\n")
+
+
+def _types(sc: Scenario, d: Path) -> None:
+    _write(d / "net.typ.xml", "types", [
+        f'<type id="road" numLanes="1" speed="{sc.speed_limit_mps}" '
+        f'width="{sc.lane_width_m}" priority="1"/>'])
+
+
+def _vtypes(sc: Scenario) -> list[str]:
+    """Human and RL vehicle types: SUMO's IDM with the SPEC parameters. The RL type only
+    differs in its acceleration bounds (used when the RL vehicle is driven by an agent; its
+    speed mode then ignores them anyway)."""
+    p = sc.human
+    common = (f'length="{sc.vehicle_length_m}" minGap="{p.min_gap_m}" '
+              f'maxSpeed="{sc.speed_limit_mps}" speedFactor="1" speedDev="0" '
+              f'carFollowModel="IDM" tau="{p.time_headway_s}" delta="{p.delta}" '
+              f'emergencyDecel="{sc.emergency_decel_mps2}" collisionMinGapFactor="0"')
+    return [f'<vType id="human" accel="{p.accel_mps2}" decel="{p.decel_mps2}" {common} '
+            f'color="white"/>',
+            f'<vType id="rl" accel="{p.accel_mps2}" decel="{p.decel_mps2}" {common} '
+            f'color="red"/>']
+
+
+# -- figure eight ----------------------------------------------------------------------------
+def _ring(cx: float, cy: float, r: float, th0: float, th1: float, n: int = 72) -> str:
+    pts = []
+    for k in range(n + 1):
+        th = th0 + (th1 - th0) * k / n
+        pts.append(f"{cx + r * math.cos(th):.4f},{cy + r * math.sin(th):.4f}")
+    return " ".join(pts)
+
+
+def _figure_eight_plain(sc: FigureEight, d: Path) -> None:
+    r = sc.radius_m
+    nodes = [("center", 0, 0, "priority"), ("bottom", 0, -r, "priority"),
+             ("top", 0, r, "priority"), ("right", r, 0, "priority"),
+             ("left", -r, 0, "priority")]
+    _write(d / "net.nod.xml", "nodes",
+           [f'<node id="{n}" x="{x}" y="{y}" type="{t}"/>' for n, x, y, t in nodes])
+    # bottom->top is the major approach of the crossing: higher edge priority (SPEC 1.1).
+    up = _ring(r, r, r, math.pi, -0.5 * math.pi)  # (0, r) clockwise round (r, r) to (r, 0)
+    lo = _ring(-r, -r, r, 0.5 * math.pi, 2.0 * math.pi)  # (-r, 0) ccw round (-r,-r) to (0,-r)
+    edges = [("bottom", "bottom", "center", 3, None), ("top", "center", "top", 3, None),
+             ("upper_ring", "top", "right", 2, up), ("right", "right", "center", 1, None),
+             ("left", "center", "left", 1, None), ("lower_ring", "left", "bottom", 2, lo)]
+    _write(d / "net.edg.xml", "edges", [
+        f'<edge id="{e}" from="{a}" to="{b}" type="road" priority="{pr}" spreadType="center"'
+        + (f' shape="{shape}"' if shape else "") + "/>" for e, a, b, pr, shape in edges])
+    cons = [("bottom", "top"), ("top", "upper_ring"), ("upper_ring", "right"),
+            ("right", "left"), ("left", "lower_ring"), ("lower_ring", "bottom")]
+    _write(d / "net.con.xml", "connections", [
+        f'<connection from="{a}" to="{b}" fromLane="0" toLane="0"/>' for a, b in cons])
+    _types(sc, d)
+
+
+def figure_eight_routes(sc: FigureEight, path: Path, starts: list[tuple[str, float]],
+                        rl: list[bool]) -> Path:
+    """One vehicle per slot, evenly spaced at speed 0, each on a route that repeats the loop
+    more often than any episode can use (vehicles never arrive)."""
+    lines = _vtypes(sc)
+    loops = int(math.ceil(sc.horizon_steps * sc.dt_s * sc.speed_limit_mps
+                          / sc.loop_length_m)) * 2 + 4
+    order = list(FIGURE_EIGHT_EDGES)
+    for i, (edge, pos) in enumerate(starts):
+        k = order.index(edge)
+        route = (order[k:] + order[:k]) * loops
+        lines.append(f'<vehicle id="veh{i:02d}" type="{"rl" if rl[i] else "human"}" depart="0" '
+                     f'departLane="0" departPos="{pos:.4f}" departSpeed="0">')
+        lines.append(f'    <route edges="{" ".join(route)}"/>')
+        lines.append('</vehicle>')
+    _write(path, "routes", lines)
+    return path
+
+
+# -- merge ----------------------------------------------------------------------------------
+def _merge_plain(sc: Merge, d: Path) -> None:
+    mx = sc.merge_x_m
+    c, s = math.cos(math.radians(sc.merge_angle_deg)), math.sin(math.radians(sc.merge_angle_deg))
+    ramp_len = sc.ramp_length_m
+    nodes = [("inflow_highway", 0.0, 0.0), ("left", sc.main_inflow_edge_m, 0.0),
+             ("center", mx, 0.0), ("right", sc.main_length_m, 0.0),
+             ("inflow_merge", mx - ramp_len * c, -ramp_len * s),
+             ("bottom", mx - sc.ramp_m * c, -sc.ramp_m * s)]
+    _write(d / "net.nod.xml", "nodes",
+           [f'<node id="{n}" x="{x:.4f}" y="{y:.4f}" type="priority"/>' for n, x, y in nodes])
+    edges = [("inflow_highway", "inflow_highway", "left", 3), ("left", "left", "center", 3),
+             ("center", "center", "right", 3), ("inflow_merge", "inflow_merge", "bottom", 1),
+             ("bottom", "bottom", "center", 1)]
+    _write(d / "net.edg.xml", "edges", [
+        f'<edge id="{e}" from="{a}" to="{b}" type="road" priority="{pr}" spreadType="center"/>'
+        for e, a, b, pr in edges])
+    cons = [("inflow_highway", "left"), ("left", "center"), ("inflow_merge", "bottom"),
+            ("bottom", "center")]
+    _write(d / "net.con.xml", "connections", [
+        f'<connection from="{a}" to="{b}" fromLane="0" toLane="0"/>' for a, b in cons])
+    _types(sc, d)
+    # Flows: each stream equally spaced in time (vehsPerHour); a blocked entry delays the
+    # departure (SUMO's default), which is the SPEC's "waits until the entry is clear".
+    end = sc.horizon_steps * sc.dt_s + 3600.0
+    lines = _vtypes(sc)
+    lines.append(f'<route id="main" edges="{" ".join(MERGE_MAIN_EDGES)}"/>')
+    lines.append(f'<route id="ramp" edges="{" ".join(MERGE_RAMP_EDGES)}"/>')
+    for k, (road, vph, is_rl, speed) in enumerate(sc.inflow_streams()):
+        fid = f"{road}_{'rl' if is_rl else 'human'}"
+        lines.append(f'<flow id={quoteattr(fid)} type="{"rl" if is_rl else "human"}" '
+                     f'route="{road}" begin="0" end="{end}" vehsPerHour="{vph}" '
+                     f'departLane="0" departPos="base" departSpeed="{speed}"/>')
+    _write(d / "routes.rou.xml", "routes", lines)

@@ -1,0 +1,317 @@
+"""One SUMO simulation of one environment, driven through libsumo.
+
+libsumo holds one simulation per process, so a `SumoSim` lives either in the main process
+(B = 1) or in a worker process (svmix.sumo.kernel's pool). It speaks plain NumPy: `reset`
+and `step` return the env's state arrays (one row of the kernel's (B, M) arrays) and events.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from ..scenarios import FigureEight, Merge, Scenario
+from ..sim.road import FigureEightRoad, MergeRoad
+from ..sim.traffic import assign_agents
+from . import network
+
+# SUMO speed-mode bits (TraCI "speed mode", 0xb3): 1 safe speed, 2 max accel, 4 max decel,
+# 8 right of way at intersections, 16 brake hard for red lights, 32 disregard right of way
+# *within* intersections (0 = still brake for foes already inside).
+SPEED_MODE_DEFAULT = 31
+SPEED_MODE_RL_FREE = 1 | 16  # safe-speed failsafe, no right of way at the crossing
+SPEED_MODE_RL_YIELD = 1 | 8 | 16  # ... and respecting it (Merge, or rl_yields)
+
+
+def _sumo_args(net: str, routes: str, sc: Scenario, seed: int) -> list[str]:
+    return ["-n", net, "-r", routes,
+            "--step-length", repr(sc.sim_dt_s),
+            "--seed", str(int(seed)),
+            "--collision.check-junctions", "true",
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",  # a collision is a physical overlap
+            "--time-to-teleport", "-1",  # nobody jumps ahead; a blocked driver stays put
+            "--default.carfollowmodel", "IDM",
+            "--no-step-log", "true", "--no-warnings", "true",
+            "--duration-log.disable", "true",
+            "--begin", "0"]
+
+
+class SumoSim:
+    """A single environment on SUMO. `state()` gives the kernel's per-env arrays."""
+
+    def __init__(self, sc: Scenario):
+        import libsumo  # noqa: F401  (fails here, loudly, if the extra is missing)
+        self.sc = sc
+        self.M = sc.max_vehicles
+        self.N = sc.num_agents
+        self._started = False
+        self.fig = isinstance(sc, FigureEight)
+        if self.fig:
+            self._setup_figure_eight(sc)
+        elif isinstance(sc, Merge):
+            self._setup_merge(sc)
+        else:  # pragma: no cover
+            raise ValueError(f"no SUMO kernel for scenario type {type(sc).__name__}")
+
+    # -- setup ----------------------------------------------------------------------------
+    def _setup_figure_eight(self, sc: FigureEight) -> None:
+        from ..sim.figure_eight import FigureEightKernel
+        self.road = FigureEightRoad(sc)
+        d = network.network_dir(sc)
+        self.net = str(d / "net.net.xml")
+        chain = network.lane_chain(d / "net.net.xml", network.FIGURE_EIGHT_EDGES + ("bottom",))
+        chain = chain[:-1]
+        self.sumo_length = sum(length for _, length in chain)
+        self.scale = self.road.length / self.sumo_length  # SUMO loop -> native loop coordinate
+        self.offset = {}
+        acc = 0.0
+        for lane, length in chain:
+            self.offset[lane] = acc
+            acc += length
+        # Same start as the native kernel (evenly spaced, clear of the crossing), mapped
+        # onto SUMO's edges; a start inside a junction moves to the next edge's start.
+        starts_native = FigureEightKernel(sc, 1, 0)._start
+        starts = []
+        for s in starts_native:
+            s_sumo = s / self.scale
+            lane = max((ln for ln, _ in chain if self.offset[ln] <= s_sumo + 1e-9),
+                       key=lambda ln: self.offset[ln])
+            if lane.startswith(":"):
+                k = [ln for ln, _ in chain].index(lane)
+                lane = next(ln for ln, _ in chain[k:] if not ln.startswith(":"))
+                pos = 0.0
+            else:
+                pos = s_sumo - self.offset[lane]
+            starts.append((lane[:-2], max(pos, sc.vehicle_length_m)))
+        rl = np.zeros(self.M, bool)
+        rl[sc.rl_indices()] = True
+        self.rl_mask = rl
+        self.rl_cols = np.flatnonzero(rl)
+        key = "-".join(f"{int(b)}" for b in rl)
+        import hashlib
+        tag = hashlib.sha256((key + repr(starts) + str(sc.horizon_steps * sc.dt_s)).encode()
+                             ).hexdigest()[:10]
+        routes = d / f"routes-{tag}.rou.xml"
+        if not routes.exists():
+            tmp = d / f"routes-{tag}.{os.getpid()}.tmp"
+            network.figure_eight_routes(sc, tmp, starts, list(rl))
+            tmp.replace(routes)
+        self.routes = str(routes)
+        self.ids = [f"veh{i:02d}" for i in range(self.M)]
+        order = np.arange(self.M)
+        self.leader = (order + 1) % self.M if self.M > 1 else np.full(self.M, -1)
+        self.follower = (order - 1) % self.M if self.M > 1 else np.full(self.M, -1)
+        self.yields = sc.rl_yields
+
+    def _setup_merge(self, sc: Merge) -> None:
+        self.road = MergeRoad(sc)
+        d = network.network_dir(sc)
+        self.net = str(d / "net.net.xml")
+        self.routes = str(d / "routes.rou.xml")
+        main = network.lane_chain(d / "net.net.xml", network.MERGE_MAIN_EDGES)
+        ramp = network.lane_chain(d / "net.net.xml", network.MERGE_RAMP_EDGES)
+        self.offset, self.ramp_lanes = {}, set()
+        acc = 0.0
+        for lane, length in main:
+            self.offset[lane] = acc
+            acc += length
+        self.main_length = acc
+        # The ramp's end (where it meets the main road's last edge) sits at the merge point
+        # of the main-road axis, as in the native kernel.
+        end = self.offset[main[-1][0]]
+        back = end
+        for lane, length in reversed(ramp[:-1]):
+            back -= length
+            self.offset[lane] = back
+            self.ramp_lanes.add(lane)
+        self.merge_x = end
+        self.zone_start = end - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
+        self.yields = True
+
+    # -- episode --------------------------------------------------------------------------
+    def reset(self, seed: int) -> dict:
+        import libsumo as ls
+        args = _sumo_args(self.net, self.routes, self.sc, seed)
+        if not self._started:
+            ls.start([network.sumo_binary("sumo")] + args)
+            self._started = True
+        else:
+            ls.simulation.load(args)
+        self.M = self.sc.max_vehicles
+        self.slot_of: dict[str, int] = {}
+        self.id_of = [None] * self.M
+        self.alive = np.zeros(self.M, bool)
+        self.is_rl = np.zeros(self.M, bool)
+        self.agent_vehicle = np.full(self.N, -1)
+        self.agent_of = np.full(self.M, -1)
+        self.entry = np.zeros(self.M, np.int64)
+        self.entered = 0
+        self.mode = np.full(self.M, SPEED_MODE_DEFAULT)
+        self.commanded = np.zeros(self.M, bool)
+        self.overflow = 0
+        # One step inserts the vehicles due at t = 0 (SUMO inserts after moving), so the
+        # episode starts with them in place; its clock starts here.
+        ls.simulationStep()
+        self.t0 = ls.simulation.getTime()
+        self._bookkeep(ls.simulation.getDepartedIDList(), ls.simulation.getArrivedIDList())
+        if not self.fig:
+            self._assign()
+        self._read()
+        return self.state()
+
+    def _bookkeep(self, departed, arrived) -> tuple[int, int]:
+        n_in = n_out = 0
+        for vid in arrived:
+            m = self.slot_of.pop(vid, None)
+            if m is None:
+                continue
+            n_out += 1
+            self.alive[m] = False
+            self.is_rl[m] = False
+            if self.agent_of[m] >= 0:
+                self.agent_vehicle[self.agent_of[m]] = -1
+            self.agent_of[m] = -1
+            self.id_of[m] = None
+        for vid in departed:
+            n_in += 1
+            if self.fig:
+                m = int(vid[3:])
+            else:
+                free = np.flatnonzero(~self.alive)
+                if not len(free):  # more vehicles than slots: SUMO drives it, svmix can't see it
+                    self.overflow += 1
+                    continue
+                m = int(free[0])
+            self.slot_of[vid] = m
+            self.id_of[m] = vid
+            self.alive[m] = True
+            self.is_rl[m] = self.rl_mask[m] if self.fig else vid.startswith("main_rl")
+            self.agent_of[m] = -1
+            self.entry[m] = self.entered
+            self.entered += 1
+            self.mode[m] = SPEED_MODE_DEFAULT
+            self.commanded[m] = False
+        if self.fig and departed:
+            self.agent_vehicle[:] = self.rl_cols
+            self.agent_of[self.rl_cols] = np.arange(self.N)
+        return n_in, n_out
+
+    def _assign(self) -> None:
+        av, ao = self.agent_vehicle[None], self.agent_of[None]
+        assign_agents(av, ao, (self.alive & self.is_rl & (self.agent_of < 0))[None],
+                      self.entry[None])
+
+    def _read(self) -> None:
+        import libsumo as ls
+        M = self.M
+        x = np.zeros(M)
+        v = np.zeros(M)
+        ramp = np.zeros(M, bool)
+        for vid, m in self.slot_of.items():
+            lane = ls.vehicle.getLaneID(vid)
+            pos = ls.vehicle.getLanePosition(vid)
+            v[m] = ls.vehicle.getSpeed(vid)
+            x[m] = self.offset.get(lane, 0.0) + pos
+            if not self.fig:
+                ramp[m] = lane in self.ramp_lanes
+        L = self.sc.vehicle_length_m
+        if self.fig:
+            x = np.mod(x * self.scale, self.road.length)
+            self.x, self.v = x, v
+            self.gap = np.mod(x[self.leader] - x, self.road.length) - L if M > 1 \
+                else np.full(M, np.inf)
+            self.lead, self.follow = self.leader, self.follower
+            self.xy = self.road.xy(x)
+            self.on_ramp = ramp
+            return
+        alive = self.alive
+        x = np.where(alive, x, 1e6)
+        v = np.where(alive, v, 0.0)
+        lead = np.full(M, -1)
+        follow = np.full(M, -1)
+        order = np.argsort(x, kind="stable")
+        main_ids = [m for m in order if alive[m] and not ramp[m]]
+        ramp_ids = [m for m in order if alive[m] and ramp[m]]
+        for view in (main_ids, ramp_ids):
+            for a, b in zip(view[:-1], view[1:]):
+                lead[a] = b
+                follow[b] = a
+        # A ramp driver with nobody ahead on the ramp, inside the merge zone, follows the
+        # first main-road vehicle past it.
+        for m in ramp_ids:
+            if lead[m] < 0 and x[m] >= self.zone_start:
+                ahead = [k for k in main_ids if x[k] > x[m]]
+                if ahead:
+                    lead[m] = ahead[0]
+        self.x, self.v, self.on_ramp = x, v, ramp
+        self.lead, self.follow = lead, follow
+        self.gap = np.where(lead >= 0, x[np.maximum(lead, 0)] - L - x, np.inf)
+        self.xy = self.road.xy(np.where(alive, x, 0.0), ramp)
+
+    def state(self) -> dict:
+        import libsumo as ls
+        return {"x": self.x, "v": self.v, "alive": self.alive.copy(), "is_rl": self.is_rl.copy(),
+                "leader": np.where(self.alive, self.lead, -1),
+                "follower": np.where(self.alive, self.follow, -1),
+                "gap": np.where(self.alive, self.gap, np.inf), "xy": self.xy,
+                "agent_vehicle": self.agent_vehicle.copy(),
+                "time_s": ls.simulation.getTime() - self.t0}
+
+    # -- step -----------------------------------------------------------------------------
+    def _command(self, accel: np.ndarray | None, dt: float) -> None:
+        import libsumo as ls
+        want_mode = SPEED_MODE_RL_YIELD if self.yields else SPEED_MODE_RL_FREE
+        for m in range(self.M):
+            vid = self.id_of[m]
+            if vid is None:
+                continue
+            j = self.agent_of[m]
+            if accel is not None and j >= 0 and np.isfinite(accel[j]):
+                if self.mode[m] != want_mode:
+                    ls.vehicle.setSpeedMode(vid, want_mode)
+                    self.mode[m] = want_mode
+                v = ls.vehicle.getSpeed(vid)
+                ls.vehicle.setSpeed(vid, max(v + float(accel[j]) * dt, 0.0))
+                self.commanded[m] = True
+            elif self.commanded[m]:  # back to SUMO's own driver
+                ls.vehicle.setSpeed(vid, -1)
+                ls.vehicle.setSpeedMode(vid, SPEED_MODE_DEFAULT)
+                self.mode[m] = SPEED_MODE_DEFAULT
+                self.commanded[m] = False
+
+    def step(self, accel: np.ndarray | None) -> tuple[dict, tuple]:
+        """accel (N,) clipped commands of the agent slots, or None (everyone on IDM)."""
+        import libsumo as ls
+        sc = self.sc
+        rear = conflict = False
+        n_in = n_out = 0
+        if accel is not None:
+            accel = np.clip(np.asarray(accel, float), sc.rl_accel_min_mps2,
+                            sc.rl_accel_max_mps2)
+        for _ in range(sc.sim_substeps):
+            self._command(accel, sc.sim_dt_s)
+            ls.simulationStep()
+            for c in ls.simulation.getCollisions():
+                lane = c.lane or ""
+                if c.type == "junction" or lane.startswith(":"):
+                    conflict = True
+                else:
+                    rear = True
+            i, o = self._bookkeep(ls.simulation.getDepartedIDList(),
+                                  ls.simulation.getArrivedIDList())
+            n_in += i
+            n_out += o
+        if not self.fig:
+            self._assign()
+        self._read()
+        waiting = len(ls.simulation.getPendingVehicles()) if not self.fig else 0
+        return self.state(), (rear or conflict, rear, conflict, n_in, n_out, waiting)
+
+    def close(self) -> None:
+        if self._started:
+            import libsumo as ls
+            ls.close()
+            self._started = False

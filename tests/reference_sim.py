@@ -1,0 +1,194 @@
+"""A slow, obvious reference of the figure-eight step: one environment, plain Python loops over
+the vehicles, scalar `math`. Written from the rules documented in svmix/sim/figure_eight.py,
+junction.py and drivers.py, and deliberately sharing no code with them, so that the
+vectorised kernel can be checked against it (tests/test_reference.py).
+
+State: lists x (loop position of the front bumper), v (speed), committed (a yielding driver
+has accepted a gap). Vehicle i's leader is vehicle i+1 (mod M): nobody overtakes.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class ReferenceFigureEight:
+    def __init__(self, sc, x, v, committed=None):
+        self.sc = sc
+        r = sc.radius_m
+        self.r = r
+        self.L = 4 * r + 2 * 1.5 * math.pi * r
+        self.M = sc.num_vehicles
+        self.len = sc.vehicle_length_m
+        hw = sc.lane_width_m / 2
+        # conflict zones: the centre +- half a lane on each approach; a vehicle is inside
+        # from the moment its front enters until its rear leaves
+        self.zone_len = 2 * hw + self.len
+        self.maj_start = r - hw  # bottom->top crosses the centre at s = r
+        self.min_start = 3 * r + 1.5 * math.pi * r - hw  # right->left at s = 3r + ring
+        rl = set(sc.rl_indices())
+        self.is_rl = [i in rl for i in range(self.M)]
+        self.rl_order = sorted(rl)  # agent j drives vehicle rl_order[j]
+        self.x = [float(a) for a in x]
+        self.v = [float(a) for a in v]
+        self.committed = [False] * self.M if committed is None else [bool(c) for c in committed]
+        self.n_foe_brake = 0  # vehicles that braked for a foe inside the crossing
+        self.n_yield = 0  # vehicles stopping at the minor approach (gap acceptance)
+
+    # -- scalar building blocks ---------------------------------------------------------------
+    def idm_s_star_ratio_sq(self, v, v_lead, gap):
+        p = self.sc.human
+        s_star = p.min_gap_m + max(0.0, v * p.time_headway_s
+                                   + v * (v - v_lead) / (2 * math.sqrt(p.accel_mps2 * p.decel_mps2)))
+        return (s_star / max(gap, 1e-3)) ** 2
+
+    def idm_free(self, v):
+        p = self.sc.human
+        return 1.0 - (v / p.v0_mps) ** p.delta
+
+    def stop_dist(self, v, decel, dt):
+        """dt * sum_{k>=1} max(v - k u, 0), u = decel dt (speed first, then position)."""
+        u = decel * dt
+        n = math.floor(v / u)
+        return dt * (n * v - u * n * (n + 1) / 2)
+
+    def safe_speed(self, gap, v_lead, decel, dt):
+        """Largest v with v dt + D(v) <= gap + D(v_lead), minus 1e-9, at least 0.
+        F(v) = v dt + D(v) is piecewise linear between the kinks v = n u."""
+        u = decel * dt
+        budget = min(max(gap, 0.0) + self.stop_dist(v_lead, decel, dt), 1e7)
+        # find the segment [n u, (n+1) u) holding the solution: F(n u) = dt u n (n+1) / 2
+        n = int(math.floor((math.sqrt(1 + 8 * budget / (dt * u)) - 1) / 2))
+        while n > 0 and dt * u * n * (n + 1) / 2 > budget:
+            n -= 1
+        while dt * u * (n + 1) * (n + 2) / 2 <= budget:
+            n += 1
+        v = (budget / dt + u * n * (n + 1) / 2) / (n + 1)
+        return max(v - 1e-9, 0.0)
+
+    def time_to_cover(self, dist, v, accel, vmax):
+        v = min(v, vmax)
+        t_acc = (vmax - v) / accel
+        d_acc = v * t_acc + accel * t_acc * t_acc / 2
+        if dist <= d_acc:
+            return (math.sqrt(v * v + 2 * accel * max(dist, 0.0)) - v) / accel
+        return t_acc + (dist - d_acc) / vmax
+
+    def zone(self, x, start):
+        """(inside, distance from the front to the zone entry, 0 inside)."""
+        rel = (x - start) % self.L
+        inside = 0.0 <= rel < self.zone_len
+        return inside, (0.0 if inside else self.L - rel)
+
+    # -- the step -----------------------------------------------------------------------------
+    def step(self, rl_accel, noise=None):
+        """One MDP step. rl_accel: list of N commands (agent order) or None (all human);
+        noise: per substep a list of M standard normals for the human drivers' acceleration
+        noise (or None: no noise). Returns (rear_end, conflict)."""
+        sc = self.sc
+        cmd = None
+        if rl_accel is not None:
+            cmd = [min(max(a, sc.rl_accel_min_mps2), sc.rl_accel_max_mps2) for a in rl_accel]
+        rear = conflict = False
+        for k in range(sc.sim_substeps):
+            r, c = self.substep(cmd, None if noise is None else noise[k])
+            rear, conflict = rear or r, conflict or c
+        return rear, conflict
+
+    def substep(self, cmd, noise=None):
+        sc, p, M, L = self.sc, self.sc.human, self.M, self.L
+        dt = sc.dt_s / sc.sim_substeps
+        be = sc.emergency_decel_mps2
+        vmax = sc.speed_limit_mps
+        x, v = self.x, self.v
+
+        gap, v_lead = [], []
+        for i in range(M):
+            j = (i + 1) % M
+            gap.append(math.inf if M == 1 else (x[j] - x[i]) % L - self.len)
+            v_lead.append(v[j])
+        a_max = [sc.rl_accel_max_mps2 if self.is_rl[i] else p.accel_mps2 for i in range(M)]
+
+        in_maj, d_maj, in_min, d_min, look = [], [], [], [], []
+        for i in range(M):
+            a, b = self.zone(x[i], self.maj_start)
+            c, d = self.zone(x[i], self.min_start)
+            in_maj.append(a); d_maj.append(b); in_min.append(c); d_min.append(d)
+            look.append(v[i] ** 2 / (2 * p.decel_mps2) + v[i] * dt + p.min_gap_m + 5.0)
+        occ_maj, occ_min = any(in_maj), any(in_min)
+
+        # time until the last foe inside each zone has its rear out (at >= 0.5 m/s)
+        t_clear_maj = t_clear_min = 0.0
+        for i in range(M):
+            if in_maj[i]:
+                rem = self.zone_len - (x[i] - self.maj_start) % L
+                t_clear_maj = max(t_clear_maj, rem / max(v[i], 0.5))
+            if in_min[i]:
+                rem = self.zone_len - (x[i] - self.min_start) % L
+                t_clear_min = max(t_clear_min, rem / max(v[i], 0.5))
+
+        # earliest arrival of a major-approach vehicle (accelerating flat out)
+        foe_t = math.inf
+        for i in range(M):
+            t = 0.0 if in_maj[i] else self.time_to_cover(d_maj[i], v[i], a_max[i], vmax)
+            foe_t = min(foe_t, t)
+
+        d_obs, has_obs, new_committed = [], [], []
+        for i in range(M):
+            # brake for a foe inside the crossing that would still be there on arrival
+            reach_maj = d_maj[i] < v[i] * t_clear_min + 0.5 * a_max[i] * t_clear_min ** 2 \
+                + p.min_gap_m
+            reach_min = d_min[i] < v[i] * t_clear_maj + 0.5 * a_max[i] * t_clear_maj ** 2 \
+                + p.min_gap_m
+            stop_maj = occ_min and not in_maj[i] and reach_maj and d_maj[i] < look[i]
+            stop_min = occ_maj and not in_min[i] and reach_min and d_min[i] < look[i]
+            # gap acceptance on the minor approach
+            near = d_min[i] < look[i]
+            t_cl = self.time_to_cover(d_min[i] + self.zone_len, v[i], a_max[i], vmax)
+            accept = foe_t > t_cl + sc.gap_acceptance_s
+            cannot_stop = self.safe_speed(d_min[i], 0.0, be, dt) < v[i] - be * dt
+            committed = self.committed[i] or (near and (accept or cannot_stop))
+            must_stop = near and not committed
+            yields = (not self.is_rl[i]) or sc.rl_yields or cmd is None
+            must_stop = must_stop and yields and not in_min[i]
+            new_committed.append(committed and (in_min[i] or d_min[i] < look[i]))
+            self.n_foe_brake += stop_maj or stop_min
+            self.n_yield += must_stop
+            stop_min = stop_min or must_stop
+            if stop_maj:
+                d_obs.append(d_maj[i])
+            elif stop_min:
+                d_obs.append(d_min[i])
+            else:
+                d_obs.append(math.inf)
+            has_obs.append(stop_maj or stop_min)
+        self.committed = new_committed
+
+        v_new = []
+        for i in range(M):
+            inter = 0.0 if M == 1 else self.idm_s_star_ratio_sq(v[i], v_lead[i], gap[i])
+            if has_obs[i]:
+                inter = max(inter, self.idm_s_star_ratio_sq(v[i], 0.0, d_obs[i]))
+            acc = p.accel_mps2 * (self.idm_free(v[i]) - inter)
+            if noise is not None:  # Flow: sqrt(dt) * N(0, std^2)
+                acc += math.sqrt(dt) * sc.human_noise_std * noise[i]
+            if cmd is not None and self.is_rl[i]:
+                acc = cmd[self.rl_order.index(i)]
+            w = min(v[i] + acc * dt, vmax)
+            w = min(w, self.safe_speed(gap[i], v_lead[i], be, dt))
+            if has_obs[i]:
+                w = min(w, self.safe_speed(d_obs[i], 0.0, be, dt))
+            w = max(w, v[i] - be * dt, 0.0)
+            v_new.append(w)
+
+        self.v = v_new
+        self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]
+
+        rear = False
+        if M > 1:
+            for i in range(M):
+                if (self.x[(i + 1) % M] - self.x[i]) % L - self.len < -1e-6:
+                    rear = True
+        any_maj = any(self.zone(xi, self.maj_start)[0] for xi in self.x)
+        any_min = any(self.zone(xi, self.min_start)[0] for xi in self.x)
+        return rear, any_maj and any_min

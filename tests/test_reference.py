@@ -1,0 +1,134 @@
+"""The vectorised figure-eight kernel against the per-vehicle reference (tests/reference_sim.py)
+from the same state, under random RL actions, with the human drivers' noise off."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import svmix
+from svmix.sim.kernel import make_kernel
+
+from conftest import place_crossing_pair
+from reference_sim import ReferenceFigureEight
+
+
+def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
+    """Step kernel and one reference per env side by side; assert the trajectories agree."""
+    B = k.num_envs
+    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], k.committed[b]) for b in range(B)]
+    lo, hi = sc.rl_accel_min_mps2 * scale + bias, sc.rl_accel_max_mps2 * scale + bias
+    events = {"conflict": 0, "committed": 0, "stopped": 0}
+    for t in range(steps):
+        a = rng.uniform(lo, hi, (B, sc.num_agents))
+        human_step = all_human_every and t % all_human_every == 0
+        ev = k.step(None if human_step else a)
+        for b, ref in enumerate(refs):
+            rear, conflict = ref.step(None if human_step else a[b].tolist())
+            np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=1e-9,
+                                       err_msg=f"x, env {b}, step {t}")
+            np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=1e-9,
+                                       err_msg=f"v, env {b}, step {t}")
+            assert bool(ev.rear_end[b]) == rear, (b, t)
+            assert bool(ev.conflict[b]) == conflict, (b, t)
+            assert bool(ev.collided[b]) == (rear or conflict), (b, t)
+            assert k.committed[b].tolist() == ref.committed, (b, t)
+            events["conflict"] += conflict
+        events["committed"] += int(k.committed.sum())
+        events["stopped"] += int((k.v < 0.1).sum())
+    events["foe_brake"] = sum(r.n_foe_brake for r in refs)
+    events["yield"] = sum(r.n_yield for r in refs)
+    return events
+
+
+@pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
+def test_kernel_matches_reference_from_reset(name):
+    sc = svmix.get_scenario(name, human_noise_std=0.0)
+    k = make_kernel(sc, 3, seed=0)
+    # commands biased towards accelerating (and beyond the bounds: clipping) so that the
+    # vehicles reach the crossing at speed
+    ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
+    assert ev["foe_brake"] > 0  # the crossing logic was exercised
+    if name == "figureeight1":
+        assert ev["yield"] > 0
+    else:
+        assert ev["conflict"] > 0
+
+
+def test_kernel_matches_reference_random_start():
+    """Random (ordered) positions and speeds, some steps human-driven (gap acceptance and
+    commitment of yielding drivers), some RL."""
+    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0)
+    B = 3
+    k = make_kernel(sc, B, seed=0)
+    rng = np.random.default_rng(5)
+    L, M = sc.loop_length_m, sc.num_vehicles
+    for b in range(B):
+        gaps = rng.uniform(0.0, 1.0, M) + 1e-3
+        gaps = gaps / gaps.sum() * (L - M * (sc.vehicle_length_m + 1.0))
+        x = np.cumsum(sc.vehicle_length_m + 1.0 + gaps) + rng.uniform(0, L)
+        k.x[b] = np.mod(x, L)
+        k.v[b] = rng.uniform(0, 15, M)
+    k._refresh()
+    ev = _compare(sc, k, 300, rng, all_human_every=3)
+    assert ev["committed"] > 0 and ev["yield"] > 0 and ev["foe_brake"] > 0
+
+
+def test_kernel_matches_reference_crossing_collision():
+    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0)
+    k = make_kernel(sc, 2, seed=0)
+    place_crossing_pair(k)
+    # zero commands: the two coast into the crossing together; everyone else stays put
+    ev = _compare(sc, k, 60, np.random.default_rng(2), scale=0.0)
+    assert ev["conflict"] > 0
+    k2 = make_kernel(sc, 2, seed=0)
+    place_crossing_pair(k2)
+    refs = [ReferenceFigureEight(sc, k2.x[b], k2.v[b]) for b in range(2)]
+    a = np.full((2, 14), -3.0)
+    a[:, [0, 7]] = 3.0
+    hit = [False, False]
+    for _ in range(40):
+        e = k2.step(a)
+        for b in range(2):
+            rear, conflict = refs[b].step(a[b].tolist())
+            assert conflict == bool(e.conflict[b]) and rear == bool(e.rear_end[b])
+            np.testing.assert_allclose(k2.x[b], refs[b].x, atol=1e-9)
+            hit[b] |= conflict
+    assert all(hit)
+
+
+def test_reference_rl_yields_option():
+    """With rl_yields=True the RL vehicles stop for the crossing like humans: compare too."""
+    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0, rl_yields=True)
+    k = make_kernel(sc, 2, seed=0)
+    ev = _compare(sc, k, 200, np.random.default_rng(9), bias=1.0)
+    assert ev["yield"] > 0
+
+
+def test_kernel_matches_reference_with_same_noise():
+    """Human noise on (figureeight1's 0.2): the reference is fed the same standard normals,
+    drawn from a generator seeded like the kernel's, one (B, M) draw per simulation step (the
+    kernel's draw order)."""
+    sc = svmix.get_scenario("figureeight1")
+    assert sc.human_noise_std == 0.2
+    B, M = 2, sc.num_vehicles
+    k = make_kernel(sc, B, seed=3)
+    twin = np.random.default_rng(3)
+    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b]) for b in range(B)]
+    rng = np.random.default_rng(4)
+    for t in range(300):
+        human = t % 2 == 0
+        a = rng.uniform(-3.5, 3.5, (B, sc.num_agents))
+        z = twin.standard_normal((B, M))
+        k.step(None if human else a)
+        for b, ref in enumerate(refs):
+            ref.step(None if human else a[b].tolist(), noise=[z[b].tolist()])
+            np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
+            np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
+    # and the noise mattered: without it the reference ends elsewhere
+    quiet = ReferenceFigureEight(sc, k._start, np.zeros(M))
+    rng = np.random.default_rng(4)
+    for t in range(300):
+        a = rng.uniform(-3.5, 3.5, (B, sc.num_agents))
+        quiet.step(None if t % 2 == 0 else a[0].tolist())
+    assert not np.allclose(quiet.v, refs[0].v, atol=1e-3)

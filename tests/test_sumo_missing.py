@@ -1,0 +1,36 @@
+"""Without SUMO, backend='sumo' fails at once with the install hint (runs with or without
+SUMO installed: a missing libsumo is simulated)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+
+import pytest
+
+from svmix.scenarios import PRESETS
+from svmix.sim.kernel import make_kernel
+
+
+def test_missing_sumo_says_how_to_install(monkeypatch):
+    real = importlib.util.find_spec
+
+    def find_spec(name, *args, **kwargs):
+        if name in ("libsumo", "sumo"):
+            return None
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib.util, "find_spec", find_spec)
+    monkeypatch.setitem(sys.modules, "libsumo", None)
+    for mod in [m for m in sys.modules if m == "svmix.sumo" or m.startswith("svmix.sumo.")]:
+        monkeypatch.delitem(sys.modules, mod)
+    with pytest.raises(RuntimeError, match=r"pip install 'svmix\[sumo\]'"):
+        make_kernel(PRESETS["figureeight1"], 1, 0, backend="sumo")
+
+
+def test_importing_svmix_does_not_load_sumo():
+    import subprocess
+    code = ("import sys, svmix, svmix.sim.kernel; "
+            "print('libsumo' in sys.modules, 'svmix.sumo' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "False"]
