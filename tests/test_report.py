@@ -70,7 +70,11 @@ VD = {"epochs": 4, "batch_size": 256}
 
 @pytest.fixture
 def runs_dir(tmp_path) -> Path:
-    root = tmp_path / "runs"
+    return build_fixture_runs(tmp_path / "runs")
+
+
+def build_fixture_runs(root: Path) -> Path:
+    """The run folders of the module docstring (also usable to look at a sample report)."""
     s = "figureeight1"
     make_run(root, f"{s}/svmix/seed0", s, "svmix", 0,
              {0: _u(0, 0), 30: _u(0.1, 0.2), 60: [(0.3, 5.0, 0.0), (0.3, 5.0, 1.0)]},
@@ -208,7 +212,8 @@ def test_iqm_by_hand():
     assert iqm(np.arange(1, 9)) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
     # n = 10: 2.5 trimmed each end -> (0.5*2 + 3+4+5+6 + 0.5*7) / 5
     assert iqm(np.arange(10)) == pytest.approx(4.5)
-    assert iqm([0, 0, 1, 1, 1000, 1, 1, 0]) == pytest.approx(0.5)  # an outlier seed ignored
+    # sorted 0 0 0 1 1 1 1 1000: the middle four are 0 1 1 1; the outlier seed is ignored
+    assert iqm([0, 0, 1, 1, 1000, 1, 1, 0]) == pytest.approx(0.75)
     assert iqm([0.3, 0.2]) == pytest.approx(0.25)
     assert math.isnan(iqm([]))
 

@@ -262,14 +262,14 @@ def test_sweep_one_real_tiny_run(tmp_path):
     why = _real_trainer_ok()
     if why:
         pytest.skip(why)
-    cells = sg.Grid(["figureeight1"], ["idm"], [0], 2,
+    cells = sg.Grid(["figureeight1"], ["svmix"], [0], 2,
                     fixed={"eval_every": 1, "test_episodes": 1, "horizon": 20,
                            "no_progress": True, "no_tensorboard": True}).cells()
     opts = sw.SweepOptions(runs_dir=tmp_path / "runs", workers=1, progress=False,
                            run_name_flag=False, run_timeout_s=300)
     summary = sw.run_sweep(cells, opts)
     assert summary["done"] == 1, summary
-    d = tmp_path / "runs" / "figureeight1" / "idm" / "seed0"
+    d = tmp_path / "runs" / "figureeight1" / "svmix" / "seed0"
     header = (d / "metrics.csv").read_text().splitlines()[0].split(",")
     assert {"episode", "test_index", "utility", "mean_speed", "collided"} <= set(header)
 
@@ -287,3 +287,22 @@ def test_ray_runs_two_tiny_runs(tmp_path, fake_env):
         assert (tmp_path / "runs" / "figureeight1" / "svmix" / f"seed{k}" / "checkpoints" /
                 "final.pt").is_file()
     assert len(_calls(fake_env)) == 2
+
+
+def test_cli_grid_file_with_command_line_override(tmp_path, capsys):
+    f = tmp_path / "grid.yaml"
+    f.write_text(f"runs_dir: {tmp_path / 'r'}\nepisodes: 300\nscenarios: figureeight1\n"
+                 "algos: [svmix, qmix]\nseeds: 2\nfixed: {eval_every: 10}\n")
+    args = _parse(["--config", str(f), "--episodes", "20", "--fix", "test_episodes=2",
+                   "--dry-run", "--json", "--trainer-cmd", " ".join(FAKE_CMD)])
+    assert sweep_cmd.run(args) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert plan["total"] == 4 and plan["runs_dir"] == str(tmp_path / "r")
+    argv = plan["runs"][0]["argv"]
+    assert argv[argv.index("--episodes") + 1] == "20"  # the command line wins
+    assert argv[argv.index("--eval-every") + 1] == "10"
+    assert argv[argv.index("--test-episodes") + 1] == "2"
+    bad = _parse(["--scenarios", "figureight1", "--algos", "svmix", "--seeds", "0",
+                  "--episodes", "1"])
+    with pytest.raises(ValueError, match="unknown scenario"):
+        sweep_cmd.run(bad)

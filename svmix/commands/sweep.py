@@ -30,7 +30,7 @@ def add_grid_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--config", metavar="GRID.yaml", help="grid file (see sweep_grid.py)")
     g.add_argument("--scenarios", help="comma list, e.g. figureeight1,merge1")
     g.add_argument("--algos", help="comma list, e.g. svmix,qmix,mgan,firl,idm")
-    g.add_argument("--seeds", help="0-9, 0,3,5 or a count")
+    g.add_argument("--seeds", help="seed range or list: 0-9 or 0,3,5 (a grid file may also give a count)")
     g.add_argument("--episodes", type=int, help="training episodes per run")
     g.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2",
                    help="swept hyperparameter (repeatable; every combination; named in the "
@@ -96,7 +96,16 @@ def cells_from_args(args: argparse.Namespace) -> tuple[list, str]:
         grids = [sg.Grid(sg.parse_list(cli["scenarios"]), sg.parse_list(cli["algos"]),
                          sg.parse_seeds(cli["seeds"]), int(cli["episodes"]), sets, fixed)]
         runs_dir = args.runs_dir or "runs"
+    _check_scenarios(grids)
     return sg.unite(grids), runs_dir
+
+
+def _check_scenarios(grids) -> None:
+    """A misspelt scenario would fail every one of its runs twice; say so once, up front."""
+    from ..scenarios import PRESETS
+    bad = sorted({s for g in grids for s in g.scenarios if s not in PRESETS})
+    if bad:
+        raise ValueError(f"unknown scenario(s) {bad}: presets are {sorted(PRESETS)}")
 
 
 def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None = None):

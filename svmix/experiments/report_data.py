@@ -41,6 +41,7 @@ class Run:
     expected_evals: int | None = None
     expected_tests: int | None = None
     note: str | None = None
+    sweep_error: str | None = None  # what the last sweep said about this run, if it failed
 
     @property
     def evaluations(self) -> list[int]:
@@ -48,9 +49,11 @@ class Run:
 
     def problems(self) -> list[str]:
         """Why this run is not complete ([] for a complete run)."""
+        why = f" (last sweep: {self.sweep_error})" if self.sweep_error else ""
         if not self.exists:
-            return ["missing: expected by the sweep manifest, no run folder"]
-        out = []
+            return [f"missing: expected by the sweep manifest, no run folder{why}"]
+        out = [f"last sweep: {self.sweep_error}"] if self.sweep_error and not self.finished \
+            else []
         if not self.metrics:
             out.append("no test results (metrics.csv missing or empty)")
         if not self.finished:
@@ -124,6 +127,17 @@ def load_manifest(runs_dir: Path) -> dict[str, dict[str, Any]]:
     return _load_json(runs_dir / MANIFEST).get("runs", {})
 
 
+def load_sweep_errors(runs_dir: Path) -> dict[str, str]:
+    """{cell key: 'failed after 2 attempts: exit 2 (last log line)'} from the last sweep."""
+    out = {}
+    for r in _load_json(runs_dir / SWEEP_DIR / "last-summary.json").get("runs", []):
+        if r.get("status") in ("failed", "interrupted"):
+            tail = [ln for ln in (r.get("log_tail") or "").splitlines() if ln.strip()]
+            out[r["key"]] = (f"{r['status']} after {r.get('attempts', 0)} attempt(s): "
+                             f"{r.get('error')}" + (f" — {tail[-1][:160]}" if tail else ""))
+    return out
+
+
 def _from_path(rel: str) -> tuple[str | None, str | None, int | None, str | None]:
     """(scenario, variant, seed, algo) guessed from <scenario>/<name>/seed<k> or
     variants/<name>/<scenario>/<algo>/seed<k>."""
@@ -151,13 +165,16 @@ def discover(runs_dir: str | Path) -> list[Run]:
             if rel.split("/")[0] in (SWEEP_DIR,) or "checkpoints" in rel.split("/"):
                 continue
             folders.add(rel)
+    errors = load_sweep_errors(root)
     runs = [_load_run(root, rel, manifest.get(rel)) for rel in sorted(folders)]
+    for r in runs:
+        r.sweep_error = errors.get((manifest.get(r.rel) or {}).get("key", ""))
     for rel, entry in sorted(manifest.items()):
         if rel not in folders:
             runs.append(Run(rel=rel, scenario=entry["scenario"], algo=entry["algo"],
                             seed=entry.get("seed"), variant=entry.get("run_name", entry["algo"]),
                             params=dict(entry.get("params") or {}), exists=False,
-                            note=entry.get("note")))
+                            note=entry.get("note"), sweep_error=errors.get(entry.get("key"))))
     runs.sort(key=lambda r: (r.scenario, r.variant, r.seed if r.seed is not None else -1))
     return runs
 

@@ -45,35 +45,25 @@ def group_runs(runs: Iterable[Run]) -> dict[str, dict[str, list[Run]]]:
             for s, v in sorted(out.items())}
 
 
-def rows_at(run: Run, episode: int, window: int | None = None) -> list[dict[str, float]]:
-    """The test rows of the evaluation after `episode` training episodes: an exact match,
-    else the first evaluation in (episode, episode + window) (B > 1 envs overshoot)."""
-    exact = [m for m in run.metrics if m["episode"] == episode]
-    if exact or not window:
-        return exact
-    later = [e for e in run.evaluations if episode < e < episode + window]
-    return [m for m in run.metrics if later and m["episode"] == later[0]]
-
-
-def _eval_every(run: Run) -> int | None:
-    ev = run.evaluations
-    return int(np.min(np.diff(ev))) if len(ev) > 1 else None
+def rows_at(run: Run, episode: int) -> list[dict[str, float]]:
+    """The test rows of the evaluation after exactly `episode` training episodes. Exact on
+    purpose: a column must not quietly borrow a later evaluation (with B > 1 envs the
+    evaluation points shift, and table_episodes then picks the points that exist)."""
+    return [m for m in run.metrics if m["episode"] == episode]
 
 
 def seed_value(run: Run, episode: int, key: str = "utility") -> float | None:
-    rows = rows_at(run, episode, _eval_every(run))
-    vals = [m[key] for m in rows if math.isfinite(m[key])]
+    vals = [m[key] for m in rows_at(run, episode) if math.isfinite(m[key])]
     return float(np.mean(vals)) if vals else None
 
 
 def table_episodes(runs: Iterable[Run]) -> list[int]:
-    """The paper's columns (30..210) the runs reach; for runs shorter than 30 episodes (a
-    reduced run) the evaluation points they have (at most 7, spread out)."""
+    """The paper's columns (30..210) that the runs evaluated at; if none (runs shorter than
+    30 episodes, or another test interval) the evaluation points they have (at most 7)."""
     evals = sorted({e for r in runs for e in r.evaluations})
     if not evals:
         return []
-    last = evals[-1]
-    cols = [e for e in PAPER_EPISODES if e <= last]
+    cols = [e for e in PAPER_EPISODES if e in evals]
     if cols:
         return cols
     pos = [e for e in evals if e > 0] or evals
@@ -203,14 +193,14 @@ def overhead_row(variant: str, runs: list[Run]) -> dict[str, Any]:
                            "N_epoch": None, "N_batch": None, "N_para": None, "tau": None,
                            "formula": "—", "overhead": None}
     if algo in VALUE_DECOMPOSITION:
-        row.update(formula="N·N_epoch·N_batch",
+        row.update(formula="N·N_epoch·N_batch", N_para="—", tau="—",
                    N_epoch=_first(learner, "epochs", "n_epochs", "ppo_epochs"),
                    N_batch=_first(learner, "batch_size", "n_batch"))
         if None not in (n, row["N_epoch"], row["N_batch"]):
             row["overhead"] = float(n) * float(row["N_epoch"]) * float(row["N_batch"])
     elif algo == "firl":
         counts = summ.get("parameter_counts") or {}
-        row.update(formula="N·N_para/τ",
+        row.update(formula="N·N_para/τ", N_epoch="—", N_batch="—",
                    N_para=_first(summ, "n_para", "N_para") or _first(
                        firl_cfg, "n_para") or _first(counts, "agent_total"),
                    tau=_first(firl_cfg, "tau", "consensus_every", "sync_every"))

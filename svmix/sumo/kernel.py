@@ -115,10 +115,14 @@ class SumoKernel(Kernel):
         self.xy = np.zeros((B, M, 2))
         self.agent_vehicle = np.full((B, N), -1)
         self.time_s = np.zeros(B)
+        self._fields = _FIELDS
+        if not isinstance(sc, FigureEight):
+            self.on_ramp = np.zeros((B, M), bool)  # Merge only, as in the native kernel
+            self._fields = _FIELDS + ("on_ramp",)
         self.reset()
 
     def _store(self, b: int, st: dict) -> None:
-        for f in _FIELDS:
+        for f in self._fields:
             getattr(self, f)[b] = st[f]
         self.time_s[b] = st["time_s"]
 

@@ -20,6 +20,9 @@ from . import network
 # SUMO speed-mode bits (TraCI "speed mode", 0xb3): 1 safe speed, 2 max accel, 4 max decel,
 # 8 right of way at intersections, 16 brake hard for red lights, 32 disregard right of way
 # *within* intersections (0 = still brake for foes already inside).
+_SPEED, _LANE, _POS = 0x40, 0x51, 0x56  # TraCI variable ids: speed, lane id, lane position
+_SUBSCRIBED = (_SPEED, _LANE, _POS)
+
 SPEED_MODE_DEFAULT = 31
 SPEED_MODE_RL_FREE = 1 | 16  # safe-speed failsafe, no right of way at the crossing
 SPEED_MODE_RL_YIELD = 1 | 8 | 16  # ... and respecting it (Merge, or rl_yields)
@@ -163,6 +166,7 @@ class SumoSim:
         return self.state()
 
     def _bookkeep(self, departed, arrived) -> tuple[int, int]:
+        import libsumo as ls
         n_in = n_out = 0
         for vid in arrived:
             m = self.slot_of.pop(vid, None)
@@ -194,6 +198,7 @@ class SumoSim:
             self.entered += 1
             self.mode[m] = SPEED_MODE_DEFAULT
             self.commanded[m] = False
+            ls.vehicle.subscribe(vid, _SUBSCRIBED)
         if self.fig and departed:
             self.agent_vehicle[:] = self.rl_cols
             self.agent_of[self.rl_cols] = np.arange(self.N)
@@ -210,11 +215,12 @@ class SumoSim:
         x = np.zeros(M)
         v = np.zeros(M)
         ramp = np.zeros(M, bool)
+        res = ls.vehicle.getAllSubscriptionResults()
         for vid, m in self.slot_of.items():
-            lane = ls.vehicle.getLaneID(vid)
-            pos = ls.vehicle.getLanePosition(vid)
-            v[m] = ls.vehicle.getSpeed(vid)
-            x[m] = self.offset.get(lane, 0.0) + pos
+            r = res[vid]
+            lane = r[_LANE]
+            v[m] = r[_SPEED]
+            x[m] = self.offset.get(lane, 0.0) + r[_POS]
             if not self.fig:
                 ramp[m] = lane in self.ramp_lanes
         L = self.sc.vehicle_length_m
@@ -253,7 +259,8 @@ class SumoSim:
 
     def state(self) -> dict:
         import libsumo as ls
-        return {"x": self.x, "v": self.v, "alive": self.alive.copy(), "is_rl": self.is_rl.copy(),
+        extra = {} if self.fig else {"on_ramp": self.on_ramp & self.alive}
+        return {**extra, "x": self.x, "v": self.v, "alive": self.alive.copy(), "is_rl": self.is_rl.copy(),
                 "leader": np.where(self.alive, self.lead, -1),
                 "follower": np.where(self.alive, self.follow, -1),
                 "gap": np.where(self.alive, self.gap, np.inf), "xy": self.xy,
@@ -264,6 +271,7 @@ class SumoSim:
     def _command(self, accel: np.ndarray | None, dt: float) -> None:
         import libsumo as ls
         want_mode = SPEED_MODE_RL_YIELD if self.yields else SPEED_MODE_RL_FREE
+        res = ls.vehicle.getAllSubscriptionResults() if accel is not None else None
         for m in range(self.M):
             vid = self.id_of[m]
             if vid is None:
@@ -273,7 +281,7 @@ class SumoSim:
                 if self.mode[m] != want_mode:
                     ls.vehicle.setSpeedMode(vid, want_mode)
                     self.mode[m] = want_mode
-                v = ls.vehicle.getSpeed(vid)
+                v = res[vid][_SPEED]
                 ls.vehicle.setSpeed(vid, max(v + float(accel[j]) * dt, 0.0))
                 self.commanded[m] = True
             elif self.commanded[m]:  # back to SUMO's own driver

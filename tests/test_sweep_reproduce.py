@@ -1,0 +1,48 @@
+"""svmix reproduce end to end with the fake trainer: the sweep, then a report marked reduced."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from svmix.commands import reproduce as reproduce_cmd
+
+FAKE = Path(__file__).parent / "fixtures" / "fake_trainer.py"
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser()
+    reproduce_cmd.add_parser(parser.add_subparsers())
+    return parser.parse_args(["reproduce", *argv])
+
+
+def test_reproduce_quick_sweeps_then_reports_reduced(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("FAKE_TRAINER_LOG", str(tmp_path / "calls.jsonl"))
+    monkeypatch.setenv("FAKE_FAIL_ALWAYS", "firl")  # a method the trainer lacks
+    runs = tmp_path / "runs"
+    args = _parse(["--scenario", "figureeight1", "--quick", "--seeds", "2", "--episodes", "30",
+                   "--runs-dir", str(runs), "--workers", "2", "--no-progress", "--json",
+                   "--trainer-cmd", f"{sys.executable} {FAKE}"])
+    assert reproduce_cmd.run(args) == 1  # firl failed: reported, the others ran
+    res = json.loads(capsys.readouterr().out)
+    assert (res["sweep"]["done"], res["sweep"]["failed"]) == (8, 2)
+    calls = [json.loads(x)["argv"] for x in (tmp_path / "calls.jsonl").read_text().splitlines()]
+    first = calls[0]
+    assert first[first.index("--horizon") + 1] == "300" and "--test-episodes" in first
+    md = (runs / "report" / "report.md").read_text()
+    assert "REDUCED RUN" in md and "2 seeds, 30 episodes" in md
+    # the failed method is named, not dropped
+    assert "`figureeight1/firl/seed0` | missing" in md
+    assert "failed after 2 attempt(s): exit 3 — fake trainer: failing on purpose" in md
+    assert (runs / "report" / "curves_figureeight1.svg").is_file()
+
+
+def test_reproduce_study_dry_run_lists_the_cells(tmp_path, capsys):
+    args = _parse(["--study", "sgnn", "--dry-run", "--runs-dir", str(tmp_path), "--json",
+                   "--trainer-cmd", f"{sys.executable} {FAKE}"])
+    assert reproduce_cmd.run(args) == 0
+    plan = json.loads(capsys.readouterr().out)["sweep"]
+    assert plan["total"] == 13 * 5 and plan["fresh"] == 65
+    assert not (tmp_path / "sweep-manifest.json").exists()  # a dry run writes nothing
