@@ -108,3 +108,78 @@ def v2v_graph(k, mask: np.ndarray) -> np.ndarray:
     pos = _gather(k.xy, k.agent_vehicle)
     d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
     return agent_graph(mask) & (d <= k.scenario.comm_range_m)
+
+
+# -- fast paths ---------------------------------------------------------------------------------
+# The functions above are the definition; the classes below compute the same outputs (the
+# observation, state and graphs bit for bit; the speed term of the reward up to the summation
+# order of its sum of squares, i.e. to ~1e-16) directly from a kernel's internal
+# vehicle-major arrays, with indices precomputed, so that a VecEnv step costs a few dozen NumPy
+# calls instead of a few hundred. VecEnv uses one when `fast_path(kernel)` offers it.
+
+
+class _FigureEightFast:
+    """Figure eight, paper observations: leaders and followers are fixed slots, every vehicle
+    is always present, so the observation is one gather of precomputed feature rows."""
+
+    def __init__(self, k):
+        sc = k.scenario
+        M, N, B = k.num_slots, k.num_agents, k.num_envs
+        me = k.agent_vehicle[0]
+        ahead, behind = k.leader[0, me], k.follower[0, me]
+        veh = np.stack([ahead, me, behind], axis=1)  # (N, 3)
+        self._obs_rows = (3 * veh[:, :, None] + np.arange(3)).reshape(-1)  # (9N,)
+        self._feat = np.empty((M, 3, B))
+        self._agents = me
+        self._graph = np.broadcast_to(agent_graph(np.ones((1, N), bool)), (B, N, N))
+        self._mask = np.ones((B, N), bool)
+        self._M = M
+
+    def observe(self, k):
+        sc = k.scenario
+        f = self._feat
+        np.divide(k._v, sc.speed_limit_mps, out=f[:, 0])
+        np.divide(k._xy.transpose(1, 0, 2), k.half_extent, out=f[:, 1:])
+        flat = f.reshape(-1, k.num_envs)  # row 3 m + c: feature c of vehicle m
+        B, N = k.num_envs, k.num_agents
+        obs = np.empty((B, 9 * N), np.float32)
+        obs[...] = flat[self._obs_rows].T
+        np.clip(obs, -1.0, 1.0, out=obs)
+        state = np.empty((B, 3 * self._M), np.float32)
+        state[...] = flat.T
+        np.clip(state, -1.0, 1.0, out=state)
+        return obs.reshape(B, N, 9), state, self._mask.copy()
+
+    def rewards(self, k, collided):
+        sc = k.scenario
+        vd = sc.desired_speed_mps
+        dv = vd - k._v
+        cost = np.sqrt(np.einsum("mb,mb->b", dv, dv))
+        max_cost = vd * np.sqrt(float(self._M))
+        speed = np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32)
+        if sc.penalty_coef > 0:
+            xy = k._xy
+            d = xy[:, k._lead_cols] - xy
+            dist = np.sqrt(d[0] * d[0] + d[1] * d[1])
+            penalty = sc.penalty_coef * np.maximum(sc.desired_gap_m - dist, 0.0).sum(axis=0)
+        else:
+            penalty = np.zeros_like(speed)
+        reward = np.where(collided, 0.0, speed - penalty)
+        mean_speed = k._v.sum(axis=0) / self._M
+        return {"reward": reward, "speed": speed, "headway_penalty": penalty}, mean_speed
+
+    def graphs(self, k, mask):
+        pos = k._xy[:, self._agents]  # (2, N, B)
+        d = pos[:, :, None] - pos[:, None]
+        dist = np.sqrt(d[0] * d[0] + d[1] * d[1])  # (N, N, B)
+        return self._graph.copy(), self._graph & (dist <= k.scenario.comm_range_m).transpose(2, 0, 1)
+
+
+def fast_path(k):
+    """An object with observe / rewards / graphs for this kernel, or None (use the generic
+    functions)."""
+    from ..sim.figure_eight import FigureEightKernel
+    sc = k.scenario
+    if type(k) is FigureEightKernel and sc.obs_mode == "paper" and k.num_slots > 1:
+        return _FigureEightFast(k)
+    return None

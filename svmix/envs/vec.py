@@ -45,6 +45,7 @@ class VecEnv:
         self._ret = np.zeros(B)
         self._speed_sum = np.zeros(B)
         self._needs_reset = True
+        self._fast = mdp.fast_path(self.kernel) if backend == "native" else None
 
     # -- API ------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -64,23 +65,29 @@ class VecEnv:
         k = self.kernel
         ev = k.step(a)
         self._t += 1
-        terms = mdp.reward_terms(k, ev.collided)
+        if self._fast is not None:
+            terms, mean_speed = self._fast.rewards(k, ev.collided)
+        else:
+            terms, mean_speed = mdp.reward_terms(k, ev.collided), self._mean_speed()
         reward = terms["reward"]
         terminated = ev.collided.copy()
         truncated = (self._t >= self.horizon) & ~terminated
         self._ret += reward
-        mean_speed = self._mean_speed()
         self._speed_sum += mean_speed
         obs, state, mask = self._observe()
         done = terminated | truncated
+        if self._fast is not None:
+            agent_g, v2v_g = self._fast.graphs(k, mask)
+        else:
+            agent_g, v2v_g = mdp.agent_graph(mask), mdp.v2v_graph(k, mask)
         info: dict[str, Any] = {
             "reward_terms": {n: t for n, t in terms.items() if n != "reward"},
             "mean_speed": mean_speed,
             "num_vehicles": k.alive.sum(axis=1),
             "collided": ev.collided, "rear_end": ev.rear_end, "conflict": ev.conflict,
             "inserted": ev.inserted, "exited": ev.exited, "waiting": ev.waiting,
-            "agent_graph": mdp.agent_graph(mask),
-            "v2v_graph": mdp.v2v_graph(k, mask),
+            "agent_graph": agent_g,
+            "v2v_graph": v2v_g,
             "t": self._t.copy(),
         }
         nan = np.full(self.num_envs, np.nan)
@@ -105,6 +112,8 @@ class VecEnv:
     # -- helpers --------------------------------------------------------------------------
     def _observe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         k = self.kernel
+        if self._fast is not None:
+            return self._fast.observe(k)
         feats = mdp.vehicle_features(k) if self.scenario.obs_mode == "paper" or \
             self.state_dim == 3 * k.num_slots else None
         obs = mdp.observations(k, feats)

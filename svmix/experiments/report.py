@@ -91,7 +91,8 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
                    tabs.md_safety_table(tabs.safety_rows(plain)), ""]
             figures += figs.curves(scen, plain, out, red)
             md += [f"![test utility curves, {scen}](curves_{scen}.png)", "",
-                   f"*Figure: test U per method, mean ± std across seeds; dashed: IDM.{cap}*",
+                   "*Figure: test U per method, mean ± std across seeds; dashed: IDM.*"
+                   + (f" *{red}.*" if red else ""),
                    ""]
             agg = figs.aggregate_scores(plain, reps=bootstrap_reps, seed=seed)
             if agg:

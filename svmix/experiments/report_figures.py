@@ -43,7 +43,9 @@ def _save(fig, out: Path, stem: str) -> list[str]:
 
 
 def _suffix(reduced: str | None) -> str:
-    return f"\n[{reduced}]" if reduced else ""
+    # Wrapped: the note is long and a cut-off title would hide that the run is reduced.
+    import textwrap
+    return "\n" + textwrap.fill(f"[{reduced}]", 70) if reduced else ""
 
 
 def curves(scenario: str, groups: dict[str, list[Run]], out: Path,
@@ -67,7 +69,8 @@ def curves(scenario: str, groups: dict[str, list[Run]], out: Path,
         ax.axhline(idm[0], color="k", ls="--", lw=1.2, label=f"IDM baseline ({idm[0]:.3f})")
     ax.set_xlabel("training episodes")
     ax.set_ylabel("test utility U")
-    ax.set_title(f"{scenario}: test utility, mean ± std across seeds{_suffix(reduced)}")
+    ax.set_title(f"{scenario}: test utility, mean ± std across seeds{_suffix(reduced)}",
+                 fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

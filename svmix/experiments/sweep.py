@@ -298,6 +298,8 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
                             "state": r["state"], "argv": r["argv"][r["state"]]
                             if r["state"] != "final" else None} for r in rows]
         return _count(summary)
+    if opts.use_ray:
+        _import_ray()  # fail before anything is written
     write_manifest(runs_dir, layout, cells, opts.note)
     logs = runs_dir / SWEEP_DIR / "logs"
     prog = Progress(len(rows), workers=workers, enabled=opts.progress)
@@ -368,14 +370,19 @@ def _run_local(jobs: list[tuple], workers: int, _address: str | None):
         pool.shutdown(wait=False, cancel_futures=True)
 
 
-def _run_ray(jobs: list[tuple], workers: int, address: str | None):
-    """One Ray task per cell (1 CPU each); run folders must be on a filesystem every node
-    sees, since the trainer writes them where it runs."""
+def _import_ray():
     try:
         import ray
     except ImportError as exc:
         raise ValueError("--ray needs Ray: pip install 'svmix[ray]' (or pip install ray)"
                          ) from exc
+    return ray
+
+
+def _run_ray(jobs: list[tuple], workers: int, address: str | None):
+    """One Ray task per cell (1 CPU each); run folders must be on a filesystem every node
+    sees, since the trainer writes them where it runs."""
+    ray = _import_ray()
     if not ray.is_initialized():
         kw: dict[str, Any] = {"ignore_reinit_error": True, "log_to_driver": False}
         if address:
