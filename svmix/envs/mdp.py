@@ -175,11 +175,80 @@ class _FigureEightFast:
         return self._graph.copy(), self._graph & (dist <= k.scenario.comm_range_m).transpose(2, 0, 1)
 
 
+class _MergeFast:
+    """Merge, paper observations: gathers from the kernel's vehicle-major arrays, whose
+    sentinel row M (x = inf, v = 0, xy = 0) stands for a missing neighbour or an empty agent
+    slot, so zero padding comes for free; sums run over the K rows in use only."""
+
+    def __init__(self, k):
+        B, N = k.num_envs, k.num_agents
+        self._cols = np.arange(B)
+        self._graph_off = ~np.eye(N, dtype=bool)
+
+    def observe(self, k):
+        sc = k.scenario
+        M, B, N = k.num_slots, k.num_envs, k.num_agents
+        me = k.agent_vehicle
+        mask = me >= 0
+        mi = np.where(mask, me, M) * B + self._cols[:, None]  # flat (slot, env) of agents
+        veh = np.empty((3, B, N), np.intp)
+        veh[0] = k._lead.take(mi)  # the sentinel's leader / follower is itself
+        veh[1] = np.where(mask, me, M)
+        veh[2] = k._fol.take(mi)
+        fi = veh * B + self._cols[:, None]  # (3, B, N)
+        obs = np.empty((B, N, 3, 3))
+        np.divide(k._v.take(fi), sc.speed_limit_mps, out=obs[..., 0].transpose(2, 0, 1))
+        xy = k._xy.reshape(2, -1)
+        for c in (0, 1):
+            np.divide(xy[c].take(fi), k.half_extent, out=obs[..., c + 1].transpose(2, 0, 1))
+        out = np.clip(obs.reshape(B, N, 9), -1.0, 1.0).astype(np.float32)
+        self._fi = fi
+        return out, out.reshape(B, -1), mask
+
+    def rewards(self, k, collided):
+        sc = k.scenario
+        K = k._K
+        alive, v = k._alive[:K], k._v[:K]
+        vd = sc.desired_speed_mps
+        n = alive.sum(axis=0)
+        dv = (vd - v) * alive
+        cost = np.sqrt(np.einsum("mb,mb->b", dv, dv))
+        max_cost = vd * np.sqrt(n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            speed = np.where(n > 0, np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32), 0.0)
+        if sc.penalty_coef > 0:
+            lead = k._lidx[:K]
+            xy = k._xy.reshape(2, -1)
+            own = k._xy[:, :K]
+            dx = xy[0].take(lead) - own[0]
+            dy = xy[1].take(lead) - own[1]
+            has = alive & (k._lead[:K] < k.num_slots)
+            close = np.maximum(sc.desired_gap_m - np.sqrt(dx * dx + dy * dy), 0.0) * has
+            penalty = sc.penalty_coef * close.sum(axis=0)
+        else:
+            penalty = np.zeros_like(speed)
+        reward = np.where(collided, 0.0, speed - penalty)
+        mean_speed = np.where(n > 0, (v * alive).sum(axis=0) / np.maximum(n, 1), 0.0)
+        return {"reward": reward, "speed": speed, "headway_penalty": penalty}, mean_speed
+
+    def graphs(self, k, mask):
+        g = mask[:, :, None] & mask[:, None, :] & self._graph_off
+        xy = k._xy.reshape(2, -1)
+        me = self._fi[1]  # agents' flat indices from observe (same step)
+        px, py = xy[0].take(me), xy[1].take(me)  # (B, N), zeros for empty slots
+        dx = px[:, :, None] - px[:, None, :]
+        dy = py[:, :, None] - py[:, None, :]
+        return g, g & (np.sqrt(dx * dx + dy * dy) <= k.scenario.comm_range_m)
+
+
 def fast_path(k):
     """An object with observe / rewards / graphs for this kernel, or None (use the generic
     functions)."""
     from ..sim.figure_eight import FigureEightKernel
     sc = k.scenario
+    from ..sim.merge import MergeKernel
     if type(k) is FigureEightKernel and sc.obs_mode == "paper" and k.num_slots > 1:
         return _FigureEightFast(k)
+    if type(k) is MergeKernel and sc.obs_mode == "paper":
+        return _MergeFast(k)
     return None

@@ -219,70 +219,60 @@ class FigureEightKernel(Kernel):
 
     def _substep(self, cmd: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """One simulation step; the rules and formulas are those of drivers.py (IDM,
-        failsafe) and junction.py (zones, gap acceptance, commitment), evaluated for both
-        crossing approaches at once on stacked (2, M, B) arrays."""
+        failsafe) and junction.py (zones, gap acceptance, commitment)."""
         sc, p = self.scenario, self.scenario.human
         dt, L = sc.sim_dt_s, self.road.length
         X, V = self._x, self._v
         gap, rel, ins = self._gap, self._rel, self._ins
-        zl, vmax, s0 = self._zone_len, sc.speed_limit_mps, p.min_gap_m
+        vmax = sc.speed_limit_mps
         v_lead = V[self._lead_cols]
 
         # Crossing, per approach (0 major, 1 minor): distance to the zone entry (0 inside).
         out = ~ins
         d = (L - rel) * out
-        occ = ins.any(axis=1)  # (2, B)
-        look = V * V / self._two_b + V * dt + s0 + 5.0  # junction.brake_lookahead
-        # Everyone brakes for a foe already inside the crossing if it would get there before
-        # the foe has cleared it: the clearing time of the other approach's occupants.
-        t_clear = ((zl - rel) / np.maximum(V, 0.5) * ins).max(axis=1)[::-1, None, :]
-        reach = d < V * t_clear + self._half_amax * (t_clear * t_clear) + s0
-        stop = occ[::-1, None, :] & out & reach & (d < look)
+        look = V * V / self._two_b + V * dt + p.min_gap_m + 5.0  # junction.brake_lookahead
+        # Clearing time of each zone's occupants (per env), for the foes of the other one.
+        t_clear = ((self._zone_len - rel) / np.maximum(V, 0.5) * ins).max(axis=1)
+        occ = ins.any(axis=1)
+        # Earliest arrival of a major-approach vehicle at its zone (junction.arrival_time).
+        foe_t = (self._time_to_cover(d[0], V, self._amax, self._half_amax, self._two_amax)
+                 * out[0]).min(axis=0)
+        # Only vehicles within their lookahead of a zone entry (or inside) can meet a stop
+        # line or a gap decision; with many envs the junction rules run on just those
+        # (gathered, then scattered back: the same operations on the same numbers).
+        near_any = (d[0] < look) | (d[1] < look)
+        if X.size > 2048:
+            j = np.flatnonzero(near_any)
+            m, b = np.divmod(j, self.num_envs)
+            flat = lambda a: a.reshape(a.shape[:-2] + (-1,))[..., j]  # noqa: E731
+            col = lambda a: a[m, 0]  # noqa: E731 - per-vehicle column (M, 1)
+            c_j, lim_j, ratio_j = self._junction(
+                flat(V), flat(d), flat(rel), flat(ins), flat(look), flat(self._c),
+                col(self._amax), col(self._half_amax), col(self._two_amax),
+                col(self._yield_col), foe_t[b], t_clear[:, b], occ[:, b], cmd is not None)
+            committed = np.zeros_like(self._c)
+            committed.reshape(-1)[j] = c_j
+            obs_lim = np.full_like(V, np.inf)
+            obs_lim.reshape(-1)[j] = lim_j
+            obs_ratio = np.zeros_like(V)
+            obs_ratio.reshape(-1)[j] = ratio_j
+        else:
+            committed, obs_lim, obs_ratio = self._junction(
+                V, d, rel, ins, look, self._c & near_any, self._amax, self._half_amax,
+                self._two_amax, self._yield_col, foe_t, t_clear[:, None, :],
+                occ[:, None, :], cmd is not None)
+            committed &= near_any
+        self._c = committed
 
-        # Gap acceptance on the minor approach: time_to_cover for the major vehicles'
-        # earliest arrival (0) and the minor vehicles' clearing time (1) at once.
-        vm = np.minimum(V, vmax)
-        t_acc = (vmax - vm) / self._amax
-        d_acc = vm * t_acc + self._half_amax * t_acc * t_acc
-        dist = d.copy()
-        dist[1] += zl
-        t_in = (np.sqrt(vm * vm + self._two_amax * np.maximum(dist, 0.0)) - vm) / self._amax
-        ttc = np.where(dist <= d_acc, t_in, t_acc + (dist - d_acc) / vmax)
-        foe_t = (ttc[0] * out[0]).min(axis=0)
-        # Failsafe speeds: behind the leader, and for a stop at either zone entry.
-        budget = np.empty((3,) + X.shape)
-        budget[0] = np.maximum(gap, 0.0) + self._stopping_distance(v_lead)
-        np.maximum(d, 0.0, out=budget[1:])
-        safe = self._safe_speed(budget)
-
-        near = d[1] < look
-        accept = foe_t > ttc[1] + sc.gap_acceptance_s
-        cannot_stop = safe[2] < V - self._be_dt
-        committed = self._c | (near & (accept | cannot_stop))
-        must_stop = near & ~committed & out[1]
-        if cmd is not None:
-            must_stop &= self._yield_col
-        # Commitment lasts until the vehicle has left the crossing.
-        self._c = committed & (ins[1] | (d[1] < look))
-        stop_maj, stop_min = stop[0], stop[1] | must_stop
-
-        # IDM against the leader and against the stop line, if any (none: inf, no braking).
-        g2 = np.empty((2,) + X.shape)
-        g2[0] = gap
-        g2[1] = np.where(stop_maj, d[0], np.where(stop_min, d[1], np.inf))
-        dv = np.empty_like(g2)
-        np.subtract(V, v_lead, out=dv[0])
-        dv[1] = V
-        ratio = (s0 + np.maximum(0.0, V * p.time_headway_s + V * dv / self._sqrt_ab2)) / \
-            np.maximum(g2, 1e-3)
-        ratio *= ratio
+        # Human drivers: IDM against the nearer constraint (leader or stop line) plus noise.
+        ratio = self._idm_ratio(V, V - v_lead, gap)
         q = V / p.v0_mps
         if p.delta == 4.0:
             q *= q
             free = 1.0 - q * q
         else:
             free = 1.0 - np.power(np.abs(q), p.delta)
-        acc = p.accel_mps2 * (free - np.maximum(ratio[0], ratio[1]))
+        acc = p.accel_mps2 * (free - np.maximum(ratio, obs_ratio))
         if sc.human_noise_std > 0:
             acc += self._noise * self.rng.standard_normal((self.num_envs, self.num_slots)).T
         if cmd is not None:
@@ -291,15 +281,65 @@ class FigureEightKernel(Kernel):
         # Failsafe: never faster than what allows stopping behind the leader / stop line;
         # never braking harder than the emergency deceleration.
         v_new = np.minimum(V + acc * dt, vmax)
-        np.minimum(v_new, safe[0], out=v_new)
-        np.minimum(v_new, np.where(stop_maj, safe[1], np.where(stop_min, safe[2], np.inf)),
-                   out=v_new)
+        np.minimum(v_new, self._safe_speed(np.maximum(gap, 0.0)
+                                           + self._stopping_distance(v_lead)), out=v_new)
+        np.minimum(v_new, obs_lim, out=v_new)
         np.maximum(v_new, np.maximum(V - self._be_dt, 0.0), out=v_new)
         x_new = X + v_new * dt
         x_new -= L * (x_new >= L)
         self._x[...] = x_new
         self._v[...] = v_new
         return self._geometry()
+
+    def _junction(self, V, d, rel, ins, look, committed, amax, half_amax, two_amax, yields,
+                  foe_t, t_clear, occ, rl_cmd):
+        """The crossing rules for a set of vehicles (full (M, B) arrays, or gathered 1-D
+        ones; d, rel, ins carry a leading axis: 0 major approach, 1 minor approach):
+        braking for a foe inside the crossing, gap acceptance and commitment on the minor
+        approach. Returns (committed, failsafe speed limit of the stop line or inf, IDM
+        interaction term of the stop line or 0)."""
+        sc, p = self.scenario, self.scenario.human
+        s0 = p.min_gap_m
+        out = ~ins
+        # Everyone brakes for a foe already inside the crossing if it would get there before
+        # the foe has cleared it.
+        tc = t_clear[::-1]
+        reach = d < V * tc + half_amax * (tc * tc) + s0
+        stop = occ[::-1] & out & reach & (d < look)
+        # Gap acceptance (junction.yield_decision): go if every major vehicle arrives later
+        # than this one has cleared the zone plus the margin, or if it can no longer stop.
+        safe_d = self._safe_speed(np.maximum(d, 0.0))
+        near = d[1] < look
+        t_clear_own = self._time_to_cover(d[1] + self._zone_len, V, amax, half_amax, two_amax)
+        accept = foe_t > t_clear_own + sc.gap_acceptance_s
+        cannot_stop = safe_d[1] < V - self._be_dt
+        committed = committed | (near & (accept | cannot_stop))
+        must_stop = near & ~committed & out[1]
+        if rl_cmd:
+            must_stop &= yields
+        # Commitment lasts until the vehicle has left the crossing.
+        committed = committed & (ins[1] | near)
+        stop_maj, stop_min = stop[0], stop[1] | must_stop
+        d_obs = np.where(stop_maj, d[0], np.where(stop_min, d[1], np.inf))
+        lim = np.where(stop_maj, safe_d[0], np.where(stop_min, safe_d[1], np.inf))
+        return committed, lim, self._idm_ratio(V, V, d_obs)
+
+    def _idm_ratio(self, v, dv, gap):
+        """drivers.idm_interaction: (s*/s)^2."""
+        p = self.scenario.human
+        r = (p.min_gap_m + np.maximum(0.0, v * p.time_headway_s + v * dv / self._sqrt_ab2)) / \
+            np.maximum(gap, 1e-3)
+        r *= r
+        return r
+
+    def _time_to_cover(self, dist, v, amax, half_amax, two_amax):
+        """drivers.time_to_cover up to the speed limit."""
+        vmax = self.scenario.speed_limit_mps
+        vm = np.minimum(v, vmax)
+        t_acc = (vmax - vm) / amax
+        d_acc = vm * t_acc + half_amax * t_acc * t_acc
+        t_in = (np.sqrt(vm * vm + two_amax * np.maximum(dist, 0.0)) - vm) / amax
+        return np.where(dist <= d_acc, t_in, t_acc + (dist - d_acc) / vmax)
 
     def _stopping_distance(self, v: np.ndarray) -> np.ndarray:
         """drivers.stopping_distance at the emergency deceleration."""

@@ -1,10 +1,23 @@
 """Native kernel for the on-ramp merge: an open single-lane road fed by inflows.
 
-Ramp positions share the main road's axis (the ramp ends at the merge point), so finding
-leaders is one sort per step: who is ahead of whom is the sorted order restricted to the
-vehicles each one can see ("views"). The main view holds main-road vehicles plus ramp
-vehicles already inside the merge conflict zone (foes inside the junction, which everybody
-brakes for); the ramp view holds the ramp.
+Ramp positions share the main road's axis (the ramp ends at the merge point). Who is ahead
+of whom is the order along that axis restricted to the vehicles each one can see ("views"):
+the main view holds the main-road vehicles plus the ramp vehicles that have committed to
+merging (they have "registered" at the junction, and main-road drivers brake for them as for
+a leader at their axis position); the ramp view holds the ramp.
+
+Nobody overtakes inside a view (everybody keeps the failsafe behind its leader), so the order
+of a view changes only when a vehicle enters it (an insertion at the back, a ramp vehicle
+committing between the two main-view vehicles around it) or leaves it (an exit at the front,
+a ramp vehicle joining the main road). The kernel keeps each view as a doubly linked list over
+the slots and updates it at those events, instead of sorting every step; `_refresh()`
+rebuilds the lists from the positions by sorting (for state written from outside), and gives
+the same lists.
+
+Layout: arrays are vehicle-major, (M + 1, B), with row M a sentinel "no vehicle" (x = inf,
+v = 0, features 0) that every missing link points to, and exposed as (B, M) views. Work
+runs on the first K rows only, K = 1 + the highest slot in use in any env (slots are taken
+lowest first), so empty slots cost nothing.
 """
 
 from __future__ import annotations
@@ -18,7 +31,7 @@ from .drivers import idm_free, idm_interaction, safe_speed, stopping_distance, t
 from .junction import brake_lookahead
 from .kernel import Kernel, StepEvents
 from .road import MergeRoad
-from .traffic import InflowSchedule, assign_agents, insertion_clear
+from .traffic import InflowSchedule, assign_agents_vm, insertion_clear
 
 _FAR = 1e6  # sort key of empty slots: behind nothing, ahead of everything
 
@@ -34,6 +47,11 @@ def _view_neighbours(member_sorted: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     behind = np.maximum.accumulate(np.where(member_sorted, idx, -1), axis=1)
     prv = np.concatenate([np.full((B, 1), -1), behind[:, :-1]], axis=1)
     return nxt, prv
+
+
+def _view(name: str) -> property:
+    """A (B, M) view of a vehicle-major (M + 1, B) array, without the sentinel row."""
+    return property(lambda self: getattr(self, name)[:self.num_slots].T)
 
 
 class MergeKernel(Kernel):
@@ -53,41 +71,81 @@ class MergeKernel(Kernel):
         self._zone_start = self.road.merge_x - self.zone
         self._zone_len = self.zone + sc.vehicle_length_m
 
-        self.x = np.full((B, M), _FAR)
-        self.v = np.zeros((B, M))
-        self.alive = np.zeros((B, M), bool)
-        self.on_ramp = np.zeros((B, M), bool)
-        self.is_rl = np.zeros((B, M), bool)
-        self.committed = np.zeros((B, M), bool)
-        self.wait_s = np.zeros((B, M))
-        self.entry = np.zeros((B, M), np.int64)
-        self.agent_of = np.full((B, M), -1)
+        S = (M + 1, B)
+        self._x = np.full(S, _FAR)
+        self._x[M] = np.inf
+        self._v = np.zeros(S)
+        self._alive = np.zeros(S, bool)
+        self._ramp = np.zeros(S, bool)
+        self._rl = np.zeros(S, bool)
+        self._c = np.zeros(S, bool)
+        self._wait = np.zeros(S)
+        self._entry = np.zeros(S, np.int64)
+        self._agent_of = np.full(S, -1)
+        # links (slot index, M = none): main view, ramp view, and the resulting leader
+        self._mlead = np.full(S, M)
+        self._mfol = np.full(S, M)
+        self._rlead = np.full(S, M)
+        self._rfol = np.full(S, M)
+        self._lead = np.full(S, M)
+        self._fol = np.full(S, M)
+        self._lidx = np.zeros(S, np.intp)  # flat index of the leader's entry
+        self._gap = np.full(S, np.inf)
+        self._xy = np.zeros((2, M + 1, B))
+        self._cols = np.arange(B)
+        self._K = 1
+        self._stale = False
         self.agent_vehicle = np.full((B, N), -1)
-        self.leader = np.full((B, M), -1)
-        self.follower = np.full((B, M), -1)
-        self.gap = np.full((B, M), np.inf)
-        self.xy = np.zeros((B, M, 2))
         self.time_s = np.zeros(B)
         self.entered = np.zeros(B, np.int64)
-        self._order = np.tile(np.arange(M), (B, 1))
-        self._rows = np.arange(B)[:, None]
         self.reset()
+
+    # -- (B, M) views of the state --------------------------------------------------------
+    x = _view("_x")
+    v = _view("_v")
+    alive = _view("_alive")
+    on_ramp = _view("_ramp")
+    is_rl = _view("_rl")
+    committed = _view("_c")
+    wait_s = _view("_wait")
+    entry = _view("_entry")
+    agent_of = _view("_agent_of")
+    gap = _view("_gap")
+
+    @property
+    def leader(self) -> np.ndarray:
+        lead = self._lead[:self.num_slots]
+        return np.where(lead >= self.num_slots, -1, lead).T
+
+    @property
+    def follower(self) -> np.ndarray:
+        fol = self._fol[:self.num_slots]
+        return np.where(fol >= self.num_slots, -1, fol).T
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self._xy[:, :self.num_slots].transpose(2, 1, 0)
 
     # -- Kernel API ----------------------------------------------------------------------
     def reset(self, envs: np.ndarray | None = None) -> None:
         e = np.ones(self.num_envs, bool) if envs is None else np.asarray(envs, bool)
-        self.x[e] = _FAR
-        self.v[e] = 0.0
-        for arr in (self.alive, self.on_ramp, self.is_rl, self.committed):
-            arr[e] = False
-        self.agent_of[e] = -1
+        M = self.num_slots
+        self._x[:M, e] = _FAR
+        self._v[:, e] = 0.0
+        for arr in (self._alive, self._ramp, self._rl, self._c):
+            arr[:, e] = False
+        for arr in (self._mlead, self._mfol, self._rlead, self._rfol, self._lead, self._fol):
+            arr[:, e] = M
+        self._gap[:, e] = np.inf
+        self._agent_of[:, e] = -1
         self.agent_vehicle[e] = -1
-        self.wait_s[e] = 0.0
+        self._wait[:, e] = 0.0
         self.time_s[e] = 0.0
         self.entered[e] = 0
         self.inflow.reset(e)
         self._insert()  # vehicles due at t = 0
-        self._refresh()
+        self._update()
+        self._positions()
 
     def step(self, rl_accel: np.ndarray | None) -> StepEvents:
         sc = self.scenario
@@ -95,11 +153,10 @@ class MergeKernel(Kernel):
         cmd = None
         if rl_accel is not None:
             # Scatter the agents' commands onto the vehicles they control.
-            cmd = np.full((B, self.num_slots), np.nan)
+            cmd = np.full(self._x.shape, np.nan)
             a = np.clip(rl_accel, sc.rl_accel_min_mps2, sc.rl_accel_max_mps2)
-            has = self.agent_vehicle >= 0
-            b, j = np.nonzero(has)
-            cmd[b, self.agent_vehicle[b, j]] = a[b, j]
+            b, j = np.nonzero(self.agent_vehicle >= 0)
+            cmd[self.agent_vehicle[b, j], b] = a[b, j]
         rear = np.zeros(B, bool)
         conflict = np.zeros(B, bool)
         inserted = np.zeros(B, np.int64)
@@ -109,188 +166,239 @@ class MergeKernel(Kernel):
             self.time_s += sc.sim_dt_s
             exited += self._exit()
             inserted += self._insert()
-            r, c = self._refresh()
+            r, c = self._update()
             rear |= r
             conflict |= c
-        assign_agents(self.agent_vehicle, self.agent_of,
-                      self.alive & self.is_rl & (self.agent_of < 0), self.entry)
+        self._positions()
+        K = self._K
+        assign_agents_vm(self.agent_vehicle, self._agent_of,
+                      self._alive[:K] & self._rl[:K] & (self._agent_of[:K] < 0), self._entry)
         waiting = self.inflow.waiting(self.time_s).sum(axis=1)
         return StepEvents(collided=rear | conflict, rear_end=rear, conflict=conflict,
                           inserted=inserted, exited=exited, waiting=waiting)
 
-    # -- neighbours ----------------------------------------------------------------------
+    # -- views -----------------------------------------------------------------------------
     def _refresh(self) -> tuple[np.ndarray, np.ndarray]:
-        """Recompute leaders, followers, gaps and positions, take the ramp drivers' merge
-        decisions; report collisions."""
-        sc = self.scenario
-        x, rows = self.x, self._rows
-        # The previous order is almost right, so sorting through it is cheap.
-        key = np.where(self.alive, x, _FAR)
-        perm = np.argsort(np.take_along_axis(key, self._order, 1), axis=1, kind="stable")
-        order = np.take_along_axis(self._order, perm, 1)
-        self._order = order
-        ramp = self.alive & self.on_ramp
-        in_zone = ramp & (x >= self._zone_start)
-        M = self.num_slots
-        padded = np.concatenate([order, np.full((self.num_envs, 1), -1)], axis=1)
+        """Rebuild the view lists from the positions (state written from outside), then
+        recompute leaders, gaps and positions; report collisions."""
+        self._rebuild_links()
+        res = self._update(decide=False)
+        self._positions()
+        return res
 
-        def back(sorted_idx: np.ndarray) -> np.ndarray:
-            # sorted index of a neighbour, per sorted position -> slot, per slot
-            out = np.empty_like(order)
-            out[rows, order] = padded[rows, np.where(sorted_idx < 0, M, sorted_idx)]
-            return out
+    def _rebuild_links(self) -> None:
+        """The view lists from a sort of the positions."""
+        self._stale = False
+        M, B = self.num_slots, self.num_envs
+        rows = np.arange(B)[:, None]
+        x = self._x[:M].T
+        alive, ramp = self._alive[:M].T, self._ramp[:M].T
+        order = np.argsort(np.where(alive, x, _FAR), axis=1, kind="stable")
+        padded = np.concatenate([order, np.full((B, 1), M)], axis=1)
+        for member, lead, fol in ((alive & (~ramp | self._c[:M].T), self._mlead, self._mfol),
+                                  (alive & ramp, self._rlead, self._rfol)):
+            nxt, prv = _view_neighbours(member[rows, order])
+            for link, idx in ((lead, nxt), (fol, prv)):
+                out = np.full((B, M), M)
+                out[rows, order] = padded[rows, np.where(idx < 0, M, idx)]
+                link[:M] = np.where(member, out, M).T
+        used = self._alive[:M].any(axis=1)
+        self._K = int(np.flatnonzero(used)[-1]) + 1 if used.any() else 1
 
-        def main_view() -> tuple[np.ndarray, np.ndarray]:
-            # Committed ramp vehicles have "registered" at the junction: main-road drivers
-            # brake for them as for a leader at their axis position.
-            main_m = self.alive & (~self.on_ramp | in_zone | self.committed)
-            m_next, m_prev = _view_neighbours(main_m[rows, order])
-            return back(m_next), back(m_prev)
-
-        main_lead, main_follow = main_view()
-        r_next, r_prev = _view_neighbours(ramp[rows, order])
-        ramp_lead, ramp_follow = back(r_next), back(r_prev)
-        if self._decide_merge(main_lead, main_follow, ramp_lead):
-            # A driver who has just committed is a leader in the main view from this step
-            # on, so the drivers behind it see it before they next choose a speed.
-            main_lead, main_follow = main_view()
-        self._main_lead, self._main_follow = main_lead, main_follow
-        ramp_sees_main = self.on_ramp & (self.committed | in_zone)
-        x_main = np.where(main_lead >= 0, x[rows, main_lead], np.inf)
-        x_ramp = np.where(ramp_lead >= 0, x[rows, ramp_lead], np.inf)
-        use_main = ~self.on_ramp | (ramp_sees_main & (x_main < x_ramp))
-        lead = np.where(use_main, main_lead, ramp_lead)
-        lead = np.where(self.alive, lead, -1)
-        self.leader = lead
-        self.follower = np.where(self.alive, np.where(self.on_ramp, ramp_follow, main_follow), -1)
-        self.gap = np.where(lead >= 0, x[rows, lead] - sc.vehicle_length_m - x, np.inf)
-        self.xy = self.road.xy(np.where(self.alive, x, 0.0), self.on_ramp)
+    def _update(self, decide: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Take the ramp drivers' merge decisions, then recompute leaders, followers and gaps
+        from the view lists; report (rear-end, merge-conflict) collisions per env."""
+        if self._stale:
+            self._rebuild_links()
+        if decide:
+            self._decide_merge()
+        K, B = self._K, self.num_envs
+        L = self.scenario.vehicle_length_m
+        x, alive, ramp = self._x[:K], self._alive[:K], self._ramp[:K]
+        in_main = ~ramp | self._c[:K]  # (dead slots link nowhere in either view)
+        lead = np.where(in_main, self._mlead[:K], self._rlead[:K])
+        self._lead[:K] = lead
+        self._fol[:K] = np.where(ramp, self._rfol[:K], self._mfol[:K])
+        lidx = lead * B + self._cols
+        self._lidx[:K] = lidx
+        gap = self._x.take(lidx) - L - x  # the sentinel is at x = inf
+        self._gap[:K] = gap
         # Overlap with the leader: on one lane a rear-end collision; between a ramp vehicle
         # and a main-road one (a committed ramp vehicle is its main-road follower's leader)
         # only where both bodies are on the merged lane, i.e. the follower's front is past
         # the start of the zone where the lanes overlap — a side collision at the merge.
-        li = np.maximum(lead, 0)
-        overlap = self.gap < -1e-6
-        cross = self.on_ramp != self.on_ramp[rows, li]
-        conflict = (overlap & cross & (x > self._zone_start)).any(axis=1)
-        rear = (overlap & ~cross).any(axis=1)
+        overlap = gap < -1e-6
+        if not overlap.any():
+            none = np.zeros(B, bool)
+            return none, none.copy()
+        cross = ramp != self._ramp.take(lidx)
+        conflict = (overlap & cross & (x > self._zone_start)).any(axis=0)
+        rear = (overlap & ~cross & alive).any(axis=0)
         return rear, conflict
 
-    def _decide_merge(self, main_lead: np.ndarray, main_follow: np.ndarray,
-                      ramp_lead: np.ndarray) -> bool:
+    def _decide_merge(self) -> None:
         """Gap acceptance at the merge (SUMO's rule for links merging into one lane), taken
-        once per ramp driver: from the moment it commits it is a leader in the main view at
-        its axis position, until it has joined. A driver near the junction commits when
+        once per ramp driver, first come first served on the ramp: the front-most ramp driver
+        that has not committed yet, once it is within its brake lookahead of the zone,
+        commits when
 
-        - the vehicle ahead of it on the ramp has committed (or there is none): first come,
-          first served on the ramp;
         - the main-view vehicle behind it can keep the failsafe behind it braking at most at
-          the comfortable deceleration now (the one it would see it at), and could brake for
-          it landing at the merge point comfortably;
+          the comfortable deceleration now (from now on it is that vehicle's leader, at its
+          axis position), and could brake for it landing at the merge point comfortably;
         - it can itself keep the failsafe behind the main-view vehicle ahead braking at most
           comfortably, and that vehicle leaves room to land at the merge point.
 
         A driver who has waited `merge_patience_s` settles for emergency deceleration in
-        both follower checks — without this, ramp drivers facing 1.8 s headways would wait
-        forever (SUMO would teleport them); as the follower can still brake for it, this
-        never causes a collision. A driver that can no longer stop before the zone goes
-        (the only way a merge collision can happen). Returns whether anybody committed."""
+        these checks — without this, ramp drivers facing 1.8 s headways would wait forever
+        (SUMO would teleport them); as the follower can still brake for it, this never
+        causes a collision. A driver that can no longer stop before the zone goes (the only
+        way a merge collision can happen). A committed driver is linked into the main view
+        between the two vehicles around it and stays committed until it has joined."""
         sc, p = self.scenario, self.scenario.human
         dt, be = sc.sim_dt_s, sc.emergency_decel_mps2
-        x, v, rows = self.x, self.v, self._rows
+        K, B, M = self._K, self.num_envs, self.num_slots
+        cols = self._cols
+        x, v = self._x[:K], self._v[:K]
+        cand = self._ramp[:K] & ~self._c[:K]
+        xc = np.where(cand, x, -np.inf)
+        c = xc.argmax(axis=0)
+        ci = c * B + cols
+        x_c = xc.take(ci)
+        v_c = v.take(ci)
+        d_r = np.maximum(self._zone_start - x_c, 0.0)
+        near = (x_c > -np.inf) & (d_r < brake_lookahead(v_c, p, dt))
+        if not near.any():
+            return
+        x_c = np.where(near, x_c, 0.0)  # (envs without a candidate: keep the maths finite)
+        in_main = self._alive[:K] & (~self._ramp[:K] | self._c[:K])
+        xb = np.where(in_main & (x <= x_c), x, -np.inf)
+        f = xb.argmax(axis=0)
+        xa = np.where(in_main & (x > x_c), x, np.inf)
+        ldr = xa.argmin(axis=0)
+        has_f, has_l = xb.take(f * B + cols) > -np.inf, xa.take(ldr * B + cols) < np.inf
         L = sc.vehicle_length_m
         mx = self.road.merge_x
-        cand = self.alive & self.on_ramp & ~self.committed
-        d_r = np.maximum(self._zone_start - x, 0.0)
-        cand &= d_r < brake_lookahead(v, p, dt)
-        if not cand.any():
-            return False
-        ramp_first = (ramp_lead < 0) | self.committed[rows, np.maximum(ramp_lead, 0)]
-        decel = np.where(self.wait_s >= sc.merge_patience_s, be, p.decel_mps2)
-        fol, ldr = main_follow, main_lead
-        fi, li = np.maximum(fol, 0), np.maximum(ldr, 0)
-        v_f, x_f = v[rows, fi], x[rows, fi]
+        decel = np.where(self._wait[:K].take(ci) >= sc.merge_patience_s, be, p.decel_mps2)
+        v_f, x_f = v.take(f * B + cols), x.take(f * B + cols)
         g_land = mx - L - x_f
         brake_ok = v_f * dt + stopping_distance(v_f, decel, dt) <= g_land + stopping_distance(
-            v, decel, dt)
-        now_ok = safe_speed(x - L - x_f, v, be, dt) >= v_f - decel * dt
-        ok = (fol < 0) | ((g_land >= p.min_gap_m) & brake_ok & now_ok)
-        t_reach = time_to_cover(mx - x, v, p.accel_mps2, sc.speed_limit_mps)
-        v_l, x_l = v[rows, li], x[rows, li]
+            v_c, decel, dt)
+        now_ok = safe_speed(x_c - L - x_f, v_c, be, dt) >= v_f - decel * dt
+        ok = ~has_f | ((g_land >= p.min_gap_m) & brake_ok & now_ok)
+        t_reach = time_to_cover(mx - x_c, v_c, p.accel_mps2, sc.speed_limit_mps)
+        v_l, x_l = v.take(ldr * B + cols), x.take(ldr * B + cols)
         land = x_l + v_l * t_reach - L - mx
-        lead_ok = safe_speed(x_l - L - x, v_l, be, dt) >= v - decel * dt
-        ok &= (ldr < 0) | ((land >= p.min_gap_m) & lead_ok)
-        cannot_stop = safe_speed(d_r, 0.0, be, dt) < v - be * dt
-        new = cand & ((ok & ramp_first) | cannot_stop)
-        self.committed |= new
-        return bool(new.any())
+        lead_ok = safe_speed(x_l - L - x_c, v_l, be, dt) >= v_c - decel * dt
+        ok &= ~has_l | ((land >= p.min_gap_m) & lead_ok)
+        cannot_stop = safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
+        new = near & (ok | cannot_stop)
+        if not new.any():
+            return
+        b = np.flatnonzero(new)
+        c, f, ldr = c[b], np.where(has_f, f, M)[b], np.where(has_l, ldr, M)[b]
+        self._c[c, b] = True
+        # link it in between (writes to the sentinel row M of the view lists are harmless:
+        # nothing reads them; its _lead / _fol stay M)
+        self._mlead[c, b] = ldr
+        self._mfol[c, b] = f
+        self._mfol[ldr, b] = c
+        self._mlead[f, b] = c
+
+    def _positions(self) -> None:
+        K = self._K
+        xy = self.road.xy(np.where(self._alive[:K], self._x[:K], 0.0), self._ramp[:K])
+        self._xy[:, :K] = np.moveaxis(xy, -1, 0)
 
     # -- physics -------------------------------------------------------------------------
     def _move(self, cmd: np.ndarray | None) -> None:
         sc, p = self.scenario, self.scenario.human
         dt, be = sc.sim_dt_s, sc.emergency_decel_mps2
-        x, v, rows = self.x, self.v, self._rows
-        alive, ramp = self.alive, self.on_ramp
-        lead = self.leader
-        gap = self.gap
-        v_lead = np.where(lead >= 0, v[rows, np.maximum(lead, 0)], 0.0)
+        K = self._K
+        x, v = self._x[:K], self._v[:K]
+        alive, ramp = self._alive[:K], self._ramp[:K]
+        gap = self._gap[:K]
+        v_lead = self._v.take(self._lidx[:K])  # the sentinel's speed is 0
 
-        controlled = alive & (self.agent_of >= 0) if cmd is not None else np.zeros_like(alive)
         # Ramp drivers that have not committed (see _decide_merge) stop at the zone entry.
         d_r = np.maximum(self._zone_start - x, 0.0)
-        must_stop = alive & ramp & ~self.committed & (x < self._zone_start) & (
+        must_stop = ramp & ~self._c[:K] & (x < self._zone_start) & (
             d_r < brake_lookahead(v, p, dt))
-        self.wait_s = np.where(alive & ramp, self.wait_s + np.where(v < 0.1, dt, 0.0), 0.0)
+        self._wait[:K] = np.where(ramp, self._wait[:K] + np.where(v < 0.1, dt, 0.0), 0.0)
 
-        has_lead = lead >= 0
-        inter = np.where(has_lead, idm_interaction(v, v_lead, gap, p), 0.0)
-        inter = np.where(must_stop, np.maximum(inter, idm_interaction(v, 0.0, d_r, p)), inter)
+        # IDM against the leader (none: gap = inf, no interaction) and the stop line.
+        d_stop = np.where(must_stop, d_r, np.inf)
+        inter = np.maximum(idm_interaction(v, v_lead, gap, p), idm_interaction(v, 0.0, d_stop, p))
         acc = p.accel_mps2 * (idm_free(v, p) - inter)
         if sc.human_noise_std > 0:
-            acc += np.sqrt(dt) * sc.human_noise_std * self.rng.standard_normal(acc.shape)
+            acc += np.sqrt(dt) * sc.human_noise_std * self.rng.standard_normal(
+                (self.num_envs, self.num_slots)).T[:K]
         if cmd is not None:
-            acc = np.where(controlled, cmd, acc)
+            controlled = alive & (self._agent_of[:K] >= 0)
+            acc = np.where(controlled, cmd[:K], acc)
 
         v_new = np.minimum(v + acc * dt, sc.speed_limit_mps)
-        v_new = np.minimum(v_new, safe_speed(gap, v_lead, be, dt))
-        v_new = np.where(must_stop, np.minimum(v_new, safe_speed(d_r, 0.0, be, dt)), v_new)
-        v_new = np.maximum(v_new, np.maximum(v - be * dt, 0.0))
-        self.v = np.where(alive, v_new, 0.0)
-        self.x = np.where(alive, x + self.v * dt, _FAR)
-        # Ramp vehicles whose front passes the merge point are on the main road from now on.
-        joined = ramp & (self.x >= self.road.merge_x)
-        self.on_ramp = ramp & ~joined
-        self.committed &= ~joined
+        np.minimum(v_new, safe_speed(gap, v_lead, be, dt), out=v_new)
+        np.minimum(v_new, safe_speed(d_stop, 0.0, be, dt), out=v_new)
+        np.maximum(v_new, np.maximum(v - be * dt, 0.0), out=v_new)
+        v_new *= alive
+        self._v[:K] = v_new
+        x_new = x + v_new * dt
+        self._x[:K] = np.where(alive, x_new, _FAR)
+        # Ramp vehicles whose front passes the merge point are on the main road from now on
+        # (they are committed, so in the main view already): they leave the ramp view.
+        joined = ramp & (x_new >= self.road.merge_x)
+        if joined.any():
+            if (joined & ~self._c[:K]).any():
+                # Not in the main view yet (cannot happen while committing is sticky):
+                # rebuild the views from the positions after this substep.
+                self._stale = True
+            m, b = np.nonzero(joined)
+            self._ramp[m, b] = False
+            self._c[m, b] = False
+            self._rlead[self._rfol[m, b], b] = self.num_slots
+            self._rfol[m, b] = self.num_slots
+            self._rlead[m, b] = self.num_slots
 
     def _exit(self) -> np.ndarray:
-        gone = self.alive & ~self.on_ramp & (self.x >= self.road.length)
-        if gone.any():
-            self.alive &= ~gone
-            self.x[gone] = _FAR
-            self.v[gone] = 0.0
-            b, m = np.nonzero(gone & (self.agent_of >= 0))
-            self.agent_vehicle[b, self.agent_of[b, m]] = -1
-            self.agent_of[gone] = -1
-            self.is_rl[gone] = False
-        return gone.sum(axis=1)
+        K, M = self._K, self.num_slots
+        gone = self._alive[:K] & ~self._ramp[:K] & (self._x[:K] >= self.road.length)
+        if not gone.any():
+            return np.zeros(self.num_envs, np.int64)
+        m, b = np.nonzero(gone)
+        self._alive[m, b] = False
+        self._x[m, b] = _FAR
+        self._v[m, b] = 0.0
+        # the leaving vehicles are the front of the main view
+        self._mlead[self._mfol[m, b], b] = M
+        for link in (self._mlead, self._mfol, self._lead, self._fol):
+            link[m, b] = M
+        self._gap[m, b] = np.inf
+        ag = self._agent_of[m, b]
+        has = ag >= 0
+        self.agent_vehicle[b[has], ag[has]] = -1
+        self._agent_of[m, b] = -1
+        self._rl[m, b] = False
+        return gone.sum(axis=0)
 
     def _insert(self) -> np.ndarray:
         sc = self.scenario
         p = sc.human
-        count = np.zeros(self.num_envs, np.int64)
-        free_slot = np.argmin(self.alive, axis=1)
-        has_free = ~self.alive[np.arange(self.num_envs), free_slot]
+        B, M, cols = self.num_envs, self.num_slots, self._cols
+        count = np.zeros(B, np.int64)
+        alive = self._alive[:M]
+        free_slot = np.argmin(alive, axis=0)
+        has_free = ~alive[free_slot, cols]
+        K = self._K
         for ramp in (False, True):
             stream, waiting = self.inflow.next_on_road(self.time_s, ramp)
             if not waiting.any():
                 continue
             entry_x = (self.road.ramp_start if ramp else 0.0) + sc.vehicle_length_m
-            on_road = self.alive & (self.on_ramp == ramp)
-            x_last = np.where(on_road, self.x, np.inf)
-            last = np.argmin(x_last, axis=1)
-            rows = np.arange(self.num_envs)
-            gap = x_last[rows, last] - sc.vehicle_length_m - entry_x
-            v_last = np.where(np.isfinite(gap), self.v[rows, last], 0.0)
+            on_road = self._alive[:K] & (self._ramp[:K] == ramp)
+            x_last = np.where(on_road, self._x[:K], np.inf)
+            last = np.argmin(x_last, axis=0)
+            gap = x_last[last, cols] - sc.vehicle_length_m - entry_x
+            v_last = np.where(np.isfinite(gap), self._v[last, cols], 0.0)
             v_dep = self.inflow.depart_speed[stream]
             ok = waiting & has_free & insertion_clear(gap, v_last, v_dep, p.min_gap_m,
                                                      p.decel_mps2, sc.sim_dt_s)
@@ -298,18 +406,35 @@ class MergeKernel(Kernel):
                 continue
             b = np.flatnonzero(ok)
             m = free_slot[b]
-            self.x[b, m] = entry_x
-            self.v[b, m] = v_dep[b]
-            self.alive[b, m] = True
-            self.on_ramp[b, m] = ramp
-            self.is_rl[b, m] = self.inflow.is_rl[stream[b]]
-            self.committed[b, m] = False
-            self.agent_of[b, m] = -1
-            self.entry[b, m] = self.entered[b]
+            # The newcomer is the back of its view: behind the last vehicle of the ramp, or
+            # of the main view (main-road vehicles and committed ramp vehicles).
+            if ramp:
+                tail = np.where(np.isfinite(gap), last, M)[b]
+                self._rlead[m, b] = tail
+                self._rfol[m, b] = M
+                self._rfol[tail, b] = m
+            else:
+                member = self._alive[:K] & (~self._ramp[:K] | self._c[:K])
+                xm = np.where(member, self._x[:K], np.inf)
+                t = np.argmin(xm, axis=0)
+                tail = np.where(xm[t, cols] < np.inf, t, M)[b]
+                self._mlead[m, b] = tail
+                self._mfol[m, b] = M
+                self._mfol[tail, b] = m
+            self._x[m, b] = entry_x
+            self._v[m, b] = v_dep[b]
+            self._alive[m, b] = True
+            self._ramp[m, b] = ramp
+            self._rl[m, b] = self.inflow.is_rl[stream[b]]
+            self._c[m, b] = False
+            self._wait[m, b] = 0.0
+            self._agent_of[m, b] = -1
+            self._entry[m, b] = self.entered[b]
             self.entered[b] += 1
             self.inflow.inserted[b, stream[b]] += 1
             count[b] += 1
+            K = self._K = max(K, int(m.max()) + 1)
             # the slot is taken: the other entry must look for the next free one
-            free_slot = np.argmin(self.alive, axis=1)
-            has_free = ~self.alive[np.arange(self.num_envs), free_slot]
+            free_slot = np.argmin(alive, axis=0)
+            has_free = ~alive[free_slot, cols]
         return count

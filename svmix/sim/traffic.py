@@ -71,3 +71,29 @@ def assign_agents(agent_vehicle: np.ndarray, agent_of: np.ndarray, candidate: np
     agent_vehicle[take] = veh[take]
     b, j = np.nonzero(take)
     agent_of[b, veh[take]] = j
+
+
+def assign_agents_vm(agent_vehicle: np.ndarray, agent_of: np.ndarray, candidate: np.ndarray,
+                     entry: np.ndarray) -> None:
+    """`assign_agents` for vehicle-major arrays, touching only the envs that have both a
+    waiting RL vehicle and a free agent slot (in place).
+
+    agent_vehicle (B, N); agent_of (>= K, B); candidate (K, B); entry (>= K, B)."""
+    free = agent_vehicle < 0
+    rows = np.flatnonzero(candidate.any(axis=0) & free.any(axis=1))
+    if rows.size == 0:
+        return
+    K = candidate.shape[0]
+    N = agent_vehicle.shape[1]
+    cand = candidate[:, rows].T
+    key = np.where(cand, entry[:K, rows].T, np.iinfo(np.int64).max)
+    order = np.argsort(key, axis=1, kind="stable")[:, :N]  # earliest waiting first
+    n_cand = cand.sum(axis=1, keepdims=True)
+    fr = free[rows]
+    rank = np.cumsum(fr, axis=1) - 1  # j-th free agent slot takes the j-th candidate
+    take = fr & (rank < n_cand)
+    veh = np.take_along_axis(order, np.clip(rank, 0, order.shape[1] - 1), axis=1)
+    r, j = np.nonzero(take)
+    b, m = rows[r], veh[r, j]
+    agent_vehicle[b, j] = m
+    agent_of[m, b] = j
