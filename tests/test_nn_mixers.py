@@ -75,9 +75,11 @@ def test_absent_agents_do_not_matter_and_get_zero_gradient(name):
     v, s, m, o = _inputs(32)
     v = v.requires_grad_(True)
     out = _call(mixer, v, s, m, o)
-    (grad,) = torch.autograd.grad(out.sum(), v)
+    # central (MAPPO's V(s_t)) reads no V_i at all: its gradient is "unused", i.e. zero.
+    (grad,) = torch.autograd.grad(out.sum(), v, allow_unused=name == "central")
+    grad = torch.zeros_like(v) if grad is None else grad
     assert torch.all(grad[~m] == 0)
-    if name != "vdn":
+    if name not in ("vdn", "central"):
         assert torch.any(grad[m] != 0)
     # Changing absent agents' values and observations changes nothing, even to nan padding.
     for pad in (50.0, float("nan")):

@@ -51,15 +51,48 @@ def discounted_returns(
         next_values[-1] = boot_last
     if next_values.shape != rewards.shape:
         raise ValueError(f"next_values must be (T, B) or (B,), got {tuple(next_values.shape)}")
-    continues = (~terminated.to(torch.bool)).to(rewards.dtype)
-    cut = torch.zeros_like(terminated, dtype=torch.bool) if truncated is None else truncated.to(torch.bool)
+    term = terminated.to(torch.bool)
+    cut = torch.zeros_like(term) if truncated is None else truncated.to(torch.bool)
+    # The recursion is linear, G_t = a_t G_{t+1} + b_t, with a_t in {0, gamma}:
+    #   boot_t = (cut_t or t = T-1) and not term_t  ->  b_t = r_t + gamma V_t, a_t = 0
+    #   term_t                                      ->  b_t = r_t,             a_t = 0
+    #   otherwise                                   ->  b_t = r_t,             a_t = gamma
+    # so G_t = sum_{k >= t} gamma^{k-t} [no break in t..k-1] b_k, a masked discount matrix.
+    last = torch.zeros_like(term)
+    last[-1] = True
+    boot = (cut | last) & ~term
+    # where, not multiply: next_values that are not read may hold anything (nan included).
+    b = rewards + torch.where(boot, gamma * next_values, torch.zeros((), dtype=rewards.dtype))
+    brk = (term | cut | last).to(torch.int64)  # a_t = 0: G_t does not read G_{t+1}
+    n_env = rewards.shape[1]
+    # Blocks of L steps keep the (L, L, B) mask small; one block for T <= L (N_batch = 256).
+    L = max(8, min(256, int((2**22 // max(n_env, 1)) ** 0.5)))
+    idx = torch.arange(L, device=rewards.device)
+    diff = idx[None, :] - idx[:, None]  # k - t
+    gpow = torch.tensor(gamma, dtype=rewards.dtype, device=rewards.device).pow(
+        diff.clamp(min=0).to(rewards.dtype))
+    upper = diff >= 0
+    carry_disc = torch.tensor(gamma, dtype=rewards.dtype, device=rewards.device).pow(
+        torch.arange(L, 0, -1, device=rewards.device).to(rewards.dtype)).unsqueeze(-1)  # gamma^(L-t)
     returns = torch.empty_like(rewards)
-    following = next_values[-1]
-    for t in range(t_len - 1, -1, -1):
-        returns[t] = rewards[t] + gamma * continues[t] * following
-        if t > 0:
-            # Step t-1 continues into G_t unless its episode was cut there.
-            following = torch.where(cut[t - 1], next_values[t - 1], returns[t])
+    carry = None  # G at the first step of the following block
+    for s in range((t_len - 1) // L * L, -1, -L):
+        e = min(s + L, t_len)
+        n = e - s
+        # seg[t] = number of breaks strictly before t within the block; t and k >= t are in
+        # the same unbroken run iff seg[k] == seg[t].
+        cb = brk[s:e].cumsum(0)
+        seg = cb - brk[s:e]
+        disc = gpow[:n, :n].unsqueeze(-1) * (
+            upper[:n, :n].unsqueeze(-1) & (seg.unsqueeze(0) == seg.unsqueeze(1))
+        ).to(rewards.dtype)  # (t, k, B)
+        g = (disc * b[s:e].unsqueeze(0)).sum(1)
+        if carry is not None:
+            # G_t reads G_e iff no break in t..e-1: seg[t] == total breaks in the block.
+            run = (seg == cb[-1:]).to(rewards.dtype)
+            g = g + run * carry_disc * carry  # blocks before the last one are full (n = L)
+        returns[s:e] = g
+        carry = g[0]
     return returns
 
 

@@ -21,7 +21,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..nn.agents import AgentCritic, GaussianActor, parameter_count_per_agent
+from ..nn.agents import (AgentCritic, GaussianActor, gaussian_entropy, gaussian_log_prob,
+                         parameter_count_per_agent)
 from ..nn.mixers import make_mixer
 from .losses import discounted_returns, ppo_clip_loss, value_loss
 
@@ -184,6 +185,16 @@ def segment_returns(
     return discounted_returns(seg.rewards, stop, next_values, gamma, truncated=cut)
 
 
+def _adam(params, lr: float) -> torch.optim.Optimizer:
+    """Adam; the fused kernel where this torch has it (same update rule, one kernel for all
+    parameters: ~3x cheaper per step on CPU than the per-tensor loop)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return torch.optim.Adam(params, lr=lr)
+
+
 class VDPPO(nn.Module):
     """The learner: actors, critics, a mixer, two optimisers.
 
@@ -202,23 +213,22 @@ class VDPPO(nn.Module):
                                    state_dependent_std=c.state_dependent_std)
         self.critic = AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters)
         self.mixer = make_mixer(c.algo, num_agents, state_dim, obs_dim, **c.mixer_kwargs())
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr_actor)
         value_params = list(self.critic.parameters()) + list(self.mixer.parameters())
         self.value_params = value_params
-        self.value_opt = torch.optim.Adam(value_params, lr=c.lr_value)
+        self.actor_opt = _adam(self.actor.parameters(), c.lr_actor)
+        self.value_opt = _adam(value_params, c.lr_value)
 
     # -- acting -------------------------------------------------------------------------
-    @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """obs (B,N,d) -> (actions (B,N), logp (B,N)). Raw samples: the env clips to its bounds,
         the log-prob stays that of the sample. ``deterministic`` gives mu_i (evaluation)."""
-        o = torch.as_tensor(obs, dtype=torch.float32)
-        mean, std = self.actor(o)
-        if deterministic:
-            return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
-        dist = torch.distributions.Normal(mean, std)
-        a = dist.sample()
-        return a.numpy().astype(np.float64), dist.log_prob(a).numpy()
+        with torch.inference_mode():
+            o = torch.as_tensor(obs, dtype=torch.float32)
+            if deterministic:
+                mean, _ = self.actor(o)
+                return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
+            a, logp = self.actor.sample(o)
+            return a.numpy().astype(np.float64), logp.numpy()
 
     def v_tot(self, obs: torch.Tensor, state: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """(...,N,d), (...,S), (...,N) -> V_tot (...)."""
@@ -247,22 +257,39 @@ class VDPPO(nn.Module):
         logs: dict[str, list[float]] = {k: [] for k in (
             "actor_loss", "value_loss", "clip_fraction", "approx_kl", "entropy", "mean_std",
             "actor_grad_norm", "value_grad_norm")}
+        # The bootstrap rows V_tot(o_{t+1}) ride along in the segment's forward pass (one call
+        # instead of two per epoch) and are detached: the same values as bootstrap_values
+        # (every sample draws its own RES graphs either way), no gradient through them.
+        need = bootstrap_rows(seg, c.bootstrap_truncation)
+        n_rows = seg.rewards.numel()
+        n_boot = int(need.sum())
+        obs_all = torch.cat([seg.obs.reshape(n_rows, *seg.obs.shape[2:]), seg.next_obs[need]])
+        state_all = torch.cat([seg.state.reshape(n_rows, -1), seg.next_state[need]])
+        mask_all = torch.cat([seg.mask.reshape(n_rows, -1), seg.next_mask[need]])
+        own_returns = type(self).returns is not VDPPO.returns  # a subclass's returns() wins
         for _ in range(c.epochs):
-            g = self.returns(seg)
-            adv = g - self.v_tot(seg.obs, seg.state, seg.mask)
+            if own_returns:
+                g = self.returns(seg)
+                adv = g - self.v_tot(seg.obs, seg.state, seg.mask)
+            else:
+                v_all = self.v_tot(obs_all, state_all, mask_all)
+                next_values = torch.zeros(seg.rewards.shape)
+                if n_boot:
+                    next_values[need] = v_all[n_rows:].detach()
+                g = segment_returns(seg, next_values, c.gamma, c.bootstrap_truncation)
+                adv = g - v_all[:n_rows].reshape(seg.rewards.shape)
             v_loss = value_loss(adv, valid)
             actor_adv = adv.detach()
             if c.normalize_advantages:
                 sel = actor_adv[valid]
                 actor_adv = (actor_adv - sel.mean()) / (sel.std(unbiased=False) + 1e-8)
             mean, std = self.actor(seg.obs)
-            dist = torch.distributions.Normal(mean, std)
-            logp = dist.log_prob(seg.actions)
+            logp = gaussian_log_prob(mean, std, seg.actions)
             pi_loss, info = ppo_clip_loss(logp, seg.logp, actor_adv, seg.mask, c.clip_eps,
                                           joint=not c.per_agent_ratio, sample_mask=valid)
             m = present.to(std.dtype)
             n_present = m.sum().clamp(min=1.0)
-            entropy = (dist.entropy() * m).sum() / n_present
+            entropy = (gaussian_entropy(std) * m).sum() / n_present
             a_loss = pi_loss - c.entropy_coef * entropy
 
             self.actor_opt.zero_grad(set_to_none=True)

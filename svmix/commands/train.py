@@ -8,26 +8,28 @@ import sys
 
 import torch
 
-from ..algos.vd_ppo import VDPPOConfig
+from ..algos.registry import LearnerConfig, algo_names
 from ..cli import CLIError, emit
 from ..experiments import protocol
 
-# CLI flag -> VDPPOConfig field, for the hyperparameters exposed on the command line.
+# CLI flag -> LearnerConfig field, for the hyperparameters exposed on the command line.
 _LEARNER_FLAGS = {
     "lr_actor": float, "lr_value": float, "batch": int, "epochs": int, "filters": int,
     "order": int, "keep_prob": float, "gamma": float, "clip_eps": float, "max_grad_norm": float,
     "embed_dim": int, "entropy_coef": float, "log_std_init": float, "shift": str,
+    "tau": int,
 }
 _FIELD = {"batch": "batch_size", "filters": "num_filters"}
 
 
 def add_parser(subparsers) -> None:
-    d = VDPPOConfig()
+    d = LearnerConfig()
     p = subparsers.add_parser(
         "train", help="train one method on one scenario (paper protocol)",
         description="Train and evaluate one run; writes runs/<scenario>/<algo>/seed<k>/.")
     p.add_argument("--scenario", default="figureeight1", help="preset, e.g. figureeight1, merge1")
-    p.add_argument("--algo", default="svmix", choices=protocol.ALGOS)
+    # Every registered mixer is an algo of the VD learner, plus ippo/firl/mappo/idm.
+    p.add_argument("--algo", default="svmix", choices=algo_names())
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episodes", type=int, default=300, help="training episodes N_episode")
     p.add_argument("--runs-dir", default="runs", help="root of the run folders")
@@ -44,7 +46,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-tensorboard", action="store_true")
     p.add_argument("--json", action="store_true")
-    g = p.add_argument_group("learner hyperparameters (defaults: SPEC 3 and VDPPOConfig)")
+    g = p.add_argument_group("learner hyperparameters (defaults: SPEC 3 and LearnerConfig)")
     for flag, typ in _LEARNER_FLAGS.items():
         field = _FIELD.get(flag, flag)
         g.add_argument("--" + flag.replace("_", "-"), type=typ, default=None,
@@ -57,7 +59,7 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _configs(args) -> tuple[protocol.ProtocolConfig, VDPPOConfig]:
+def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
     pc = protocol.ProtocolConfig(
         scenario=args.scenario, algo=args.algo, seed=args.seed, episodes=args.episodes,
         num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
@@ -67,7 +69,7 @@ def _configs(args) -> tuple[protocol.ProtocolConfig, VDPPOConfig]:
                  "share_parameters"):
         if getattr(args, flag):
             kw[flag] = True
-    lc = VDPPOConfig(algo=args.algo if args.algo != "idm" else "svmix", **kw)
+    lc = LearnerConfig(algo=args.algo if args.algo != "idm" else "svmix", **kw)
     return pc, lc
 
 
@@ -90,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         env = protocol.build_env(pc, pc.num_envs, seed=pc.seed)
         policy = protocol.build_policy(pc, lc, env)
-        cfg = protocol.resolved_config(pc, lc, env)
+        cfg = protocol.resolved_config(pc, lc, env, policy)
         counts = policy.parameter_counts()
         text = (_fmt_config(cfg) + "\nparameters:\n"
                 f"  actor per agent: {counts['actor_per_agent']}\n"

@@ -190,19 +190,20 @@ class _MergeFast:
         M, B, N = k.num_slots, k.num_envs, k.num_agents
         me = k.agent_vehicle
         mask = me >= 0
-        mi = np.where(mask, me, M) * B + self._cols[:, None]  # flat (slot, env) of agents
-        veh = np.empty((3, B, N), np.intp)
+        # (slot, env) flat indices, agent-major (N, B): long inner loops for NumPy
+        mi = np.where(mask.T, me.T, M) * B + self._cols
+        veh = np.empty((3, N, B), np.intp)
         veh[0] = k._lead.take(mi)  # the sentinel's leader / follower is itself
-        veh[1] = np.where(mask, me, M)
+        veh[1] = mi // B
         veh[2] = k._fol.take(mi)
-        fi = veh * B + self._cols[:, None]  # (3, B, N)
+        fi = veh * B + self._cols  # (3, N, B)
         obs = np.empty((B, N, 3, 3))
-        np.divide(k._v.take(fi), sc.speed_limit_mps, out=obs[..., 0].transpose(2, 0, 1))
+        np.divide(k._v.take(fi), sc.speed_limit_mps, out=obs[..., 0].transpose(2, 1, 0))
         xy = k._xy.reshape(2, -1)
         for c in (0, 1):
-            np.divide(xy[c].take(fi), k.half_extent, out=obs[..., c + 1].transpose(2, 0, 1))
+            np.divide(xy[c].take(fi), k.half_extent, out=obs[..., c + 1].transpose(2, 1, 0))
         out = np.clip(obs.reshape(B, N, 9), -1.0, 1.0).astype(np.float32)
-        self._fi = fi
+        self._me = fi[1]
         return out, out.reshape(B, -1), mask
 
     def rewards(self, k, collided):
@@ -232,13 +233,19 @@ class _MergeFast:
         return {"reward": reward, "speed": speed, "headway_penalty": penalty}, mean_speed
 
     def graphs(self, k, mask):
-        g = mask[:, :, None] & mask[:, None, :] & self._graph_off
+        mt = mask.T
+        g = mt[:, None] & mt[None] & self._graph_off[:, :, None]  # (N, N, B)
         xy = k._xy.reshape(2, -1)
-        me = self._fi[1]  # agents' flat indices from observe (same step)
-        px, py = xy[0].take(me), xy[1].take(me)  # (B, N), zeros for empty slots
-        dx = px[:, :, None] - px[:, None, :]
-        dy = py[:, :, None] - py[:, None, :]
-        return g, g & (np.sqrt(dx * dx + dy * dy) <= k.scenario.comm_range_m)
+        px, py = xy[0].take(self._me), xy[1].take(self._me)  # (N, B), zeros for empty slots
+        dx = px[:, None] - px[None]
+        dy = py[:, None] - py[None]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        close = np.sqrt(dx, out=dx) <= k.scenario.comm_range_m
+        close &= g
+        return (np.ascontiguousarray(g.transpose(2, 0, 1)),
+                np.ascontiguousarray(close.transpose(2, 0, 1)))
 
 
 def fast_path(k):

@@ -23,14 +23,18 @@ import torch
 
 from ..algos.idm import IDMPolicy
 from ..algos.rollout import evaluate, train_round
-from ..algos.vd_ppo import VD_ALGOS, VDPPO, VDPPOConfig
+from ..algos import registry
+from ..algos.registry import LearnerConfig
+from ..algos.vd_ppo import VDPPOConfig
 from ..envs.vec import make_vec_env
 from . import runs
 
 __all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "train",
            "evaluate_checkpoint"]
 
-ALGOS = (*VD_ALGOS, "idm")
+#: --algo choices when this module was imported; validation reads the registry live, so a
+#: mixer registered later is accepted too.
+ALGOS = registry.algo_names()
 
 
 @dataclass(frozen=True)
@@ -47,8 +51,9 @@ class ProtocolConfig:
     horizon: int | None = None  #: override the scenario's horizon L (quick runs)
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo={self.algo!r} is invalid: must be one of {ALGOS}")
+        if self.algo not in registry.algo_names():
+            raise ValueError(f"algo={self.algo!r} is invalid: must be one of "
+                             f"{registry.algo_names()}")
         for name in ("episodes", "num_envs", "eval_every", "test_episodes"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < (0 if name == "episodes" else 1):
@@ -65,10 +70,11 @@ def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None):
     return make_vec_env(pc.scenario, num_envs=num_envs, seed=seed, **pc.overrides())
 
 
-def build_policy(pc: ProtocolConfig, lc: VDPPOConfig, env) -> VDPPO | IDMPolicy:
+def build_policy(pc: ProtocolConfig, lc: VDPPOConfig, env):
+    """The learner the registry gives for ``lc.algo`` (IDMPolicy for idm)."""
     if pc.algo == "idm":
         return IDMPolicy()
-    return VDPPO(lc, env.num_agents, env.obs_dim, env.state_dim)
+    return registry.build_learner(lc, env.num_agents, env.obs_dim, env.state_dim)
 
 
 def eval_seed(seed: int, index: int) -> int:
@@ -81,7 +87,9 @@ def _run_tests(policy, eval_env, seed: int, index: int) -> list[dict]:
     return evaluate(lambda obs: policy.act(obs, deterministic=True)[0], eval_env)
 
 
-def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env) -> dict:
+def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> dict:
+    """The run's config.yaml; with ``policy``, also its communication accounting (and, for
+    firl, the ``firl`` section with tau and the counted N_para)."""
     cfg = {"protocol": dataclasses.asdict(pc)}
     if pc.algo != "idm":
         cfg["learner"] = dataclasses.asdict(lc)
@@ -89,12 +97,18 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env) -> dict:
                        **dataclasses.asdict(env.scenario)}
     cfg["env"] = {"num_agents": env.num_agents, "obs_dim": env.obs_dim,
                   "state_dim": env.state_dim, "horizon": env.horizon}
+    if policy is not None:
+        comm = registry.communication_overhead(policy, env.num_agents)
+        if comm:
+            cfg["communication"] = comm
+        if "n_para" in comm:
+            cfg["firl"] = {"tau": comm["tau"], "n_para": comm["n_para"]}
     return cfg
 
 
-def configs_from_dict(cfg: dict) -> tuple[ProtocolConfig, VDPPOConfig]:
+def configs_from_dict(cfg: dict) -> tuple[ProtocolConfig, LearnerConfig]:
     pc = ProtocolConfig(**cfg["protocol"])
-    lc = VDPPOConfig.from_dict(cfg.get("learner", {"algo": "svmix"}))
+    lc = LearnerConfig.from_dict(cfg.get("learner", {"algo": "svmix"}))
     return pc, lc
 
 
@@ -122,10 +136,9 @@ def _summary(pc: ProtocolConfig, policy, env, metric_rows, counters, wall_s) -> 
         "wall_s": float(wall_s),
         "parameter_counts": policy.parameter_counts(),
     }
-    if isinstance(policy, VDPPO):
-        c = policy.config
-        # SPEC 4: value-decomposition methods exchange N x N_epoch x N_batch values per update.
-        out["comm_overhead_per_update"] = env.num_agents * c.epochs * c.batch_size
+    # SPEC 4, from the built learner: N*N_epoch*N_batch (value decomposition, mappo),
+    # N*N_para/tau (firl, with n_para and tau), 0 (ippo); nothing for idm.
+    out.update(registry.communication_overhead(policy, env.num_agents))
     return out
 
 
@@ -148,6 +161,7 @@ def train(
     if resume:
         saved_pc, lc = configs_from_dict(runs.read_config(path / "config.yaml"))
         pc = dataclasses.replace(saved_pc, episodes=pc.episodes)
+    lc = registry.as_learner_config(lc)
     if pc.algo != "idm" and lc.algo != pc.algo:
         lc = dataclasses.replace(lc, algo=pc.algo)
 
@@ -156,7 +170,7 @@ def train(
     env = build_env(pc, pc.num_envs, seed=pc.seed)
     eval_env = build_env(pc, pc.test_episodes, seed=None)
     policy = build_policy(pc, lc, env)
-    cfg = resolved_config(pc, lc, env)
+    cfg = resolved_config(pc, lc, env, policy)
     runs.write_config(path / "config.yaml", cfg)
 
     metric_rows: list[dict] = []

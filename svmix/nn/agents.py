@@ -22,6 +22,8 @@ __all__ = [
     "BatchedLinear",
     "AgentMLP",
     "GaussianActor",
+    "gaussian_log_prob",
+    "gaussian_entropy",
     "AgentCritic",
     "parameter_count_per_agent",
 ]
@@ -74,8 +76,16 @@ class BatchedLinear(nn.Module):
                 f"expected agent axis of size {self.num_agents} at dim -2, got shape {tuple(x.shape)}"
             )
         if self.share_parameters:
-            return x @ self.weight[0] + self.bias[0]
-        return torch.einsum("...ni,nio->...no", x, self.weight) + self.bias
+            return torch.addmm(self.bias[0], x.reshape(-1, self.in_features), self.weight[0]).reshape(
+                *x.shape[:-1], self.out_features)
+        # One batched GEMM with the agent axis as the batch: (N, rows, in) @ (N, in, out) + b.
+        # baddbmm is ~2x cheaper than the equivalent einsum for the small per-step batches.
+        if x.dim() == 3:
+            return torch.baddbmm(self.bias.unsqueeze(1), x.transpose(0, 1), self.weight).transpose(0, 1)
+        lead = x.shape[:-2]
+        xn = x.reshape(-1, self.num_agents, self.in_features).transpose(0, 1)
+        y = torch.baddbmm(self.bias.unsqueeze(1), xn, self.weight)  # (N, rows, out)
+        return y.transpose(0, 1).reshape(*lead, self.num_agents, self.out_features)
 
     def extra_repr(self) -> str:
         return (
@@ -119,7 +129,42 @@ class AgentMLP(nn.Module):
         self.net = nn.Sequential(*layers)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x)
+        # Same as self.net(x), but the activations stay agent-major (N, rows, width) from the
+        # first layer to the last: one transpose in, one out, one baddbmm per layer, and no
+        # nn.Module call overhead per layer (acting runs this once per env step).
+        layers = list(self.net)
+        first = layers[0]
+        if x.shape[-2] != first.num_agents:
+            raise ValueError(
+                f"expected agent axis of size {first.num_agents} at dim -2, got shape {tuple(x.shape)}"
+            )
+        if first.share_parameters:
+            for layer in layers:
+                x = layer.forward(x)
+            return x
+        lead, n = x.shape[:-2], first.num_agents
+        h = x.reshape(-1, n, x.shape[-1]).transpose(0, 1)  # (N, rows, in)
+        for layer in layers:
+            if isinstance(layer, BatchedLinear):
+                h = torch.baddbmm(layer.bias.unsqueeze(1), h, layer.weight)
+            else:
+                h = layer.forward(h)
+        return h.transpose(0, 1).reshape(*lead, n, h.shape[-1])
+
+
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def gaussian_log_prob(mean: torch.Tensor, std: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+    """log N(x; mean, std^2), elementwise; what torch.distributions.Normal.log_prob gives, without
+    building a distribution object (and its argument validation) per call."""
+    z = (x - mean) / std
+    return -0.5 * z * z - std.log() - _HALF_LOG_2PI
+
+
+def gaussian_entropy(std: torch.Tensor) -> torch.Tensor:
+    """Entropy of N(., std^2), elementwise: 1/2 + 1/2 log(2 pi) + log std."""
+    return 0.5 + _HALF_LOG_2PI + std.log()
 
 
 def _inverse_softplus(y: float) -> float:
@@ -192,7 +237,17 @@ class GaussianActor(nn.Module):
 
     def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """obs (..., N, d), actions (..., N) -> log pi_i(a_i | o_i) of shape (..., N)."""
-        return self.distribution(obs).log_prob(actions)
+        mean, std = self(obs)
+        return gaussian_log_prob(mean, std, actions)
+
+    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """obs (..., N, d) -> (a = mu + sigma * eps, log pi(a)) with eps ~ N(0, 1), both (..., N).
+
+        The log-prob of a reparameterised sample is -eps^2/2 - log sigma - log(2 pi)/2 exactly,
+        so no subtraction or division is needed."""
+        mean, std = self(obs)
+        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        return mean + std * eps, -0.5 * eps * eps - std.log() - _HALF_LOG_2PI
 
 
 class AgentCritic(nn.Module):

@@ -15,7 +15,8 @@ and one decorator line, e.g. the whole of VDN::
     mixer = make_mixer("vdn", num_agents=7, state_dim=42, obs_dim=9)
     v_tot = mixer(values, state, mask)          # (...,)
 
-Registered: vmix (alias qmix), svmix (SGNN in front of VMIX), vdn, mgan.
+Registered: vmix (alias qmix), svmix (SGNN in front of VMIX), vdn, mgan, and central
+(MAPPO's centralised critic V(s_t), which ignores the V_i).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ __all__ = [
     "SVMIXMixer",
     "VDNMixer",
     "MGANMixer",
+    "CentralCritic",
 ]
 
 MIXERS: dict[str, type["Mixer"]] = {}
@@ -262,3 +264,39 @@ class MGANMixer(Mixer):
         per_head = (alpha * torch.where(mask, values, 0.0).unsqueeze(-2)).sum(-1)  # (..., H)
         w = self.hyper_w(state).abs()
         return (w * per_head).sum(-1) + self.hyper_b(state).squeeze(-1)
+
+
+@register_mixer("central")
+class CentralCritic(Mixer):
+    """MAPPO's centralised critic written as a mixer: V(s_t) from the global state (and mask).
+
+    The per-agent values are ignored on purpose (MAPPO has no decomposition); being a mixer
+    lets the value-decomposition learner train it unchanged: its "V_tot" is V(s_t). The
+    agent mask is appended to the state so the critic knows which slots are filled (merge's
+    state zero-pads empty slots, which alone cannot tell an empty slot from a stopped car
+    at the origin). ``hidden``: widths of the tanh MLP (the learner passes its actor/critic
+    widths). Absent agents therefore change nothing: neither their values nor their
+    observations are read.
+
+    Shapes: values (..., N) (shape only), state (..., S), mask (..., N) -> (...).
+    """
+
+    def __init__(
+        self,
+        num_agents: int,
+        state_dim: int,
+        obs_dim: int | None = None,
+        hidden: tuple[int, ...] = (64, 64),
+    ) -> None:
+        super().__init__(num_agents, state_dim, obs_dim)
+        widths = [state_dim + num_agents, *hidden]
+        layers: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:]):
+            layers += [nn.Linear(a, b), nn.Tanh()]
+        layers.append(nn.Linear(widths[-1], 1))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, values, state, mask=None, obs=None):
+        mask = self._mask(values, mask)
+        x = torch.cat([state, mask.to(state.dtype)], dim=-1)
+        return self.net(x).squeeze(-1)

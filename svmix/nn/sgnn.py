@@ -64,15 +64,35 @@ def sample_res_adjacency(
     batch = tuple(mask.shape[:-1])
     shape = tuple(shape)
     dtype = dtype or torch.get_default_dtype()
-    # The draw never depends on the mask, so with a fixed generator the edges among present
-    # agents are the same whichever other slots are absent. Bool intermediates keep memory to
-    # one float buffer plus the result (B=1024, F=32, K=3, N=13 is 17M entries).
-    u = torch.rand(batch + shape + (n, n), generator=generator, device=mask.device)
-    upper = torch.triu(u < keep_prob, diagonal=1)
-    del u
+    # Only the n(n-1)/2 unordered pairs are drawn (rand < p, turned into 0/1 in place); one
+    # small GEMM with a 0/1 (pairs, n*n) matrix writes every kept pair to both (i, j) and
+    # (j, i). The draw never depends on the mask, so with a fixed generator the edges among
+    # present agents are the same whichever other slots are absent.
+    pairs, place = _pair_tables(n, dtype, mask.device)
+    kept = torch.rand(batch + shape + (pairs.shape[1],), generator=generator, dtype=dtype,
+                      device=mask.device).lt_(keep_prob)
     present = mask.to(torch.bool)
-    base = (present[..., :, None] & present[..., None, :]).reshape(batch + (1,) * len(shape) + (n, n))
-    return ((upper | upper.transpose(-1, -2)) & base).to(dtype)
+    if not bool(present.all()):
+        both = (present[..., pairs[0]] & present[..., pairs[1]]).to(dtype)
+        kept.mul_(both.reshape(batch + (1,) * len(shape) + (pairs.shape[1],)))
+    return (kept.reshape(-1, pairs.shape[1]) @ place).reshape(batch + shape + (n, n))
+
+
+_PAIR_TABLES: dict = {}
+
+
+def _pair_tables(n: int, dtype: torch.dtype, device) -> tuple[torch.Tensor, torch.Tensor]:
+    """(pairs (2, P) upper-triangle indices, place (P, n*n) 0/1 with ones at (i,j) and (j,i))."""
+    key = (n, dtype, str(device))
+    if key not in _PAIR_TABLES:
+        pairs = torch.triu_indices(n, n, offset=1, device=device)
+        p = pairs.shape[1]
+        place = torch.zeros(p, n * n, dtype=dtype, device=device)
+        rows = torch.arange(p, device=device)
+        place[rows, pairs[0] * n + pairs[1]] = 1.0
+        place[rows, pairs[1] * n + pairs[0]] = 1.0
+        _PAIR_TABLES[key] = (pairs, place)
+    return _PAIR_TABLES[key]
 
 
 def expected_shift(adjacency: torch.Tensor, keep_prob: float, kind: str) -> torch.Tensor:

@@ -95,6 +95,10 @@ class MergeKernel(Kernel):
         self._cols = np.arange(B)
         self._K = 1
         self._stale = False
+        # per env: back of the main view, back of the ramp, front-most uncommitted ramp driver
+        self._tail_m = np.full(B, M)
+        self._tail_r = np.full(B, M)
+        self._next = np.full(B, M)
         self.agent_vehicle = np.full((B, N), -1)
         self.time_s = np.zeros(B)
         self.entered = np.zeros(B, np.int64)
@@ -137,6 +141,8 @@ class MergeKernel(Kernel):
         for arr in (self._mlead, self._mfol, self._rlead, self._rfol, self._lead, self._fol):
             arr[:, e] = M
         self._gap[:, e] = np.inf
+        for ptr in (self._tail_m, self._tail_r, self._next):
+            ptr[e] = M
         self._agent_of[:, e] = -1
         self.agent_vehicle[e] = -1
         self._wait[:, e] = 0.0
@@ -204,6 +210,14 @@ class MergeKernel(Kernel):
                 link[:M] = np.where(member, out, M).T
         used = self._alive[:M].any(axis=1)
         self._K = int(np.flatnonzero(used)[-1]) + 1 if used.any() else 1
+        cols = self._cols
+        for ptr, member, key in (
+                (self._tail_m, alive & (~ramp | self._c[:M].T), x),
+                (self._tail_r, alive & ramp, x),
+                (self._next, alive & ramp & ~self._c[:M].T, -x)):
+            k = np.where(member, key, np.inf)
+            i = k.argmin(axis=1)
+            ptr[:] = np.where(np.isfinite(k[cols, i]), i, M)
 
     def _update(self, decide: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Take the ramp drivers' merge decisions, then recompute leaders, followers and gaps
@@ -257,45 +271,48 @@ class MergeKernel(Kernel):
         sc, p = self.scenario, self.scenario.human
         dt, be = sc.sim_dt_s, sc.emergency_decel_mps2
         K, B, M = self._K, self.num_envs, self.num_slots
-        cols = self._cols
-        x, v = self._x[:K], self._v[:K]
-        cand = self._ramp[:K] & ~self._c[:K]
-        xc = np.where(cand, x, -np.inf)
-        c = xc.argmax(axis=0)
-        ci = c * B + cols
-        x_c = xc.take(ci)
-        v_c = v.take(ci)
+        c = self._next
+        ci = c * B + self._cols
+        x_c = self._x.take(ci)  # inf: no candidate
+        v_c = self._v.take(ci)
         d_r = np.maximum(self._zone_start - x_c, 0.0)
-        near = (x_c > -np.inf) & (d_r < brake_lookahead(v_c, p, dt))
+        near = (c < M) & (d_r < brake_lookahead(v_c, p, dt))
         if not near.any():
             return
-        x_c = np.where(near, x_c, 0.0)  # (envs without a candidate: keep the maths finite)
-        in_main = self._alive[:K] & (~self._ramp[:K] | self._c[:K])
+        b = np.flatnonzero(near)
+        c, x_c, v_c, d_r = c[b], x_c[b], v_c[b], d_r[b]
+        nb = b.size
+        # the main-view vehicles around it: the nearest behind (or beside) and ahead
+        x = self._x[:K, b]
+        in_main = self._alive[:K, b] & (~self._ramp[:K, b] | self._c[:K, b])
         xb = np.where(in_main & (x <= x_c), x, -np.inf)
         f = xb.argmax(axis=0)
         xa = np.where(in_main & (x > x_c), x, np.inf)
         ldr = xa.argmin(axis=0)
-        has_f, has_l = xb.take(f * B + cols) > -np.inf, xa.take(ldr * B + cols) < np.inf
+        r = np.arange(nb)
+        x_f, x_l = xb[f, r], xa[ldr, r]
+        has_f, has_l = x_f > -np.inf, x_l < np.inf
+        f, ldr = np.where(has_f, f, M), np.where(has_l, ldr, M)
         L = sc.vehicle_length_m
         mx = self.road.merge_x
-        decel = np.where(self._wait[:K].take(ci) >= sc.merge_patience_s, be, p.decel_mps2)
-        v_f, x_f = v.take(f * B + cols), x.take(f * B + cols)
+        decel = np.where(self._wait[c, b] >= sc.merge_patience_s, be, p.decel_mps2)
+        v_f, v_l = self._v[f, b], self._v[ldr, b]
+        x_f = np.where(has_f, x_f, 0.0)  # (keep the maths finite where there is none)
+        x_l = np.where(has_l, x_l, 0.0)
         g_land = mx - L - x_f
         brake_ok = v_f * dt + stopping_distance(v_f, decel, dt) <= g_land + stopping_distance(
             v_c, decel, dt)
         now_ok = safe_speed(x_c - L - x_f, v_c, be, dt) >= v_f - decel * dt
         ok = ~has_f | ((g_land >= p.min_gap_m) & brake_ok & now_ok)
         t_reach = time_to_cover(mx - x_c, v_c, p.accel_mps2, sc.speed_limit_mps)
-        v_l, x_l = v.take(ldr * B + cols), x.take(ldr * B + cols)
         land = x_l + v_l * t_reach - L - mx
         lead_ok = safe_speed(x_l - L - x_c, v_l, be, dt) >= v_c - decel * dt
         ok &= ~has_l | ((land >= p.min_gap_m) & lead_ok)
         cannot_stop = safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
-        new = near & (ok | cannot_stop)
+        new = ok | cannot_stop
         if not new.any():
             return
-        b = np.flatnonzero(new)
-        c, f, ldr = c[b], np.where(has_f, f, M)[b], np.where(has_l, ldr, M)[b]
+        b, c, f, ldr = b[new], c[new], f[new], ldr[new]
         self._c[c, b] = True
         # link it in between (writes to the sentinel row M of the view lists are harmless:
         # nothing reads them; its _lead / _fol stay M)
@@ -303,6 +320,8 @@ class MergeKernel(Kernel):
         self._mfol[c, b] = f
         self._mfol[ldr, b] = c
         self._mlead[f, b] = c
+        self._tail_m[b] = np.where(f == M, c, self._tail_m[b])
+        self._next[b] = self._rfol[c, b]
 
     def _positions(self) -> None:
         K = self._K
@@ -319,16 +338,21 @@ class MergeKernel(Kernel):
         gap = self._gap[:K]
         v_lead = self._v.take(self._lidx[:K])  # the sentinel's speed is 0
 
-        # Ramp drivers that have not committed (see _decide_merge) stop at the zone entry.
-        d_r = np.maximum(self._zone_start - x, 0.0)
-        must_stop = ramp & ~self._c[:K] & (x < self._zone_start) & (
-            d_r < brake_lookahead(v, p, dt))
         self._wait[:K] = np.where(ramp, self._wait[:K] + np.where(v < 0.1, dt, 0.0), 0.0)
 
-        # IDM against the leader (none: gap = inf, no interaction) and the stop line.
-        d_stop = np.where(must_stop, d_r, np.inf)
-        inter = np.maximum(idm_interaction(v, v_lead, gap, p), idm_interaction(v, 0.0, d_stop, p))
+        # IDM against the leader (none: gap = inf, no interaction).
+        inter = idm_interaction(v, v_lead, gap, p)
         acc = p.accel_mps2 * (idm_free(v, p) - inter)
+        # Ramp drivers that have not committed (see _decide_merge) stop at the zone entry:
+        # the same formulas, on just those (few) vehicles.
+        j = np.flatnonzero(ramp & ~self._c[:K])
+        if j.size:
+            xj, vj = x.reshape(-1)[j], v.reshape(-1)[j]
+            d_r = np.maximum(self._zone_start - xj, 0.0)
+            stop = (xj < self._zone_start) & (d_r < brake_lookahead(vj, p, dt))
+            j, vj, d_r = j[stop], vj[stop], d_r[stop]
+            inter_j = np.maximum(inter.reshape(-1)[j], idm_interaction(vj, 0.0, d_r, p))
+            acc.reshape(-1)[j] = p.accel_mps2 * (idm_free(vj, p) - inter_j)
         if sc.human_noise_std > 0:
             acc += np.sqrt(dt) * sc.human_noise_std * self.rng.standard_normal(
                 (self.num_envs, self.num_slots)).T[:K]
@@ -338,7 +362,9 @@ class MergeKernel(Kernel):
 
         v_new = np.minimum(v + acc * dt, sc.speed_limit_mps)
         np.minimum(v_new, safe_speed(gap, v_lead, be, dt), out=v_new)
-        np.minimum(v_new, safe_speed(d_stop, 0.0, be, dt), out=v_new)
+        if j.size:
+            flat = v_new.reshape(-1)
+            flat[j] = np.minimum(flat[j], safe_speed(d_r, 0.0, be, dt))
         np.maximum(v_new, np.maximum(v - be * dt, 0.0), out=v_new)
         v_new *= alive
         self._v[:K] = v_new
@@ -358,6 +384,8 @@ class MergeKernel(Kernel):
             self._rlead[self._rfol[m, b], b] = self.num_slots
             self._rfol[m, b] = self.num_slots
             self._rlead[m, b] = self.num_slots
+            t = self._tail_r
+            t[:] = np.where(self._ramp.take(t * self.num_envs + self._cols), t, self.num_slots)
 
     def _exit(self) -> np.ndarray:
         K, M = self._K, self.num_slots
@@ -378,6 +406,8 @@ class MergeKernel(Kernel):
         self.agent_vehicle[b[has], ag[has]] = -1
         self._agent_of[m, b] = -1
         self._rl[m, b] = False
+        t = self._tail_m
+        t[:] = np.where(self._alive.take(t * self.num_envs + self._cols), t, M)
         return gone.sum(axis=0)
 
     def _insert(self) -> np.ndarray:
@@ -385,42 +415,41 @@ class MergeKernel(Kernel):
         p = sc.human
         B, M, cols = self.num_envs, self.num_slots, self._cols
         count = np.zeros(B, np.int64)
-        alive = self._alive[:M]
-        free_slot = np.argmin(alive, axis=0)
-        has_free = ~alive[free_slot, cols]
-        K = self._K
         for ramp in (False, True):
             stream, waiting = self.inflow.next_on_road(self.time_s, ramp)
             if not waiting.any():
                 continue
             entry_x = (self.road.ramp_start if ramp else 0.0) + sc.vehicle_length_m
-            on_road = self._alive[:K] & (self._ramp[:K] == ramp)
-            x_last = np.where(on_road, self._x[:K], np.inf)
-            last = np.argmin(x_last, axis=0)
-            gap = x_last[last, cols] - sc.vehicle_length_m - entry_x
-            v_last = np.where(np.isfinite(gap), self._v[last, cols], 0.0)
+            # The newcomer is the back of its view: behind the last vehicle of the ramp, or
+            # of the main view (main-road vehicles and committed ramp vehicles; these are
+            # at the ramp's axis positions, far beyond the main entry).
+            tail = self._tail_r if ramp else self._tail_m
+            ti = tail * B + cols
+            gap = self._x.take(ti) - sc.vehicle_length_m - entry_x  # inf: empty road
+            v_last = self._v.take(ti)
             v_dep = self.inflow.depart_speed[stream]
-            ok = waiting & has_free & insertion_clear(gap, v_last, v_dep, p.min_gap_m,
-                                                     p.decel_mps2, sc.sim_dt_s)
+            ok = waiting & insertion_clear(gap, v_last, v_dep, p.min_gap_m, p.decel_mps2,
+                                           sc.sim_dt_s)
             if not ok.any():
                 continue
             b = np.flatnonzero(ok)
-            m = free_slot[b]
-            # The newcomer is the back of its view: behind the last vehicle of the ramp, or
-            # of the main view (main-road vehicles and committed ramp vehicles).
+            used = self._alive[:M, b]
+            m = np.argmin(used, axis=0)  # lowest free slot
+            has_free = ~used[m, np.arange(b.size)]
+            b, m = b[has_free], m[has_free]
+            if b.size == 0:
+                continue
+            t = tail[b]
             if ramp:
-                tail = np.where(np.isfinite(gap), last, M)[b]
-                self._rlead[m, b] = tail
+                self._rlead[m, b] = t
                 self._rfol[m, b] = M
-                self._rfol[tail, b] = m
+                self._rfol[t, b] = m
+                self._next[b] = np.where(self._next[b] == M, m, self._next[b])
             else:
-                member = self._alive[:K] & (~self._ramp[:K] | self._c[:K])
-                xm = np.where(member, self._x[:K], np.inf)
-                t = np.argmin(xm, axis=0)
-                tail = np.where(xm[t, cols] < np.inf, t, M)[b]
-                self._mlead[m, b] = tail
+                self._mlead[m, b] = t
                 self._mfol[m, b] = M
-                self._mfol[tail, b] = m
+                self._mfol[t, b] = m
+            tail[b] = m
             self._x[m, b] = entry_x
             self._v[m, b] = v_dep[b]
             self._alive[m, b] = True
@@ -433,8 +462,5 @@ class MergeKernel(Kernel):
             self.entered[b] += 1
             self.inflow.inserted[b, stream[b]] += 1
             count[b] += 1
-            K = self._K = max(K, int(m.max()) + 1)
-            # the slot is taken: the other entry must look for the next free one
-            free_slot = np.argmin(alive, axis=0)
-            has_free = ~alive[free_slot, cols]
+            self._K = max(self._K, int(m.max()) + 1)
         return count

@@ -1,0 +1,178 @@
+"""Independent PPO (IPPO): every agent learns alone on the shared global reward.
+
+Agent i has its own actor pi_i(a_i | o_i) and critic V_i(o_i); there is no mixer and nothing
+is exchanged. Each critic regresses the same discounted global return, but bootstrapped from
+its *own* value: G_i = sum_k gamma^k r + gamma^{|B|-j+1} V_i(o_{i,|B|+1}) (detached), with
+exactly the segment rules of the value-decomposition learner (``segment_returns``: a
+collision never bootstraps, the horizon is terminal unless ``bootstrap_truncation``, episode
+ends stop the sum, padding weighs nothing). The advantage is A_i = G_i - V_i(o_i) and each
+actor takes a PPO-clip step on its own ratio pi_i / pi_i,old with its own A_i.
+
+Independence is exact: every loss is a per-agent mean over that agent's present samples,
+summed over agents, and gradients are clipped per agent, so agent i's update is the one it
+would make training alone (Adam is element-wise, so the stacked optimiser changes nothing).
+Absent slots (mask False) contribute no loss; a slot absent at o_{t+1} bootstraps 0, since
+its critic has no observation to value there.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..nn.agents import AgentCritic, GaussianActor, parameter_count_per_agent
+from .vd_ppo import Segment, bootstrap_rows, segment_returns
+
+__all__ = ["IndependentPPO", "per_agent_mean", "clip_grad_norm_per_agent_"]
+
+
+def per_agent_mean(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """(T,B,N) values, (T,B,N) bool weight -> (N,) mean over each agent's weighted rows
+    (0 for an agent with none)."""
+    w = weight.to(x.dtype)
+    return (x * w).sum((0, 1)) / w.sum((0, 1)).clamp(min=1.0)
+
+
+@torch.no_grad()
+def clip_grad_norm_per_agent_(params: list[nn.Parameter], max_norm: float) -> torch.Tensor:
+    """Clip each agent's gradient (its slice along the leading agent axis of every parameter)
+    to L2 norm ``max_norm``; returns the per-agent norms before clipping.
+
+    A global clip would let one agent's large gradient shrink everybody's step, coupling
+    learners that are meant to be independent. Same formula as ``clip_grad_norm_``."""
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return torch.zeros(1)
+    sq = sum(g.reshape(g.shape[0], -1).pow(2).sum(1) for g in grads)
+    norms = sq.sqrt()
+    scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
+    return norms
+
+
+class IndependentPPO(nn.Module):
+    """N independent PPO learners (actors and critics stacked over the agent axis).
+
+    Same acting and bookkeeping interface as :class:`svmix.algos.vd_ppo.VDPPO`
+    (act / update / parameter_counts / checkpoint_state), so rollout and protocol need no
+    special case. ``config`` is a learner config (hidden, lrs, gamma, clip_eps, epochs, ...).
+    """
+
+    def __init__(self, config, num_agents: int, obs_dim: int, state_dim: int) -> None:
+        super().__init__()
+        self.config = config
+        self.num_agents, self.obs_dim, self.state_dim = num_agents, obs_dim, state_dim
+        c = config
+        self.actor = GaussianActor(num_agents, obs_dim, c.hidden, c.share_parameters,
+                                   log_std_init=c.log_std_init,
+                                   state_dependent_std=c.state_dependent_std)
+        self.critic = AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr_actor)
+        self.value_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr_value)
+
+    # -- acting -------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """obs (B,N,d) -> (raw actions (B,N), logp (B,N)); mu_i when ``deterministic``."""
+        mean, std = self.actor(torch.as_tensor(obs, dtype=torch.float32))
+        if deterministic:
+            return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
+        dist = torch.distributions.Normal(mean, std)
+        a = dist.sample()
+        return a.numpy().astype(np.float64), dist.log_prob(a).numpy()
+
+    # -- learning -----------------------------------------------------------------------
+    def returns(self, seg: Segment) -> torch.Tensor:
+        """G (T,B,N): the segment's global return, bootstrapped per agent from its own
+        detached V_i(o_{i,t+1}) (0 where the slot is empty at t+1)."""
+        c = self.config
+        t, b, n = seg.mask.shape
+        need = bootstrap_rows(seg, c.bootstrap_truncation)
+        next_v = torch.zeros(t, b, n)
+        if bool(need.any()):
+            with torch.no_grad():
+                v = self.critic(seg.next_obs[need])
+                next_v[need] = torch.where(seg.next_mask[need], v, 0.0)
+
+        def per_agent(x: torch.Tensor) -> torch.Tensor:  # (T,B) -> (T,B*N), agent fastest
+            return x.unsqueeze(-1).expand(t, b, n).reshape(t, b * n)
+
+        # Fold the agent axis into the env axis: each (env, agent) pair is one return
+        # column under the same flags, so the learner's own segment_returns applies as is
+        # (it reads only these four fields).
+        view = SimpleNamespace(rewards=per_agent(seg.rewards),
+                               terminated=per_agent(seg.terminated),
+                               truncated=per_agent(seg.truncated), valid=per_agent(seg.valid))
+        g = segment_returns(view, next_v.reshape(t, b * n), c.gamma, c.bootstrap_truncation)
+        return g.reshape(t, b, n)
+
+    def update(self, seg: Segment) -> dict[str, float]:
+        """N_epoch full-batch epochs, every agent on its own advantage and ratio."""
+        c = self.config
+        present = seg.mask & seg.valid.unsqueeze(-1)  # (T,B,N)
+        logs: dict[str, list[float]] = {k: [] for k in (
+            "actor_loss", "value_loss", "clip_fraction", "approx_kl", "entropy", "mean_std",
+            "actor_grad_norm", "value_grad_norm")}
+        for _ in range(c.epochs):
+            g = self.returns(seg)
+            adv = g - self.critic(seg.obs)
+            v_loss_i = per_agent_mean(0.5 * adv.pow(2), present)  # (N,)
+            a = adv.detach()
+            if c.normalize_advantages:
+                mu = per_agent_mean(a, present)
+                sd = per_agent_mean((a - mu).pow(2), present).sqrt()
+                a = (a - mu) / (sd + 1e-8)
+            mean, std = self.actor(seg.obs)
+            dist = torch.distributions.Normal(mean, std)
+            log_ratio = (dist.log_prob(seg.actions) - seg.logp).masked_fill(~present, 0.0)
+            ratio = log_ratio.exp()
+            surrogate = torch.minimum(ratio * a, ratio.clamp(1 - c.clip_eps, 1 + c.clip_eps) * a)
+            pi_loss_i = -per_agent_mean(surrogate, present)
+            entropy_i = per_agent_mean(dist.entropy(), present)
+            # Sum over agents: agent i's gradient is exactly that of its own loss.
+            a_loss = (pi_loss_i - c.entropy_coef * entropy_i).sum()
+            v_loss = v_loss_i.sum()
+
+            self.actor_opt.zero_grad(set_to_none=True)
+            a_loss.backward()
+            a_norm = clip_grad_norm_per_agent_(list(self.actor.parameters()), c.max_grad_norm)
+            self.actor_opt.step()
+            self.value_opt.zero_grad(set_to_none=True)
+            v_loss.backward()
+            v_norm = clip_grad_norm_per_agent_(list(self.critic.parameters()), c.max_grad_norm)
+            self.value_opt.step()
+
+            with torch.no_grad():
+                m = present.to(ratio.dtype)
+                n_present = m.sum().clamp(min=1.0)
+                clipped = ((ratio - 1.0).abs() > c.clip_eps).to(ratio.dtype)
+                # Logged as means over agents so the scale matches one learner's loss.
+                logs["actor_loss"].append(float(pi_loss_i.mean()))
+                logs["value_loss"].append(float(v_loss_i.mean()))
+                logs["clip_fraction"].append(float((clipped * m).sum() / n_present))
+                logs["approx_kl"].append(float((((ratio - 1.0) - log_ratio) * m).sum() / n_present))
+                logs["entropy"].append(float(entropy_i.mean()))
+                logs["mean_std"].append(float((std * m).sum() / n_present))
+                logs["actor_grad_norm"].append(float(a_norm.mean()))
+                logs["value_grad_norm"].append(float(v_norm.mean()))
+        return {k: float(np.mean(v)) for k, v in logs.items()}
+
+    # -- bookkeeping --------------------------------------------------------------------
+    def parameter_counts(self) -> dict[str, int]:
+        actor = parameter_count_per_agent(self.actor)
+        critic = parameter_count_per_agent(self.critic)
+        return {"actor_per_agent": actor, "critic_per_agent": critic,
+                "agent_total": actor + critic, "mixer": 0}
+
+    def checkpoint_state(self) -> dict:
+        return {"model": self.state_dict(), "actor_opt": self.actor_opt.state_dict(),
+                "value_opt": self.value_opt.state_dict()}
+
+    def load_checkpoint_state(self, d: dict) -> None:
+        self.load_state_dict(d["model"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.value_opt.load_state_dict(d["value_opt"])
