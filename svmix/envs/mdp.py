@@ -208,28 +208,29 @@ class _MergeFast:
 
     def rewards(self, k, collided):
         sc = k.scenario
-        K = k._K
-        alive, v = k._alive[:K], k._v[:K]
+        B = k.num_envs
+        j = k._j  # the vehicles present, flat (slot, env) indices
+        env = j % B
+        v = k._v.take(j)
         vd = sc.desired_speed_mps
-        n = alive.sum(axis=0)
-        dv = (vd - v) * alive
-        cost = np.sqrt(np.einsum("mb,mb->b", dv, dv))
+        n = np.bincount(env, minlength=B)
+        dv = vd - v
+        cost = np.sqrt(np.bincount(env, dv * dv, minlength=B))
         max_cost = vd * np.sqrt(n)
         with np.errstate(invalid="ignore", divide="ignore"):
             speed = np.where(n > 0, np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32), 0.0)
         if sc.penalty_coef > 0:
-            lead = k._lidx[:K]
+            lead = k._lidx.take(j)
             xy = k._xy.reshape(2, -1)
-            own = k._xy[:, :K]
-            dx = xy[0].take(lead) - own[0]
-            dy = xy[1].take(lead) - own[1]
-            has = alive & (k._lead[:K] < k.num_slots)
+            dx = xy[0].take(lead) - xy[0].take(j)
+            dy = xy[1].take(lead) - xy[1].take(j)
+            has = k._lead.take(j) < k.num_slots
             close = np.maximum(sc.desired_gap_m - np.sqrt(dx * dx + dy * dy), 0.0) * has
-            penalty = sc.penalty_coef * close.sum(axis=0)
+            penalty = sc.penalty_coef * np.bincount(env, close, minlength=B)
         else:
             penalty = np.zeros_like(speed)
         reward = np.where(collided, 0.0, speed - penalty)
-        mean_speed = np.where(n > 0, (v * alive).sum(axis=0) / np.maximum(n, 1), 0.0)
+        mean_speed = np.where(n > 0, np.bincount(env, v, minlength=B) / np.maximum(n, 1), 0.0)
         return {"reward": reward, "speed": speed, "headway_penalty": penalty}, mean_speed
 
     def graphs(self, k, mask):
@@ -242,7 +243,9 @@ class _MergeFast:
         dx *= dx
         dy *= dy
         dx += dy
-        close = np.sqrt(dx, out=dx) <= k.scenario.comm_range_m
+        # squared distance against the squared range: the same test as ||d|| <= range
+        # except within an ulp of the boundary
+        close = dx <= k.scenario.comm_range_m ** 2
         close &= g
         return (np.ascontiguousarray(g.transpose(2, 0, 1)),
                 np.ascontiguousarray(close.transpose(2, 0, 1)))

@@ -192,7 +192,11 @@ def overhead_row(variant: str, runs: list[Run]) -> dict[str, Any]:
     row: dict[str, Any] = {"variant": variant, "label": label(variant), "N": n,
                            "N_epoch": None, "N_batch": None, "N_para": None, "tau": None,
                            "formula": "—", "overhead": None}
-    if algo in VALUE_DECOMPOSITION:
+    if algo == "ippo":  # independent learners exchange nothing
+        row.update(formula="none", N_epoch="—", N_batch="—", N_para="—", tau="—", overhead=0.0)
+    elif algo in (*VALUE_DECOMPOSITION, "mappo"):
+        # MAPPO's central critic sends every agent its advantage per sample and epoch: the
+        # same count as value decomposition.
         row.update(formula="N·N_epoch·N_batch", N_para="—", tau="—",
                    N_epoch=_first(learner, "epochs", "n_epochs", "ppo_epochs"),
                    N_batch=_first(learner, "batch_size", "n_batch"))
@@ -213,7 +217,8 @@ def overhead_row(variant: str, runs: list[Run]) -> dict[str, Any]:
 
 def md_overhead_table(groups: dict[str, list[Run]]) -> str:
     rows = [overhead_row(v, rs) for v, rs in groups.items()
-            if v.split("-", 1)[0] in (*VALUE_DECOMPOSITION, "firl") and "-" not in v]
+            if v.split("-", 1)[0] in (*VALUE_DECOMPOSITION, "firl", "mappo", "ippo")
+            and "-" not in v]
     firl = next((r["overhead"] for r in rows if r["variant"] == "firl"), None)
     na = lambda v: "n/a" if v is None else (f"{v:g}" if isinstance(v, (int, float)) else str(v))
     lines = ["| method | formula | N | N_epoch | N_batch | N_para | τ | per update | vs FIRL | "
@@ -222,11 +227,12 @@ def md_overhead_table(groups: dict[str, list[Run]]) -> str:
         vs = (f"{100 * (r['overhead'] - firl) / firl:+.2f} %"
               if firl and r["overhead"] is not None and r["variant"] != "firl" else "—")
         paper = (PAPER_OVERHEAD["FIRL"] if r["variant"] == "firl"
-                 else PAPER_OVERHEAD["value decomposition"])
+                 else PAPER_OVERHEAD["value decomposition"]
+                 if r["variant"] in VALUE_DECOMPOSITION else None)
         ov = "n/a" if r["overhead"] is None else f"{r['overhead']:,.1f}"
         lines.append(f"| {r['label']} | {r['formula']} | {na(r['N'])} | {na(r['N_epoch'])} | "
                      f"{na(r['N_batch'])} | {na(r['N_para'])} | {na(r['tau'])} | {ov} | {vs} | "
-                     f"{paper:,.1f} |")
+                     f"{'—' if paper is None else format(paper, ',.1f')} |")
     if not rows:
         return "(no value-decomposition or FIRL runs)"
     return "\n".join(lines)

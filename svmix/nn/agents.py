@@ -127,12 +127,13 @@ class AgentMLP(nn.Module):
             layers.append(activation())
         layers.append(BatchedLinear(num_agents, widths[-1], out_dim, share_parameters, gain=output_gain))
         self.net = nn.Sequential(*layers)
+        self._layers = tuple(layers)  # plain tuple (not registered): the forward loop
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # Same as self.net(x), but the activations stay agent-major (N, rows, width) from the
         # first layer to the last: one transpose in, one out, one baddbmm per layer, and no
         # nn.Module call overhead per layer (acting runs this once per env step).
-        layers = list(self.net)
+        layers = self._layers
         first = layers[0]
         if x.shape[-2] != first.num_agents:
             raise ValueError(
@@ -247,7 +248,8 @@ class GaussianActor(nn.Module):
         so no subtraction or division is needed."""
         mean, std = self(obs)
         eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
-        return mean + std * eps, -0.5 * eps * eps - std.log() - _HALF_LOG_2PI
+        a = torch.addcmul(mean, std, eps)
+        return a, torch.addcmul(std.log().neg_().sub_(_HALF_LOG_2PI), eps, eps, value=-0.5)
 
 
 class AgentCritic(nn.Module):

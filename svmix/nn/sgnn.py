@@ -95,6 +95,23 @@ def _pair_tables(n: int, dtype: torch.dtype, device) -> tuple[torch.Tensor, torc
     return _PAIR_TABLES[key]
 
 
+_DENSE_INDEX: dict = {}
+
+
+def _dense_index(n: int, device) -> torch.Tensor:
+    """(n*n,) long: entry i*n+j is the pair index of {i, j} (upper-triangle order), and P (a
+    row of zeros) on the diagonal."""
+    key = (n, str(device))
+    if key not in _DENSE_INDEX:
+        pairs = torch.triu_indices(n, n, offset=1)
+        idx = torch.full((n * n,), pairs.shape[1], dtype=torch.long)
+        p = torch.arange(pairs.shape[1])
+        idx[pairs[0] * n + pairs[1]] = p
+        idx[pairs[1] * n + pairs[0]] = p
+        _DENSE_INDEX[key] = idx.to(device)
+    return _DENSE_INDEX[key]
+
+
 def expected_shift(adjacency: torch.Tensor, keep_prob: float, kind: str) -> torch.Tensor:
     """Expected RES shift operator S_bar = E[S_k].
 
@@ -209,23 +226,62 @@ class SGNN(nn.Module):
         v0 = torch.where(mask, values, 0.0).reshape(-1, n)
         m = mask.reshape(-1, n)
         h = self.filter_taps()
-        sampling = self._sampling()
-        if sampling:
-            adj = sample_res_adjacency(m, self.keep_prob, (f, self.order), generator, v0.dtype)
-        else:
-            # p*A of G+ has the expected shift as its shift (p A + I, or p L), at every order.
-            adj = (self.keep_prob * complete_adjacency(m, v0.dtype))[:, None, None]
-        # adj: (B, F, K, N, N) sampled, or (B, 1, 1, N, N) expected.
+        if self._sampling():
+            return self._sampled_filter(v0, m, h, generator).reshape(*lead, f, n)
+        # p*A of G+ has the expected shift as its shift (p A + I, or p L), at every order.
+        adj = (self.keep_prob * complete_adjacency(m, v0.dtype))[:, None]  # (B, 1, N, N)
         if self.normalise:
             scale = m.sum(-1).clamp(min=1).to(v0.dtype)[:, None, None]  # (B,1,1)
         vk = v0[:, None, :].expand(-1, f, -1)  # (B,F,N)
         u = h[:, 0, None] * vk
         for k in range(1, self.order + 1):
-            vk = _shift(adj[:, :, k - 1 if sampling else 0], vk, self.shift)
+            vk = _shift(adj, vk, self.shift)
             if self.normalise:
                 vk = vk / scale
             u = u + h[:, k, None] * vk
         return u.reshape(*lead, f, n)
+
+    def _sampled_filter(
+        self, v0: torch.Tensor, m: torch.Tensor, h: torch.Tensor, generator: torch.Generator | None
+    ) -> torch.Tensor:
+        """u (B, F, N) with fresh RES graphs, v0 (B, N) zero at absent slots, m (B, N) bool.
+
+        The same draws as :func:`sample_res_adjacency` (one Bernoulli(p) per unordered pair of
+        present slots, per sample, filter and order), laid out agent-major, (K, P, B, F) for
+        the pairs and (N, B, F) for the signals, so that every operation runs over the long
+        B*F axis: one rand for all draws, one row gather that writes each pair to (i, j) and
+        (j, i) of a dense (K, N*N, B, F) adjacency, then per order one multiply and one sum.
+        The (B, F, K, N, N) layout of batched 7x7 matrix-vector products costs ~5x more on CPU.
+        """
+        n, f, order = self.num_agents, self.num_filters, self.order
+        rows = v0.shape[0]
+        dt = v0.dtype
+        idx = _dense_index(n, v0.device)  # (N*N,) into P pairs + one zero row
+        n_pairs = n * (n - 1) // 2
+        kept = torch.zeros((order, n_pairs + 1, rows, f), dtype=dt, device=v0.device)
+        if order > 0:
+            draw = kept[:, :n_pairs]
+            draw.uniform_(generator=generator).lt_(self.keep_prob)
+            if not bool(m.all()):
+                pairs, _ = _pair_tables(n, dt, v0.device)
+                both = (m[:, pairs[0]] & m[:, pairs[1]]).to(dt).t()  # (P, B)
+                draw.mul_(both[None, :, :, None])
+        adj = kept.index_select(1, idx).view(order, n, n, rows, f)  # A[k, i, j, b, f]
+        if self.normalise:
+            scale = m.sum(-1).clamp(min=1).to(dt)[:, None]  # (B, 1)
+        vk = v0.t()[:, :, None].expand(n, rows, f)  # (N, B, F)
+        u = vk * h[:, 0]
+        for k in range(order):
+            a = adj[k]
+            av = (a * vk.unsqueeze(0)).sum(1)  # (N, B, F): sum_j A_ij v_j
+            if self.shift == "adjacency":
+                vk = av + vk
+            else:
+                vk = a.sum(1) * vk - av
+            if self.normalise:
+                vk = vk / scale
+            u = u + vk * h[:, k + 1]
+        return u.permute(1, 2, 0)  # (B, F, N)
 
     def forward(
         self,

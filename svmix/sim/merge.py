@@ -94,6 +94,7 @@ class MergeKernel(Kernel):
         self._xy = np.zeros((2, M + 1, B))
         self._cols = np.arange(B)
         self._K = 1
+        self._j = np.zeros(0, np.intp)
         self._stale = False
         # per env: back of the main view, back of the ramp, front-most uncommitted ramp driver
         self._tail_m = np.full(B, M)
@@ -141,6 +142,7 @@ class MergeKernel(Kernel):
         for arr in (self._mlead, self._mfol, self._rlead, self._rfol, self._lead, self._fol):
             arr[:, e] = M
         self._gap[:, e] = np.inf
+        self._xy[:, :, e] = 0.0
         for ptr in (self._tail_m, self._tail_r, self._next):
             ptr[e] = M
         self._agent_of[:, e] = -1
@@ -228,26 +230,31 @@ class MergeKernel(Kernel):
             self._decide_merge()
         K, B = self._K, self.num_envs
         L = self.scenario.vehicle_length_m
-        x, alive, ramp = self._x[:K], self._alive[:K], self._ramp[:K]
-        in_main = ~ramp | self._c[:K]  # (dead slots link nowhere in either view)
-        lead = np.where(in_main, self._mlead[:K], self._rlead[:K])
-        self._lead[:K] = lead
-        self._fol[:K] = np.where(ramp, self._rfol[:K], self._mfol[:K])
-        lidx = lead * B + self._cols
-        self._lidx[:K] = lidx
+        # Only the vehicles present (a quarter of the slots in use, typically) are worked
+        # on: flat indices into the (M + 1, B) arrays; empty slots keep leader M, gap inf.
+        self._j = j = np.flatnonzero(self._alive[:K])
+        x, ramp = self._x.take(j), self._ramp.take(j)
+        mlead, rlead = self._mlead.take(j), self._rlead.take(j)
+        in_main = ~ramp | self._c.take(j)
+        lead = np.where(in_main, mlead, rlead)
+        self._lead.put(j, lead)
+        self._fol.put(j, np.where(ramp, self._rfol.take(j), self._mfol.take(j)))
+        lidx = lead * B + j % B
+        self._lidx.put(j, lidx)
         gap = self._x.take(lidx) - L - x  # the sentinel is at x = inf
-        self._gap[:K] = gap
+        self._gap.put(j, gap)
         # Overlap with the leader: on one lane a rear-end collision; between a ramp vehicle
         # and a main-road one (a committed ramp vehicle is its main-road follower's leader)
         # only where both bodies are on the merged lane, i.e. the follower's front is past
         # the start of the zone where the lanes overlap — a side collision at the merge.
+        rear = np.zeros(B, bool)
+        conflict = np.zeros(B, bool)
         overlap = gap < -1e-6
-        if not overlap.any():
-            none = np.zeros(B, bool)
-            return none, none.copy()
-        cross = ramp != self._ramp.take(lidx)
-        conflict = (overlap & cross & (x > self._zone_start)).any(axis=0)
-        rear = (overlap & ~cross & alive).any(axis=0)
+        if overlap.any():
+            cross = ramp != self._ramp.take(lidx)
+            env = j % B
+            conflict[env[overlap & cross & (x > self._zone_start)]] = True
+            rear[env[overlap & ~cross]] = True
         return rear, conflict
 
     def _decide_merge(self) -> None:
@@ -324,68 +331,70 @@ class MergeKernel(Kernel):
         self._next[b] = self._rfol[c, b]
 
     def _positions(self) -> None:
-        K = self._K
-        xy = self.road.xy(np.where(self._alive[:K], self._x[:K], 0.0), self._ramp[:K])
-        self._xy[:, :K] = np.moveaxis(xy, -1, 0)
+        """xy of the vehicles present (empty slots stay at (0, 0), as road.xy(0) gives)."""
+        j = self._j
+        xy = self.road.xy(self._x.take(j), self._ramp.take(j))
+        flat = self._xy.reshape(2, -1)
+        flat[0, j] = xy[:, 0]
+        flat[1, j] = xy[:, 1]
 
     # -- physics -------------------------------------------------------------------------
     def _move(self, cmd: np.ndarray | None) -> None:
         sc, p = self.scenario, self.scenario.human
         dt, be = sc.sim_dt_s, sc.emergency_decel_mps2
-        K = self._K
-        x, v = self._x[:K], self._v[:K]
-        alive, ramp = self._alive[:K], self._ramp[:K]
-        gap = self._gap[:K]
-        v_lead = self._v.take(self._lidx[:K])  # the sentinel's speed is 0
-
-        self._wait[:K] = np.where(ramp, self._wait[:K] + np.where(v < 0.1, dt, 0.0), 0.0)
+        K, B, M = self._K, self.num_envs, self.num_slots
+        # The vehicles present (from _update; nothing entered or left since): flat indices.
+        j = self._j
+        x, v = self._x.take(j), self._v.take(j)
+        ramp = self._ramp.take(j)
+        gap = self._gap.take(j)
+        v_lead = self._v.take(self._lidx.take(j))  # the sentinel's speed is 0
+        self._wait.put(j, np.where(ramp, self._wait.take(j) + np.where(v < 0.1, dt, 0.0), 0.0))
 
         # IDM against the leader (none: gap = inf, no interaction).
         inter = idm_interaction(v, v_lead, gap, p)
         acc = p.accel_mps2 * (idm_free(v, p) - inter)
         # Ramp drivers that have not committed (see _decide_merge) stop at the zone entry:
         # the same formulas, on just those (few) vehicles.
-        j = np.flatnonzero(ramp & ~self._c[:K])
-        if j.size:
-            xj, vj = x.reshape(-1)[j], v.reshape(-1)[j]
-            d_r = np.maximum(self._zone_start - xj, 0.0)
-            stop = (xj < self._zone_start) & (d_r < brake_lookahead(vj, p, dt))
-            j, vj, d_r = j[stop], vj[stop], d_r[stop]
-            inter_j = np.maximum(inter.reshape(-1)[j], idm_interaction(vj, 0.0, d_r, p))
-            acc.reshape(-1)[j] = p.accel_mps2 * (idm_free(vj, p) - inter_j)
+        w = np.flatnonzero(ramp & ~self._c.take(j))
+        if w.size:
+            xw, vw = x[w], v[w]
+            d_r = np.maximum(self._zone_start - xw, 0.0)
+            stop = (xw < self._zone_start) & (d_r < brake_lookahead(vw, p, dt))
+            w, vw, d_r = w[stop], vw[stop], d_r[stop]
+            inter_w = np.maximum(inter[w], idm_interaction(vw, 0.0, d_r, p))
+            acc[w] = p.accel_mps2 * (idm_free(vw, p) - inter_w)
         if sc.human_noise_std > 0:
-            acc += np.sqrt(dt) * sc.human_noise_std * self.rng.standard_normal(
-                (self.num_envs, self.num_slots)).T[:K]
+            noise = self.rng.standard_normal((B, M))  # the same draws as over all slots
+            acc += np.sqrt(dt) * sc.human_noise_std * noise.take((j % B) * M + j // B)
         if cmd is not None:
-            controlled = alive & (self._agent_of[:K] >= 0)
-            acc = np.where(controlled, cmd[:K], acc)
+            acc = np.where(self._agent_of.take(j) >= 0, cmd.take(j), acc)
 
         v_new = np.minimum(v + acc * dt, sc.speed_limit_mps)
         np.minimum(v_new, safe_speed(gap, v_lead, be, dt), out=v_new)
-        if j.size:
-            flat = v_new.reshape(-1)
-            flat[j] = np.minimum(flat[j], safe_speed(d_r, 0.0, be, dt))
+        if w.size:
+            v_new[w] = np.minimum(v_new[w], safe_speed(d_r, 0.0, be, dt))
         np.maximum(v_new, np.maximum(v - be * dt, 0.0), out=v_new)
-        v_new *= alive
-        self._v[:K] = v_new
+        self._v.put(j, v_new)
         x_new = x + v_new * dt
-        self._x[:K] = np.where(alive, x_new, _FAR)
+        self._x.put(j, x_new)
         # Ramp vehicles whose front passes the merge point are on the main road from now on
         # (they are committed, so in the main view already): they leave the ramp view.
         joined = ramp & (x_new >= self.road.merge_x)
         if joined.any():
-            if (joined & ~self._c[:K]).any():
+            jj = j[joined]
+            m, b = np.divmod(jj, B)
+            if not self._c[m, b].all():
                 # Not in the main view yet (cannot happen while committing is sticky):
                 # rebuild the views from the positions after this substep.
                 self._stale = True
-            m, b = np.nonzero(joined)
             self._ramp[m, b] = False
             self._c[m, b] = False
-            self._rlead[self._rfol[m, b], b] = self.num_slots
-            self._rfol[m, b] = self.num_slots
-            self._rlead[m, b] = self.num_slots
+            self._rlead[self._rfol[m, b], b] = M
+            self._rfol[m, b] = M
+            self._rlead[m, b] = M
             t = self._tail_r
-            t[:] = np.where(self._ramp.take(t * self.num_envs + self._cols), t, self.num_slots)
+            t[:] = np.where(self._ramp.take(t * B + self._cols), t, M)
 
     def _exit(self) -> np.ndarray:
         K, M = self._K, self.num_slots
@@ -401,6 +410,7 @@ class MergeKernel(Kernel):
         for link in (self._mlead, self._mfol, self._lead, self._fol):
             link[m, b] = M
         self._gap[m, b] = np.inf
+        self._xy[:, m, b] = 0.0
         ag = self._agent_of[m, b]
         has = ag >= 0
         self.agent_vehicle[b[has], ag[has]] = -1
