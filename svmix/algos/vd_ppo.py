@@ -42,6 +42,31 @@ class VDPPOConfig:
     PPO defaults: (64, 64) tanh MLPs, Adam with lr 3e-4 (actor) / 1e-3 (value path), global
     gradient-norm clip 0.5, initial sigma = exp(log_std_init) = 1 m/s^2, no entropy bonus and
     no advantage normalisation (the paper's loss, eq. (10), has neither).
+
+    These defaults were kept after a short sweep on figureeight1 (40 training episodes, seeds
+    0 and 1, seed 2 too for the two front runners; test U = mean of the 5 test episodes, "c" =
+    collided test episodes of 5; one thread each, two runs at a time):
+
+    ============================  ===================  ===================  ==============
+    change from the defaults      U@30 (s0 / s1 / s2)  U@40 (s0 / s1 / s2)  c@30+40 (/10)
+    ============================  ===================  ===================  ==============
+    none (defaults)               .066 / .045 / .094   .081 / .093 / .096   0 / 0 / 0
+    lr_actor 1e-3                 .062 / .039          .070 / .086          0 / 0
+    lr_actor 3e-3                 .054 / .055          .092 / .020          0 / 0
+    max_grad_norm 5               .053 / .045          .059 / .062          0 / 0
+    normalize_advantages          .077 / .084 / .107   .130 / .093 / .048   1 / 3 / 0
+    norm_adv + lr_actor 1e-3      .044 / .033          .038 / .096          0 / 0
+    norm_adv + log_std_init -.69  .019 / .048          .102 / .048          5 / 0
+    log_std_init -0.69 (sigma .5) .073 / .071          .066 / .044          0 / 0
+    ============================  ===================  ===================  ==============
+
+    A larger actor lr does move the policy (approx-KL 2e-4 -> 7e-3, clip fraction 0 -> 0.08
+    at 1e-3; 0.12-0.25 and unstable at 3e-3) but does not raise U by episode 40; a looser
+    gradient clip is worse (Adam is insensitive to the gradient's scale, the clip mostly caps
+    outliers). Advantage normalisation is the only change with a higher mean U at 30-40, but
+    with more collisions (4 of 30 test episodes at 30/40, 5 of 5 at episode 50 for seed 2,
+    19 vs 5 training-episode collisions in 3 x 40) and no clear margin at 2-3 seeds, so it
+    stays an option, not the default.
     """
 
     algo: str = "svmix"  #: mixer name: svmix | qmix | vdn | mgan

@@ -118,6 +118,13 @@ def v2v_graph(k, mask: np.ndarray) -> np.ndarray:
 # calls instead of a few hundred. VecEnv uses one when `fast_path(kernel)` offers it.
 
 
+def _clip(a: np.ndarray) -> np.ndarray:
+    """np.clip(a, -1, 1, out=a) with two ufunc calls (np.clip's dispatch costs more than
+    the work on small arrays)."""
+    np.maximum(a, -1.0, out=a)
+    return np.minimum(a, 1.0, out=a)
+
+
 class _FigureEightFast:
     """Figure eight, paper observations: leaders and followers are fixed slots, every vehicle
     is always present, so the observation is one gather of precomputed feature rows."""
@@ -129,9 +136,12 @@ class _FigureEightFast:
         ahead, behind = k.leader[0, me], k.follower[0, me]
         veh = np.stack([ahead, me, behind], axis=1)  # (N, 3)
         self._obs_rows = (3 * veh[:, :, None] + np.arange(3)).reshape(-1)  # (9N,)
-        self._feat = np.empty((M, 3, B))
+        # features in float32 (the division is done in float64 and rounded once, as in
+        # the generic path's cast), so that the transposing gathers move half the bytes
+        self._feat = np.empty((M, 3, B), np.float32)
         self._agents = me
         self._graph = np.broadcast_to(agent_graph(np.ones((1, N), bool)), (B, N, N))
+        self._graph_nnb = ~np.eye(N, dtype=bool)[:, :, None]
         self._mask = np.ones((B, N), bool)
         self._M = M
 
@@ -144,10 +154,10 @@ class _FigureEightFast:
         B, N = k.num_envs, k.num_agents
         obs = np.empty((B, 9 * N), np.float32)
         obs[...] = flat[self._obs_rows].T
-        np.clip(obs, -1.0, 1.0, out=obs)
+        _clip(obs)
         state = np.empty((B, 3 * self._M), np.float32)
         state[...] = flat.T
-        np.clip(state, -1.0, 1.0, out=state)
+        _clip(state)
         return obs.reshape(B, N, 9), state, self._mask.copy()
 
     def rewards(self, k, collided):
@@ -172,7 +182,9 @@ class _FigureEightFast:
         pos = k._xy[:, self._agents]  # (2, N, B)
         d = pos[:, :, None] - pos[:, None]
         dist = np.sqrt(d[0] * d[0] + d[1] * d[1])  # (N, N, B)
-        return self._graph.copy(), self._graph & (dist <= k.scenario.comm_range_m).transpose(2, 0, 1)
+        close = dist <= k.scenario.comm_range_m
+        close &= self._graph_nnb
+        return self._graph.copy(), close.transpose(2, 0, 1)
 
 
 class _MergeFast:
@@ -202,7 +214,7 @@ class _MergeFast:
         xy = k._xy.reshape(2, -1)
         for c in (0, 1):
             np.divide(xy[c].take(fi), k.half_extent, out=obs[..., c + 1].transpose(2, 1, 0))
-        out = np.clip(obs.reshape(B, N, 9), -1.0, 1.0).astype(np.float32)
+        out = _clip(obs.reshape(B, N, 9).astype(np.float32))
         self._me = fi[1]
         return out, out.reshape(B, -1), mask
 
@@ -211,7 +223,7 @@ class _MergeFast:
         B = k.num_envs
         j = k._j  # the vehicles present, flat (slot, env) indices
         env = j % B
-        v = k._v.take(j)
+        _, v, _, _, _, lead, lead_slot = k._cj
         vd = sc.desired_speed_mps
         n = np.bincount(env, minlength=B)
         dv = vd - v
@@ -220,11 +232,10 @@ class _MergeFast:
         with np.errstate(invalid="ignore", divide="ignore"):
             speed = np.where(n > 0, np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32), 0.0)
         if sc.penalty_coef > 0:
-            lead = k._lidx.take(j)
             xy = k._xy.reshape(2, -1)
             dx = xy[0].take(lead) - xy[0].take(j)
             dy = xy[1].take(lead) - xy[1].take(j)
-            has = k._lead.take(j) < k.num_slots
+            has = lead_slot < k.num_slots
             close = np.maximum(sc.desired_gap_m - np.sqrt(dx * dx + dy * dy), 0.0) * has
             penalty = sc.penalty_coef * np.bincount(env, close, minlength=B)
         else:
@@ -247,8 +258,9 @@ class _MergeFast:
         # except within an ulp of the boundary
         close = dx <= k.scenario.comm_range_m ** 2
         close &= g
-        return (np.ascontiguousarray(g.transpose(2, 0, 1)),
-                np.ascontiguousarray(close.transpose(2, 0, 1)))
+        # (B, N, N) views of the agent-major arrays: the values and shapes of the generic
+        # functions, without two strided copies
+        return g.transpose(2, 0, 1), close.transpose(2, 0, 1)
 
 
 def fast_path(k):

@@ -26,6 +26,7 @@ from .road import FigureEightRoad
 # correction around the nearest knot is exact to a few ulps (|delta| < 1e-3 rad, the first
 # dropped terms are below 1e-20).
 _TH_MIN, _TH_MAX, _TH_N = -0.5 * math.pi - 0.01, 2.0 * math.pi + 0.01, 4096
+_any, _max, _min = np.logical_or.reduce, np.maximum.reduce, np.minimum.reduce
 
 
 class FigureEightKernel(Kernel):
@@ -70,6 +71,7 @@ class FigureEightKernel(Kernel):
         self._xy = np.zeros((2, M, B))
         self._rel = np.zeros((2, M, B))  # position relative to each zone's entry, in [0, L)
         self._ins = np.zeros((2, M, B), dtype=bool)  # inside each zone
+        self._occ = np.zeros((2, B), dtype=bool)  # each zone occupied
         self.time_s = np.zeros(B)
         self.reset()
 
@@ -158,8 +160,12 @@ class FigureEightKernel(Kernel):
         rel += L * (rel < 0.0)
         self._rel = rel
         self._ins = ins = rel < self._zone_len
-        rear = (g < -1e-6).any(axis=0)
-        conflict = ins[0].any(axis=0) & ins[1].any(axis=0)
+        # (ufunc reductions directly: ndarray.any/max/min add Python-level wrappers, a
+        # visible cost at B = 1)
+        rear = _any(g < -1e-6, axis=0)
+        occ = _any(ins, axis=1)
+        conflict = occ[0] & occ[1]
+        self._occ = occ
         return rear, conflict
 
     def _positions(self) -> None:
@@ -232,11 +238,11 @@ class FigureEightKernel(Kernel):
         d = (L - rel) * out
         look = V * V / self._two_b + V * dt + p.min_gap_m + 5.0  # junction.brake_lookahead
         # Clearing time of each zone's occupants (per env), for the foes of the other one.
-        t_clear = ((self._zone_len - rel) / np.maximum(V, 0.5) * ins).max(axis=1)
-        occ = ins.any(axis=1)
+        t_clear = _max((self._zone_len - rel) / np.maximum(V, 0.5) * ins, axis=1)
+        occ = self._occ
         # Earliest arrival of a major-approach vehicle at its zone (junction.arrival_time).
-        foe_t = (self._time_to_cover(d[0], V, self._amax, self._half_amax, self._two_amax)
-                 * out[0]).min(axis=0)
+        foe_t = _min(self._time_to_cover(d[0], V, self._amax, self._half_amax, self._two_amax)
+                     * out[0], axis=0)
         # Only vehicles within their lookahead of a zone entry (or inside) can meet a stop
         # line or a gap decision; with many envs the junction rules run on just those
         # (gathered, then scattered back: the same operations on the same numbers).

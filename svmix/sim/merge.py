@@ -49,6 +49,11 @@ def _view_neighbours(member_sorted: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return nxt, prv
 
 
+def _put(a: np.ndarray, idx: np.ndarray, values) -> None:
+    """a.flat[idx] = values; ndarray.put is several times slower than this assignment."""
+    a.reshape(-1)[idx] = values
+
+
 def _view(name: str) -> property:
     """A (B, M) view of a vehicle-major (M + 1, B) array, without the sentinel row."""
     return property(lambda self: getattr(self, name)[:self.num_slots].T)
@@ -89,12 +94,12 @@ class MergeKernel(Kernel):
         self._rfol = np.full(S, M)
         self._lead = np.full(S, M)
         self._fol = np.full(S, M)
-        self._lidx = np.zeros(S, np.intp)  # flat index of the leader's entry
         self._gap = np.full(S, np.inf)
         self._xy = np.zeros((2, M + 1, B))
         self._cols = np.arange(B)
         self._K = 1
         self._j = np.zeros(0, np.intp)
+        self._cj = ()
         self._stale = False
         # per env: back of the main view, back of the ramp, front-most uncommitted ramp driver
         self._tail_m = np.full(B, M)
@@ -153,6 +158,7 @@ class MergeKernel(Kernel):
         self.inflow.reset(e)
         self._insert()  # vehicles due at t = 0
         self._update()
+        self._publish()
         self._positions()
 
     def step(self, rl_accel: np.ndarray | None) -> StepEvents:
@@ -177,10 +183,11 @@ class MergeKernel(Kernel):
             r, c = self._update()
             rear |= r
             conflict |= c
+        self._publish()
         self._positions()
         K = self._K
         assign_agents_vm(self.agent_vehicle, self._agent_of,
-                      self._alive[:K] & self._rl[:K] & (self._agent_of[:K] < 0), self._entry)
+                         self._alive[:K] & self._rl[:K] & (self._agent_of[:K] < 0), self._entry)
         waiting = self.inflow.waiting(self.time_s).sum(axis=1)
         return StepEvents(collided=rear | conflict, rear_end=rear, conflict=conflict,
                           inserted=inserted, exited=exited, waiting=waiting)
@@ -191,6 +198,7 @@ class MergeKernel(Kernel):
         recompute leaders, gaps and positions; report collisions."""
         self._rebuild_links()
         res = self._update(decide=False)
+        self._publish()
         self._positions()
         return res
 
@@ -233,16 +241,14 @@ class MergeKernel(Kernel):
         # Only the vehicles present (a quarter of the slots in use, typically) are worked
         # on: flat indices into the (M + 1, B) arrays; empty slots keep leader M, gap inf.
         self._j = j = np.flatnonzero(self._alive[:K])
-        x, ramp = self._x.take(j), self._ramp.take(j)
+        x, ramp, c = self._x.take(j), self._ramp.take(j), self._c.take(j)
         mlead, rlead = self._mlead.take(j), self._rlead.take(j)
-        in_main = ~ramp | self._c.take(j)
-        lead = np.where(in_main, mlead, rlead)
-        self._lead.put(j, lead)
-        self._fol.put(j, np.where(ramp, self._rfol.take(j), self._mfol.take(j)))
+        lead = np.where(~ramp | c, mlead, rlead)
         lidx = lead * B + j % B
-        self._lidx.put(j, lidx)
         gap = self._x.take(lidx) - L - x  # the sentinel is at x = inf
-        self._gap.put(j, gap)
+        # what the next _move (and the MDP) read of the vehicles present, gathered once;
+        # the (B, M) arrays are written once per MDP step (_publish)
+        self._cj = (x, self._v.take(j), ramp, c, gap, lidx, lead)
         # Overlap with the leader: on one lane a rear-end collision; between a ramp vehicle
         # and a main-road one (a committed ramp vehicle is its main-road follower's leader)
         # only where both bodies are on the merged lane, i.e. the follower's front is past
@@ -256,6 +262,15 @@ class MergeKernel(Kernel):
             conflict[env[overlap & cross & (x > self._zone_start)]] = True
             rear[env[overlap & ~cross]] = True
         return rear, conflict
+
+    def _publish(self) -> None:
+        """Write leaders, followers and gaps of the vehicles present into the slot arrays
+        (empty slots hold M / inf since they emptied)."""
+        j = self._j
+        _, _, ramp, _, gap, lidx, lead = self._cj
+        _put(self._lead, j, lead)
+        _put(self._fol, j, np.where(ramp, self._rfol.take(j), self._mfol.take(j)))
+        _put(self._gap, j, gap)
 
     def _decide_merge(self) -> None:
         """Gap acceptance at the merge (SUMO's rule for links merging into one lane), taken
@@ -333,7 +348,8 @@ class MergeKernel(Kernel):
     def _positions(self) -> None:
         """xy of the vehicles present (empty slots stay at (0, 0), as road.xy(0) gives)."""
         j = self._j
-        xy = self.road.xy(self._x.take(j), self._ramp.take(j))
+        x, _, ramp = self._cj[:3]
+        xy = self.road.xy(x, ramp)
         flat = self._xy.reshape(2, -1)
         flat[0, j] = xy[:, 0]
         flat[1, j] = xy[:, 1]
@@ -345,18 +361,16 @@ class MergeKernel(Kernel):
         K, B, M = self._K, self.num_envs, self.num_slots
         # The vehicles present (from _update; nothing entered or left since): flat indices.
         j = self._j
-        x, v = self._x.take(j), self._v.take(j)
-        ramp = self._ramp.take(j)
-        gap = self._gap.take(j)
-        v_lead = self._v.take(self._lidx.take(j))  # the sentinel's speed is 0
-        self._wait.put(j, np.where(ramp, self._wait.take(j) + np.where(v < 0.1, dt, 0.0), 0.0))
+        x, v, ramp, c, gap, lidx, _ = self._cj
+        v_lead = self._v.take(lidx)  # the sentinel's speed is 0
+        _put(self._wait, j, np.where(ramp, self._wait.take(j) + np.where(v < 0.1, dt, 0.0), 0.0))
 
         # IDM against the leader (none: gap = inf, no interaction).
         inter = idm_interaction(v, v_lead, gap, p)
         acc = p.accel_mps2 * (idm_free(v, p) - inter)
         # Ramp drivers that have not committed (see _decide_merge) stop at the zone entry:
         # the same formulas, on just those (few) vehicles.
-        w = np.flatnonzero(ramp & ~self._c.take(j))
+        w = np.flatnonzero(ramp & ~c)
         if w.size:
             xw, vw = x[w], v[w]
             d_r = np.maximum(self._zone_start - xw, 0.0)
@@ -375,9 +389,9 @@ class MergeKernel(Kernel):
         if w.size:
             v_new[w] = np.minimum(v_new[w], safe_speed(d_r, 0.0, be, dt))
         np.maximum(v_new, np.maximum(v - be * dt, 0.0), out=v_new)
-        self._v.put(j, v_new)
+        _put(self._v, j, v_new)
         x_new = x + v_new * dt
-        self._x.put(j, x_new)
+        _put(self._x, j, x_new)
         # Ramp vehicles whose front passes the merge point are on the main road from now on
         # (they are committed, so in the main view already): they leave the ramp view.
         joined = ramp & (x_new >= self.road.merge_x)
