@@ -67,13 +67,7 @@ def discounted_returns(
     n_env = rewards.shape[1]
     # Blocks of L steps keep the (L, L, B) mask small; one block for T <= L (N_batch = 256).
     L = max(8, min(256, int((2**22 // max(n_env, 1)) ** 0.5)))
-    idx = torch.arange(L, device=rewards.device)
-    diff = idx[None, :] - idx[:, None]  # k - t
-    gpow = torch.tensor(gamma, dtype=rewards.dtype, device=rewards.device).pow(
-        diff.clamp(min=0).to(rewards.dtype))
-    upper = diff >= 0
-    carry_disc = torch.tensor(gamma, dtype=rewards.dtype, device=rewards.device).pow(
-        torch.arange(L, 0, -1, device=rewards.device).to(rewards.dtype)).unsqueeze(-1)  # gamma^(L-t)
+    gpow, upper, carry_disc = _discount_tables(float(gamma), L, rewards.dtype, rewards.device)
     returns = torch.empty_like(rewards)
     carry = None  # G at the first step of the following block
     for s in range((t_len - 1) // L * L, -1, -L):
@@ -94,6 +88,22 @@ def discounted_returns(
         returns[s:e] = g
         carry = g[0]
     return returns
+
+
+_DISCOUNT_TABLES: dict = {}
+
+
+def _discount_tables(gamma: float, L: int, dtype: torch.dtype, device) -> tuple:
+    """(gamma^(k-t) for k >= t (L, L), k >= t (L, L) bool, gamma^(L-t) (L, 1)), cached."""
+    key = (gamma, L, dtype, str(device))
+    if key not in _DISCOUNT_TABLES:
+        g = torch.tensor(gamma, dtype=dtype, device=device)
+        idx = torch.arange(L, device=device)
+        diff = idx[None, :] - idx[:, None]  # k - t
+        gpow = g.pow(diff.clamp(min=0).to(dtype))
+        carry_disc = g.pow(torch.arange(L, 0, -1, device=device).to(dtype)).unsqueeze(-1)
+        _DISCOUNT_TABLES[key] = (gpow, diff >= 0, carry_disc)
+    return _DISCOUNT_TABLES[key]
 
 
 def advantages(returns: torch.Tensor, values: torch.Tensor) -> torch.Tensor:

@@ -65,8 +65,9 @@ class VDPPOConfig:
     gradient clip is worse (Adam is insensitive to the gradient's scale, the clip mostly caps
     outliers). Advantage normalisation is the only change with a higher mean U at 30-40, but
     with more collisions (4 of 30 test episodes at 30/40, 5 of 5 at episode 50 for seed 2,
-    19 vs 5 training-episode collisions in 3 x 40) and no clear margin at 2-3 seeds, so it
-    stays an option, not the default.
+    19 vs 5 training-episode collisions in 3 x 40) and no clear margin at 2-3 seeds; extended
+    to 60 episodes it falls behind (U@60 .056 / .009 / .139 with 5 collisions, defaults .081 /
+    .125 / .087 with none), so it stays an option, not the default.
     """
 
     algo: str = "svmix"  #: mixer name: svmix | qmix | vdn | mgan
