@@ -140,10 +140,13 @@ class ReferenceFigureEight:
                 + p.min_gap_m
             reach_min = d_min[i] < v[i] * t_clear_maj + 0.5 * a_max[i] * t_clear_maj ** 2 \
                 + p.min_gap_m
-            stop_maj = occ_min and not in_maj[i] and reach_maj and d_maj[i] < look[i]
-            stop_min = occ_maj and not in_min[i] and reach_min and d_min[i] < look[i]
+            # only the zone reached next counts (the look-ahead may span both at speed)
+            stop_maj = (occ_min and not in_maj[i] and reach_maj and d_maj[i] < look[i]
+                        and d_maj[i] <= d_min[i])
+            stop_min = (occ_maj and not in_min[i] and reach_min and d_min[i] < look[i]
+                        and d_min[i] <= d_maj[i])
             # gap acceptance on the minor approach
-            near = d_min[i] < look[i]
+            near = d_min[i] < look[i] and d_min[i] <= d_maj[i]
             t_cl = self.time_to_cover(d_min[i] + self.zone_len, v[i], a_max[i], vmax)
             accept = foe_t > t_cl + sc.gap_acceptance_s
             cannot_stop = self.safe_speed(d_min[i], 0.0, be, dt) < v[i] - be * dt
@@ -151,7 +154,7 @@ class ReferenceFigureEight:
             must_stop = near and not committed
             yields = (not self.is_rl[i]) or sc.rl_yields or cmd is None
             must_stop = must_stop and yields and not in_min[i]
-            new_committed.append(committed and (in_min[i] or d_min[i] < look[i]))
+            new_committed.append(committed and (in_min[i] or near))
             self.n_foe_brake += stop_maj or stop_min
             self.n_yield += must_stop
             stop_min = stop_min or must_stop

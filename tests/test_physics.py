@@ -107,14 +107,9 @@ def test_lone_vehicle_approaches_v0_slow_driver():
     _lone_vehicle(20.0)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "sim bug: above ~24 m/s a vehicle's junction look-ahead (v^2/2b + v dt + s0 + 5) reaches "
-    "the minor conflict zone from the lower ring / bottom road, and gap acceptance counts the "
-    "vehicle itself as a major-approach foe, so a lone human brakes for its own crossing "
-    "(figure_eight.py _substep, foe_t / yield_decision); at t=37.5 s, x=357.8 m, v=28.22 it "
-    "gets 28.07 instead of 28.24"))
 def test_lone_vehicle_approaches_v0():
-    """Flow's v0 = 30 m/s."""
+    """Flow's v0 = 30 m/s: at that speed the junction look-ahead spans both crossings, and a
+    driver must heed only the one it reaches next (it once braked for its own crossing)."""
     _lone_vehicle(30.0)
 
 

@@ -311,11 +311,14 @@ class FigureEightKernel(Kernel):
         # the foe has cleared it.
         tc = t_clear[::-1]
         reach = d < V * tc + half_amax * (tc * tc) + s0
-        stop = occ[::-1] & out & reach & (d < look)
+        # A driver heeds only the zone it reaches next: at high speed the look-ahead spans
+        # both, and the far one (passed after this one) must not make it brake now.
+        nxt = d <= d[::-1]
+        stop = occ[::-1] & out & reach & (d < look) & nxt
         # Gap acceptance (junction.yield_decision): go if every major vehicle arrives later
         # than this one has cleared the zone plus the margin, or if it can no longer stop.
         safe_d = self._safe_speed(np.maximum(d, 0.0))
-        near = d[1] < look
+        near = (d[1] < look) & nxt[1]
         t_clear_own = self._time_to_cover(d[1] + self._zone_len, V, amax, half_amax, two_amax)
         accept = foe_t > t_clear_own + sc.gap_acceptance_s
         cannot_stop = safe_d[1] < V - self._be_dt
