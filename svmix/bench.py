@@ -96,15 +96,23 @@ def run_bench(scenarios: Iterable[str] = DEFAULT_SCENARIOS,
     for be in backends:
         if be != "native":
             check_backend(be, scenarios)
-    rows = []
-    for be in backends:
-        for name in scenarios:
-            for b in batches:
+    rows, ratios = [], []
+    # Backends innermost, so that with `both` each pair is measured back to back under the
+    # same machine load and the native/SUMO ratio is a fair one.
+    for name in scenarios:
+        for b in batches:
+            pair = {}
+            for be in backends:
                 if progress:
                     print(f"bench: {be} {name} B={b} ...", file=sys.stderr, flush=True)
-                rows.append(bench_one(name, b, steps, repeats, warmup, seed, be))
+                pair[be] = bench_one(name, b, steps, repeats, warmup, seed, be)
+                rows.append(pair[be])
+            if len(pair) == 2:
+                ratios.append({"scenario": name, "batch": b, "native_over_sumo":
+                               pair["native"]["env_steps_per_s"]
+                               / pair["sumo"]["env_steps_per_s"]})
     import os
-    return {"rows": rows, "machine": {
+    return {"rows": rows, "ratios": ratios, "machine": {
         "python": platform.python_version(), "numpy": np.__version__,
         "cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
         "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}}
@@ -127,6 +135,8 @@ def format_table(result: dict[str, Any], markdown: bool = False) -> str:
         fmt = lambda c: "  ".join(  # noqa: E731
             x.ljust(w[i]) if i < 2 else x.rjust(w[i]) for i, x in enumerate(c))
         out = [fmt(head), fmt(["-" * n for n in w])] + [fmt(c) for c in lines]
+    for q in result.get("ratios", []):
+        out.append(f"native/SUMO {q['scenario']} B={q['batch']}: {q['native_over_sumo']:.2f}x")
     r0 = result["rows"][0] if result["rows"] else {}
     m = result["machine"]
     out.append("")
