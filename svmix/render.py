@@ -200,7 +200,8 @@ def _policy(name: str, env: Any, rng: np.random.Generator):
 
 def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
                    seed: int | None = 0, policy: str = "idm", fps: int = 10,
-                   every: int | None = None, dpi: int = 80, **overrides: Any) -> dict[str, Any]:
+                   every: int | None = None, dpi: int = 80, backend: str = "native",
+                   **overrides: Any) -> dict[str, Any]:
     """Simulate one episode and write it to `out`: `.gif` animates every `every`-th step,
     `.png` is a still of the state after `steps` steps. Returns a summary dict.
 
@@ -223,7 +224,8 @@ def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
         raise ValueError(f"every={every!r} is invalid: must be >= 1")
     if not out.parent.exists():
         raise FileNotFoundError(f"output folder {str(out.parent)!r} does not exist")
-    env = svmix.make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False, **overrides)
+    env = svmix.make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False,
+                             backend=backend, **overrides)
     act = _policy(policy, env, np.random.default_rng(seed))
     steps = env.horizon if steps is None else min(int(steps), env.horizon)
     if every is None:

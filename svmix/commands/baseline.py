@@ -19,6 +19,8 @@ def add_parser(subparsers) -> None:
                    help="preset name (figureeight0/1/2, merge0/1/2); default figureeight1")
     p.add_argument("--episodes", type=int, default=5, help="episodes to run (default 5)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--backend", choices=("native", "sumo"), default="native",
+                   help="simulator (sumo needs svmix[sumo]; default native)")
     p.add_argument("--horizon", type=int, default=None,
                    help="MDP steps per episode (default: the scenario's L)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -26,7 +28,7 @@ def add_parser(subparsers) -> None:
 
 
 def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
-                 horizon: int | None = None) -> dict[str, Any]:
+                 horizon: int | None = None, backend: str = "native") -> dict[str, Any]:
     """Run `episodes` IDM-baseline episodes side by side as one batched env and summarise.
 
     The episodes are the B envs of one VecEnv: they share the kernel's random stream, so
@@ -44,6 +46,7 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
     # auto_reset off: an env that ends (collision) must not start a second episode that
     # would then be counted into the first one's inserted/exited totals.
     env = svmix.make_vec_env(scenario, num_envs=episodes, seed=seed, auto_reset=False,
+                             backend=backend,
                              **overrides)
     try:
         env.reset(seed)
@@ -118,6 +121,6 @@ def run(args) -> int:
         raise CLIError(f"--episodes {args.episodes} is invalid: must be an integer >= 1")
     print(f"svmix baseline: running {args.episodes} episode(s) of {args.scenario} ...",
           file=sys.stderr)
-    r = run_baseline(args.scenario, args.episodes, args.seed, args.horizon)
+    r = run_baseline(args.scenario, args.episodes, args.seed, args.horizon, args.backend)
     emit(r, args.json, format_result(r))
     return 0

@@ -24,6 +24,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--every", type=int, default=None,
                    help="draw every K-th step into the GIF (default: about 150 frames)")
     p.add_argument("--dpi", type=int, default=80, help="pixels per inch (default 80)")
+    p.add_argument("--backend", choices=("native", "sumo"), default="native",
+                   help="simulator (sumo needs svmix[sumo]; default native)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -34,7 +36,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     print(f"svmix render: {args.scenario} -> {args.out} ...", file=sys.stderr)
     r = render_episode(args.scenario, args.out, steps=args.steps, seed=args.seed,
-                       policy=args.policy, fps=args.fps, every=args.every, dpi=args.dpi)
+                       policy=args.policy, fps=args.fps, every=args.every, dpi=args.dpi,
+                       backend=args.backend)
     r["scenario"] = args.scenario
     r["seconds"] = round(time.perf_counter() - t0, 2)
     text = (f"wrote {r['out']}: {r['frames']} frame(s) {r['width']}x{r['height']}, "

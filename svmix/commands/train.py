@@ -37,6 +37,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--eval-every", type=int, default=10)
     p.add_argument("--test-episodes", type=int, default=5)
     p.add_argument("--horizon", type=int, default=None, help="override the scenario horizon L")
+    p.add_argument("--backend", choices=("native", "sumo"), default="native",
+                   help="simulator (sumo needs svmix[sumo]; default native)")
     p.add_argument("--resume", action="store_true", help="continue from checkpoints/latest.pt")
     p.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
     p.add_argument("--dry-run", action="store_true",
@@ -63,7 +65,7 @@ def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
     pc = protocol.ProtocolConfig(
         scenario=args.scenario, algo=args.algo, seed=args.seed, episodes=args.episodes,
         num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
-        horizon=args.horizon)
+        horizon=args.horizon, backend=args.backend)
     kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
     for flag in ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
                  "share_parameters"):

@@ -49,6 +49,7 @@ class ProtocolConfig:
     eval_every: int = 10  #: training episodes between evaluations
     test_episodes: int = 5  #: test episodes per evaluation (actions mu_i)
     horizon: int | None = None  #: override the scenario's horizon L (quick runs)
+    backend: str = "native"  #: simulator: "native" or "sumo" (svmix[sumo])
 
     def __post_init__(self) -> None:
         if self.algo not in registry.algo_names():
@@ -59,6 +60,8 @@ class ProtocolConfig:
             if not isinstance(v, int) or v < (0 if name == "episodes" else 1):
                 raise ValueError(f"{name}={v!r} is invalid: must be an integer >= "
                                  f"{0 if name == 'episodes' else 1}")
+        if self.backend not in ("native", "sumo"):
+            raise ValueError(f"backend={self.backend!r} is invalid: must be 'native' or 'sumo'")
         if self.horizon is not None and self.horizon < 1:
             raise ValueError(f"horizon={self.horizon!r} is invalid: must be >= 1")
 
@@ -67,7 +70,8 @@ class ProtocolConfig:
 
 
 def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None):
-    return make_vec_env(pc.scenario, num_envs=num_envs, seed=seed, **pc.overrides())
+    return make_vec_env(pc.scenario, num_envs=num_envs, seed=seed, backend=pc.backend,
+                        **pc.overrides())
 
 
 def build_policy(pc: ProtocolConfig, lc: VDPPOConfig, env):
