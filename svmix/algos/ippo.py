@@ -23,8 +23,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..nn.agents import AgentCritic, GaussianActor, parameter_count_per_agent
-from .vd_ppo import Segment, bootstrap_rows, segment_returns
+from ..nn.agents import parameter_count_per_agent
+from .vd_ppo import Segment, _adam, bootstrap_rows, build_agents, sample_actions, segment_returns
 
 __all__ = ["IndependentPPO", "per_agent_mean", "clip_grad_norm_per_agent_"]
 
@@ -67,23 +67,14 @@ class IndependentPPO(nn.Module):
         self.config = config
         self.num_agents, self.obs_dim, self.state_dim = num_agents, obs_dim, state_dim
         c = config
-        self.actor = GaussianActor(num_agents, obs_dim, c.hidden, c.share_parameters,
-                                   log_std_init=c.log_std_init,
-                                   state_dependent_std=c.state_dependent_std)
-        self.critic = AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.lr_actor)
-        self.value_opt = torch.optim.Adam(self.critic.parameters(), lr=c.lr_value)
+        self.actor, self.critic = build_agents(c, num_agents, obs_dim)
+        self.actor_opt = _adam(self.actor.parameters(), c.lr_actor)
+        self.value_opt = _adam(self.critic.parameters(), c.lr_value)
 
     # -- acting -------------------------------------------------------------------------
-    @torch.no_grad()
     def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """obs (B,N,d) -> (raw actions (B,N), logp (B,N)); mu_i when ``deterministic``."""
-        mean, std = self.actor(torch.as_tensor(obs, dtype=torch.float32))
-        if deterministic:
-            return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
-        dist = torch.distributions.Normal(mean, std)
-        a = dist.sample()
-        return a.numpy().astype(np.float64), dist.log_prob(a).numpy()
+        return sample_actions(self.actor, obs, deterministic)
 
     # -- learning -----------------------------------------------------------------------
     def returns(self, seg: Segment) -> torch.Tensor:

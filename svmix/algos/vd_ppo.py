@@ -221,6 +221,27 @@ def _adam(params, lr: float) -> torch.optim.Optimizer:
         return torch.optim.Adam(params, lr=lr)
 
 
+def build_agents(c: VDPPOConfig, num_agents: int, obs_dim: int
+                 ) -> tuple[GaussianActor, AgentCritic]:
+    """The per-agent actors and critics every PPO learner here starts from."""
+    actor = GaussianActor(num_agents, obs_dim, c.hidden, c.share_parameters,
+                          log_std_init=c.log_std_init, state_dependent_std=c.state_dependent_std)
+    return actor, AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters)
+
+
+def sample_actions(actor: GaussianActor, obs: np.ndarray, deterministic: bool = False
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """obs (B,N,d) -> (actions (B,N), logp (B,N)). Raw samples: the env clips to its bounds,
+    the log-prob stays that of the sample. ``deterministic`` gives mu_i (evaluation)."""
+    with torch.inference_mode():
+        o = torch.as_tensor(obs, dtype=torch.float32)
+        if deterministic:
+            mean, _ = actor(o)
+            return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
+        a, logp = actor.sample(o)
+        return a.numpy().astype(np.float64), logp.numpy()
+
+
 class VDPPO(nn.Module):
     """The learner: actors, critics, a mixer, two optimisers.
 
@@ -234,10 +255,7 @@ class VDPPO(nn.Module):
         self.config = config
         self.num_agents, self.obs_dim, self.state_dim = num_agents, obs_dim, state_dim
         c = config
-        self.actor = GaussianActor(num_agents, obs_dim, c.hidden, c.share_parameters,
-                                   log_std_init=c.log_std_init,
-                                   state_dependent_std=c.state_dependent_std)
-        self.critic = AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters)
+        self.actor, self.critic = build_agents(c, num_agents, obs_dim)
         self.mixer = make_mixer(c.algo, num_agents, state_dim, obs_dim, **c.mixer_kwargs())
         value_params = list(self.critic.parameters()) + list(self.mixer.parameters())
         self.value_params = value_params
@@ -246,15 +264,8 @@ class VDPPO(nn.Module):
 
     # -- acting -------------------------------------------------------------------------
     def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """obs (B,N,d) -> (actions (B,N), logp (B,N)). Raw samples: the env clips to its bounds,
-        the log-prob stays that of the sample. ``deterministic`` gives mu_i (evaluation)."""
-        with torch.inference_mode():
-            o = torch.as_tensor(obs, dtype=torch.float32)
-            if deterministic:
-                mean, _ = self.actor(o)
-                return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
-            a, logp = self.actor.sample(o)
-            return a.numpy().astype(np.float64), logp.numpy()
+        """obs (B,N,d) -> (actions (B,N), logp (B,N)); see :func:`sample_actions`."""
+        return sample_actions(self.actor, obs, deterministic)
 
     def v_tot(self, obs: torch.Tensor, state: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """(...,N,d), (...,S), (...,N) -> V_tot (...)."""
