@@ -23,8 +23,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..nn.agents import parameter_count_per_agent
-from .vd_ppo import Segment, _adam, bootstrap_rows, build_agents, sample_actions, segment_returns
+from .vd_ppo import (PPOLearnerBase, Segment, _adam, bootstrap_rows, build_agents,
+                     segment_returns)
 
 __all__ = ["IndependentPPO", "per_agent_mean", "clip_grad_norm_per_agent_"]
 
@@ -54,7 +54,7 @@ def clip_grad_norm_per_agent_(params: list[nn.Parameter], max_norm: float) -> to
     return norms
 
 
-class IndependentPPO(nn.Module):
+class IndependentPPO(PPOLearnerBase):
     """N independent PPO learners (actors and critics stacked over the agent axis).
 
     Same acting and bookkeeping interface as :class:`svmix.algos.vd_ppo.VDPPO`
@@ -72,9 +72,6 @@ class IndependentPPO(nn.Module):
         self.value_opt = _adam(self.critic.parameters(), c.lr_value)
 
     # -- acting -------------------------------------------------------------------------
-    def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """obs (B,N,d) -> (raw actions (B,N), logp (B,N)); mu_i when ``deterministic``."""
-        return sample_actions(self.actor, obs, deterministic)
 
     # -- learning -----------------------------------------------------------------------
     def returns(self, seg: Segment) -> torch.Tensor:
@@ -153,17 +150,3 @@ class IndependentPPO(nn.Module):
         return {k: float(np.mean(v)) for k, v in logs.items()}
 
     # -- bookkeeping --------------------------------------------------------------------
-    def parameter_counts(self) -> dict[str, int]:
-        actor = parameter_count_per_agent(self.actor)
-        critic = parameter_count_per_agent(self.critic)
-        return {"actor_per_agent": actor, "critic_per_agent": critic,
-                "agent_total": actor + critic, "mixer": 0}
-
-    def checkpoint_state(self) -> dict:
-        return {"model": self.state_dict(), "actor_opt": self.actor_opt.state_dict(),
-                "value_opt": self.value_opt.state_dict()}
-
-    def load_checkpoint_state(self, d: dict) -> None:
-        self.load_state_dict(d["model"])
-        self.actor_opt.load_state_dict(d["actor_opt"])
-        self.value_opt.load_state_dict(d["value_opt"])

@@ -242,7 +242,38 @@ def sample_actions(actor: GaussianActor, obs: np.ndarray, deterministic: bool = 
         return a.numpy().astype(np.float64), logp.numpy()
 
 
-class VDPPO(nn.Module):
+class PPOLearnerBase(nn.Module):
+    """What every PPO learner here shares: per-agent actors and critics, two optimisers
+    (actor / value path), acting, parameter counts and checkpoints."""
+
+    actor_opt: torch.optim.Optimizer
+    value_opt: torch.optim.Optimizer
+
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """obs (B,N,d) -> (actions (B,N), logp (B,N)); see :func:`sample_actions`."""
+        return sample_actions(self.actor, obs, deterministic)
+
+    def _mixer_parameter_count(self) -> int:
+        return 0
+
+    def parameter_counts(self) -> dict[str, int]:
+        """Per-agent actor / critic / total and the mixer's total parameter count."""
+        actor = parameter_count_per_agent(self.actor)
+        critic = parameter_count_per_agent(self.critic)
+        return {"actor_per_agent": actor, "critic_per_agent": critic,
+                "agent_total": actor + critic, "mixer": self._mixer_parameter_count()}
+
+    def checkpoint_state(self) -> dict:
+        return {"model": self.state_dict(), "actor_opt": self.actor_opt.state_dict(),
+                "value_opt": self.value_opt.state_dict()}
+
+    def load_checkpoint_state(self, d: dict) -> None:
+        self.load_state_dict(d["model"])
+        self.actor_opt.load_state_dict(d["actor_opt"])
+        self.value_opt.load_state_dict(d["value_opt"])
+
+
+class VDPPO(PPOLearnerBase):
     """The learner: actors, critics, a mixer, two optimisers.
 
     Args:
@@ -263,10 +294,6 @@ class VDPPO(nn.Module):
         self.value_opt = _adam(value_params, c.lr_value)
 
     # -- acting -------------------------------------------------------------------------
-    def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """obs (B,N,d) -> (actions (B,N), logp (B,N)); see :func:`sample_actions`."""
-        return sample_actions(self.actor, obs, deterministic)
-
     def v_tot(self, obs: torch.Tensor, state: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """(...,N,d), (...,S), (...,N) -> V_tot (...)."""
         return self.mixer(self.critic(obs), state, mask, obs=obs)
@@ -350,19 +377,5 @@ class VDPPO(nn.Module):
         return {k: float(np.mean(v)) for k, v in logs.items()}
 
     # -- bookkeeping --------------------------------------------------------------------
-    def parameter_counts(self) -> dict[str, int]:
-        """Per-agent actor / critic / total and the mixer's total parameter count."""
-        actor = parameter_count_per_agent(self.actor)
-        critic = parameter_count_per_agent(self.critic)
-        return {"actor_per_agent": actor, "critic_per_agent": critic,
-                "agent_total": actor + critic,
-                "mixer": sum(p.numel() for p in self.mixer.parameters())}
-
-    def checkpoint_state(self) -> dict:
-        return {"model": self.state_dict(), "actor_opt": self.actor_opt.state_dict(),
-                "value_opt": self.value_opt.state_dict()}
-
-    def load_checkpoint_state(self, d: dict) -> None:
-        self.load_state_dict(d["model"])
-        self.actor_opt.load_state_dict(d["actor_opt"])
-        self.value_opt.load_state_dict(d["value_opt"])
+    def _mixer_parameter_count(self) -> int:
+        return sum(p.numel() for p in self.mixer.parameters())
