@@ -1,69 +1,125 @@
-"""Fast path of the MDP for the native figure-eight kernel (see svmix.envs.mdp)."""
+"""Fast path of the MDP for the native figure-eight kernel (see svmix.envs.mdp).
+
+Paper observations only. Leaders and followers are fixed slots and every vehicle is always
+present, so observations, global state, reward terms and the V2V graph of a step are one
+compiled pass over the kernel's (B, M) arrays, with the values of the generic functions in
+mdp.py (bit for bit, except the order of the sums in the reward's speed term).
+"""
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from .mdp import _EPS32, _clip, agent_graph
+import numpy as np
+from numba import njit, prange
+
+from .mdp import _EPS32, agent_graph
+
+
+@njit(cache=True)
+def _env_outputs(b, v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
+                 penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed,
+                 v2v):
+    M = v.shape[1]
+    N = agents.shape[0]
+    for m in range(M):
+        state[b, 3 * m] = min(max(v[b, m] / vmax, -1.0), 1.0)
+        state[b, 3 * m + 1] = min(max(xy[b, m, 0] / half, -1.0), 1.0)
+        state[b, 3 * m + 2] = min(max(xy[b, m, 1] / half, -1.0), 1.0)
+    for n in range(N):
+        for j in range(9):
+            obs[b, n, j] = state[b, rows[n, j]]
+    # eq. (2): Flow's desired-velocity term minus the headway penalty, 0 on a collision
+    cost = 0.0
+    total = 0.0
+    close = 0.0
+    for m in range(M):
+        dv = vd - v[b, m]
+        cost += dv * dv
+        total += v[b, m]
+        if penalty_coef > 0:
+            lm = lead[m]
+            dx = xy[b, lm, 0] - xy[b, m, 0]
+            dy = xy[b, lm, 1] - xy[b, m, 1]
+            close += max(desired_gap - math.sqrt(dx * dx + dy * dy), 0.0)
+    max_cost = vd * math.sqrt(float(M))
+    speed[b] = max(max_cost - math.sqrt(cost), 0.0) / (max_cost + _EPS32)
+    penalty[b] = penalty_coef * close
+    reward[b] = 0.0 if collided[b] else speed[b] - penalty[b]
+    mean_speed[b] = total / M
+    for i in range(N):
+        for j in range(N):
+            dx = xy[b, agents[i], 0] - xy[b, agents[j], 0]
+            dy = xy[b, agents[i], 1] - xy[b, agents[j], 1]
+            v2v[b, i, j] = i != j and math.sqrt(dx * dx + dy * dy) <= comm_range
+
+
+@njit(cache=True)
+def _outputs_serial(v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
+                    penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed,
+                    v2v):
+    for b in range(v.shape[0]):
+        _env_outputs(b, v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
+                     penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed,
+                     v2v)
+
+
+@njit(cache=True, parallel=True)
+def _outputs_parallel(v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
+                      penalty_coef, comm_range, obs, state, reward, speed, penalty,
+                      mean_speed, v2v):
+    for b in prange(v.shape[0]):
+        _env_outputs(b, v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
+                     penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed,
+                     v2v)
 
 
 class FigureEightFast:
-    """Figure eight, paper observations: leaders and followers are fixed slots, every vehicle
-    is always present, so the observation is one gather of precomputed feature rows."""
+    """observe(k) -> (obs, state, mask); outputs(k, collided) -> the MDP quantities of a
+    step. Fresh arrays each call (callers keep them), except the constant agent graph and
+    mask, which are read-only."""
 
     def __init__(self, k):
-        sc = k.scenario
         M, N, B = k.num_slots, k.num_agents, k.num_envs
         me = k.agent_vehicle[0]
-        ahead, behind = k.leader[0, me], k.follower[0, me]
-        veh = np.stack([ahead, me, behind], axis=1)  # (N, 3)
-        self._obs_rows = (3 * veh[:, :, None] + np.arange(3)).reshape(-1)  # (9N,)
-        # features in float32 (the division is done in float64 and rounded once, as in
-        # the generic path's cast), so that the transposing gathers move half the bytes
-        self._feat = np.empty((M, 3, B), np.float32)
-        self._agents = me
+        veh = np.stack([k.leader[0, me], me, k.follower[0, me]], axis=1)  # (N, 3)
+        # observation entry j of agent n is state entry rows[n, j] (3 features per vehicle)
+        self._rows = np.ascontiguousarray((3 * veh[:, :, None] + np.arange(3)).reshape(N, 9))
+        self._agents = np.ascontiguousarray(me)
+        self._lead = np.ascontiguousarray(k._lead_cols)
         self._graph = np.broadcast_to(agent_graph(np.ones((1, N), bool)), (B, N, N))
-        self._graph_nnb = ~np.eye(N, dtype=bool)[:, :, None]
         self._mask = np.ones((B, N), bool)
-        self._M = M
+        self._mask.setflags(write=False)
+        self._fn = _outputs_parallel if B * M >= 2048 else _outputs_serial
+        sc = k.scenario
+        self._consts = (float(sc.speed_limit_mps), float(k.half_extent),
+                        float(sc.desired_speed_mps), float(sc.desired_gap_m),
+                        float(sc.penalty_coef), float(sc.comm_range_m))
+        self._no_collision = np.zeros(B, dtype=bool)
+
+    def _run(self, k, collided):
+        B, N, M = k.num_envs, k.num_agents, k.num_slots
+        obs = np.empty((B, N, 9), np.float32)
+        state = np.empty((B, 3 * M), np.float32)
+        reward, speed, penalty, mean_speed = (np.empty(B) for _ in range(4))
+        v2v = np.empty((B, N, N), bool)
+        self._fn(k.v, k.xy, self._rows, self._agents, self._lead, collided, *self._consts,
+                 obs, state, reward, speed, penalty, mean_speed, v2v)
+        return obs, state, reward, speed, penalty, mean_speed, v2v
 
     def observe(self, k):
-        sc = k.scenario
-        f = self._feat
-        np.divide(k._v, sc.speed_limit_mps, out=f[:, 0])
-        np.divide(k._xy.transpose(1, 0, 2), k.half_extent, out=f[:, 1:])
-        flat = f.reshape(-1, k.num_envs)  # row 3 m + c: feature c of vehicle m
-        B, N = k.num_envs, k.num_agents
-        obs = np.empty((B, 9 * N), np.float32)
-        obs[...] = flat[self._obs_rows].T
-        _clip(obs)
-        state = np.empty((B, 3 * self._M), np.float32)
-        state[...] = flat.T
-        _clip(state)
-        return obs.reshape(B, N, 9), state, self._mask.copy()
+        obs, state, *_ = self._run(k, self._no_collision)
+        return obs, state, self._mask
+
+    def outputs(self, k, collided):
+        """(obs, state, mask, reward terms, mean speed, agent graph, V2V graph)."""
+        obs, state, reward, speed, penalty, mean_speed, v2v = self._run(k, collided)
+        terms = {"reward": reward, "speed": speed, "headway_penalty": penalty}
+        return obs, state, self._mask, terms, mean_speed, self._graph, v2v
 
     def rewards(self, k, collided):
-        sc = k.scenario
-        vd = sc.desired_speed_mps
-        dv = vd - k._v
-        cost = np.sqrt(np.einsum("mb,mb->b", dv, dv))
-        max_cost = vd * np.sqrt(float(self._M))
-        speed = np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32)
-        if sc.penalty_coef > 0:
-            xy = k._xy
-            d = xy[:, k._lead_cols] - xy
-            dist = np.sqrt(d[0] * d[0] + d[1] * d[1])
-            penalty = sc.penalty_coef * np.maximum(sc.desired_gap_m - dist, 0.0).sum(axis=0)
-        else:
-            penalty = np.zeros_like(speed)
-        reward = np.where(collided, 0.0, speed - penalty)
-        mean_speed = k._v.sum(axis=0) / self._M
+        _, _, reward, speed, penalty, mean_speed, _ = self._run(k, collided)
         return {"reward": reward, "speed": speed, "headway_penalty": penalty}, mean_speed
 
     def graphs(self, k, mask):
-        pos = k._xy[:, self._agents]  # (2, N, B)
-        d = pos[:, :, None] - pos[:, None]
-        dist = np.sqrt(d[0] * d[0] + d[1] * d[1])  # (N, N, B)
-        close = dist <= k.scenario.comm_range_m
-        close &= self._graph_nnb
-        return self._graph.copy(), close.transpose(2, 0, 1)
+        return self._graph, self._run(k, self._no_collision)[-1]

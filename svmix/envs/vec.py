@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ..scenarios import Scenario, get_scenario
+from ..scenarios import FigureEight, Scenario, get_scenario
 from ..sim.kernel import make_kernel
 from . import mdp
 
@@ -46,6 +46,15 @@ class VecEnv:
         self._speed_sum = np.zeros(B)
         self._needs_reset = True
         self._fast = mdp.fast_path(self.kernel) if backend == "native" else None
+        # constants of every step's info (read-only, so that sharing them is safe)
+        self._nan = np.full(B, np.nan)
+        self._zeros = np.zeros(B, np.int64)
+        for a in (self._nan, self._zeros):
+            a.setflags(write=False)
+        self._num_vehicles = None
+        if backend == "native" and isinstance(self.scenario, FigureEight):  # all slots full
+            self._num_vehicles = np.full(B, self.kernel.num_slots)
+            self._num_vehicles.setflags(write=False)
 
     # -- API ------------------------------------------------------------------------------
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -64,47 +73,58 @@ class VecEnv:
         a = self._check_actions(actions)
         k = self.kernel
         ev = k.step(a)
-        self._t += 1
-        if self._fast is not None:
-            terms, mean_speed = self._fast.rewards(k, ev.collided)
+        t = self._t
+        t += 1
+        fast = self._fast
+        if fast is not None and hasattr(fast, "outputs"):
+            obs, state, mask, terms, mean_speed, agent_g, v2v_g = fast.outputs(k, ev.collided)
         else:
-            terms, mean_speed = mdp.reward_terms(k, ev.collided), self._mean_speed()
+            if fast is not None:
+                terms, mean_speed = fast.rewards(k, ev.collided)
+            else:
+                terms, mean_speed = mdp.reward_terms(k, ev.collided), self._mean_speed()
+            obs, state, mask = self._observe()
+            if fast is not None:
+                agent_g, v2v_g = fast.graphs(k, mask)
+            else:
+                agent_g, v2v_g = mdp.agent_graph(mask), mdp.v2v_graph(k, mask)
         reward = terms["reward"]
-        terminated = ev.collided.copy()
-        truncated = (self._t >= self.horizon) & ~terminated
+        terminated = ev.collided
+        truncated = t >= self.horizon
+        truncated &= ~terminated
         self._ret += reward
         self._speed_sum += mean_speed
-        obs, state, mask = self._observe()
         done = terminated | truncated
-        if self._fast is not None:
-            agent_g, v2v_g = self._fast.graphs(k, mask)
-        else:
-            agent_g, v2v_g = mdp.agent_graph(mask), mdp.v2v_graph(k, mask)
         info: dict[str, Any] = {
-            "reward_terms": {n: t for n, t in terms.items() if n != "reward"},
+            "reward_terms": {"speed": terms["speed"],
+                             "headway_penalty": terms["headway_penalty"]},
             "mean_speed": mean_speed,
-            "num_vehicles": k.alive.sum(axis=1),
+            "num_vehicles": self._num_vehicles if self._num_vehicles is not None
+            else k.alive.sum(axis=1),
             "collided": ev.collided, "rear_end": ev.rear_end, "conflict": ev.conflict,
             "inserted": ev.inserted, "exited": ev.exited, "waiting": ev.waiting,
             "agent_graph": agent_g,
             "v2v_graph": v2v_g,
-            "t": self._t.copy(),
+            "t": t.copy(),
         }
-        nan = np.full(self.num_envs, np.nan)
-        info["episode_utility"] = np.where(done, self._ret / self.horizon, nan)
-        info["episode_length"] = np.where(done, self._t, 0)
-        info["episode_mean_speed"] = np.where(done, self._speed_sum / np.maximum(self._t, 1), nan)
         if done.any():
+            info["episode_utility"] = np.where(done, self._ret / self.horizon, np.nan)
+            info["episode_length"] = np.where(done, t, 0)
+            info["episode_mean_speed"] = np.where(done, self._speed_sum / np.maximum(t, 1),
+                                                  np.nan)
             if self.auto_reset:
                 info["final_obs"], info["final_state"], info["final_mask"] = obs, state, mask
                 k.reset(done)
-                self._t[done] = 0
+                t[done] = 0
                 self._ret[done] = 0.0
                 self._speed_sum[done] = 0.0
                 obs, state, mask = self._observe()
             elif done.all():
                 self._needs_reset = True
-        return obs, state, reward, terminated, truncated, info
+        else:  # nobody finished: the common case, without three np.where calls
+            info["episode_utility"] = info["episode_mean_speed"] = self._nan
+            info["episode_length"] = self._zeros
+        return obs, state, reward, terminated.copy(), truncated, info
 
     def close(self) -> None:
         self.kernel.close()

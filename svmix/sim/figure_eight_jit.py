@@ -1,0 +1,268 @@
+"""The compiled figure-eight step: one loop over the environments, one over the vehicles.
+
+NumPy spends 2–3 µs per array call however small the array, and a figure-eight step is a
+few hundred such calls: at B = 1 that, not the arithmetic, was the whole cost. Compiled with
+numba, the same rules (drivers.py: IDM, exact discrete failsafe; junction.py: conflict zones,
+braking for a foe inside the crossing, gap acceptance and commitment) run as scalar code.
+No fastmath: every operation is the IEEE operation the NumPy formulas and the per-vehicle
+reference (tests/reference_sim.py) perform, so trajectories agree with them to rounding.
+
+Environments are independent, so `step_parallel` runs them on numba's threads with the same
+results as `step_serial` whatever the thread count; the kernel picks it for large batches.
+
+Scalars travel in one float64 array `P` (one argument to unbox instead of thirty, which
+matters at B = 1); the `_P_*` indices below name its entries.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+(P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
+ P_U, P_BE_DT, P_DTU, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
+ P_E2, P_E3) = range(25)
+NUM_PARAMS = 25
+
+
+@njit(cache=True, inline="always")
+def _safe_speed(budget, P):
+    """drivers.safe_speed with the leader's stopping distance already in `budget`."""
+    dt, u = P[P_DT], P[P_U]
+    if budget > 1e7:
+        budget = 1e7
+    n = math.floor((math.sqrt(1.0 + 8.0 * budget / P[P_DTU]) - 1.0) * 0.5)
+    w = (budget / dt + u * n * (n + 1.0) * 0.5) / (n + 1.0) - 1e-9
+    return w if w > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _stopping_distance(w, P):
+    """drivers.stopping_distance at the emergency deceleration."""
+    u = P[P_U]
+    n = math.floor(w / u)
+    return P[P_DT] * (n * w - u * n * (n + 1.0) * 0.5)
+
+
+@njit(cache=True, inline="always")
+def _time_to_cover(dist, w, amax, P):
+    """drivers.time_to_cover up to the speed limit."""
+    vmax = P[P_VMAX]
+    vm = min(w, vmax)
+    t_acc = (vmax - vm) / amax
+    d_acc = vm * t_acc + 0.5 * amax * t_acc * t_acc
+    if dist <= d_acc:
+        return (math.sqrt(vm * vm + 2.0 * amax * max(dist, 0.0)) - vm) / amax
+    return t_acc + (dist - d_acc) / vmax
+
+
+@njit(cache=True, inline="always")
+def _idm_ratio(w, dv, gap, P):
+    """drivers.idm_interaction: (s*/s)^2."""
+    r = (P[P_S0] + max(0.0, w * P[P_T] + w * dv / P[P_SQRT_AB2])) / max(gap, 1e-3)
+    return r * r
+
+
+@njit(cache=True, inline="always")
+def _to_zone(x, start, P):
+    """Distance from the front bumper to a zone's entry; 0 inside (front in, rear not out)."""
+    rel = x - start
+    if rel < 0.0:
+        rel += P[P_L]
+    return 0.0 if rel < P[P_ZONE] else P[P_L] - rel
+
+
+@njit(cache=True)
+def _env_geometry(b, x, lead, gap, xy, P):
+    """Gaps and front-bumper positions of env b from x; returns (rear-end, conflict)."""
+    M = x.shape[1]
+    L, r = P[P_L], P[P_R]
+    e1, e2, e3 = P[P_E1], P[P_E2], P[P_E3]
+    rear = False
+    in_maj = False
+    in_min = False
+    for m in range(M):
+        s = x[b, m]
+        if M > 1:
+            g = x[b, lead[m]] - s
+            if g < 0.0:
+                g += L
+            g -= P[P_LEN]
+            rear |= g < -1e-6
+        else:
+            g = math.inf
+        gap[b, m] = g
+        in_maj |= _to_zone(s, P[P_MAJ], P) == 0.0
+        in_min |= _to_zone(s, P[P_MIN], P) == 0.0
+        # edges: bottom->top straight [0, e1), upper ring, right->left straight [e2, e3),
+        # lower ring; the straights cross at the origin, the rings are centred at (+-r, +-r)
+        if s < e1:
+            xy[b, m, 0] = 0.0
+            xy[b, m, 1] = s - r
+        elif s >= e2 and s < e3:
+            xy[b, m, 0] = r - (s - e2)
+            xy[b, m, 1] = 0.0
+        elif s >= e2:
+            th = 0.5 * math.pi + (s - e3) / r
+            xy[b, m, 0] = -r + r * math.cos(th)
+            xy[b, m, 1] = -r + r * math.sin(th)
+        else:
+            th = math.pi - (s - e1) / r
+            xy[b, m, 0] = r + r * math.cos(th)
+            xy[b, m, 1] = r + r * math.sin(th)
+    return rear, in_maj and in_min
+
+
+@njit(cache=True)
+def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, amax, yields,
+                 d_maj, d_min, acc, lim):
+    """One simulation step of env b (the rules of tests/reference_sim.py, in its order).
+    d_maj, d_min, acc, lim: (B, M) scratch rows."""
+    M = x.shape[1]
+    dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
+    zone = P[P_ZONE]
+    # crossing geometry, per approach: distance to the entry (0 inside), clearing times of
+    # each zone's occupants, earliest arrival of a major-approach vehicle
+    occ_maj = False
+    occ_min = False
+    tc_maj = 0.0
+    tc_min = 0.0
+    foe_t = math.inf
+    for m in range(M):
+        w = v[b, m]
+        dj = _to_zone(x[b, m], P[P_MAJ], P)
+        dn = _to_zone(x[b, m], P[P_MIN], P)
+        d_maj[b, m] = dj
+        d_min[b, m] = dn
+        if dj == 0.0:
+            occ_maj = True
+            rel = x[b, m] - P[P_MAJ]
+            if rel < 0.0:
+                rel += L
+            tc_maj = max(tc_maj, (zone - rel) / max(w, 0.5))
+            foe_t = min(foe_t, 0.0)
+        else:
+            foe_t = min(foe_t, _time_to_cover(dj, w, amax[m], P))
+        if dn == 0.0:
+            occ_min = True
+            rel = x[b, m] - P[P_MIN]
+            if rel < 0.0:
+                rel += L
+            tc_min = max(tc_min, (zone - rel) / max(w, 0.5))
+
+    for m in range(M):
+        w = v[b, m]
+        am = amax[m]
+        dj, dn = d_maj[b, m], d_min[b, m]
+        look = w * w / P[P_TWO_B] + w * dt + s0 + 5.0  # junction.brake_lookahead
+        # brake for a foe inside the crossing that would still be there on arrival; only the
+        # zone reached next counts (at speed the look-ahead spans both)
+        stop_maj = occ_min and dj != 0.0 and dj < look and dj <= dn and \
+            dj < w * tc_min + 0.5 * am * (tc_min * tc_min) + s0
+        stop_min = occ_maj and dn != 0.0 and dn < look and dn <= dj and \
+            dn < w * tc_maj + 0.5 * am * (tc_maj * tc_maj) + s0
+        # gap acceptance on the minor approach; commitment lasts until the crossing is left
+        near = dn < look and dn <= dj
+        c = com[b, m]
+        if near and not c:
+            t_own = _time_to_cover(dn + zone, w, am, P)
+            c = foe_t > t_own + P[P_GAP_ACC] or _safe_speed(dn, P) < w - P[P_BE_DT]
+            if not c and dn != 0.0 and (yields[m] or not use_cmd):
+                stop_min = True
+        com[b, m] = c and (dn == 0.0 or near)
+
+        # human driver: IDM against the nearer constraint (leader or stop line), plus noise
+        if M > 1:
+            lm = lead[m]
+            gap = x[b, lm] - x[b, m]
+            if gap < 0.0:
+                gap += L
+            ratio = _idm_ratio(w, w - v[b, lm], gap - P[P_LEN], P)
+        else:
+            ratio = 0.0
+        lim[b, m] = math.inf
+        if stop_maj or stop_min:
+            d_obs = dj if stop_maj else dn
+            ratio = max(ratio, _idm_ratio(w, w, d_obs, P))
+            lim[b, m] = _safe_speed(d_obs, P)
+        q = w / P[P_V0]
+        if P[P_DELTA] == 4.0:
+            q *= q
+            free = 1.0 - q * q
+        else:
+            free = 1.0 - abs(q) ** P[P_DELTA]
+        a = P[P_A] * (free - ratio)
+        if use_noise:
+            a += P[P_NOISE] * z[b, m]
+        acc[b, m] = a
+    if use_cmd:
+        for n in range(rl_cols.shape[0]):
+            acc[b, rl_cols[n]] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
+    # failsafe: never faster than what allows stopping behind the leader / the stop line,
+    # never braking harder than the emergency deceleration (leaders' old state: acc holds
+    # the new speeds until every vehicle has its own)
+    for m in range(M):
+        w = v[b, m]
+        u_new = min(w + acc[b, m] * dt, P[P_VMAX])
+        if M > 1:
+            lm = lead[m]
+            gap = x[b, lm] - x[b, m]
+            if gap < 0.0:
+                gap += L
+            gap -= P[P_LEN]
+            u_new = min(u_new, _safe_speed(max(gap, 0.0) + _stopping_distance(v[b, lm], P),
+                                           P))
+        u_new = min(u_new, lim[b, m])
+        acc[b, m] = max(u_new, max(w - P[P_BE_DT], 0.0))
+    for m in range(M):
+        w = acc[b, m]
+        s = x[b, m] + w * dt
+        if s >= L:
+            s -= L
+        x[b, m] = s
+        v[b, m] = w
+
+
+@njit(cache=True)
+def _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
+              yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
+    """One MDP step (nsub simulation steps) of env b; collisions of any substep count."""
+    rr = False
+    cc = False
+    for s in range(nsub):
+        _env_substep(b, x, v, com, cmd, use_cmd, noise[s if use_noise else 0], use_noise, P,
+                     lead, rl_cols, amax, yields, d_maj, d_min, acc, lim)
+        r, c = _env_geometry(b, x, lead, gap, xy, P)
+        rr |= r
+        cc |= c
+    rear[b] = rr
+    conflict[b] = cc
+
+
+@njit(cache=True)
+def step_serial(x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
+                yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
+    """Step every env, one after the other. Arrays (B, M) unless noted: x, v, com (bool)
+    are updated in place; cmd (B, N); noise (nsub, B, M) standard normals; gap and xy
+    (B, M, 2) and rear, conflict (B,) are outputs; the rest are scratch."""
+    for b in range(x.shape[0]):
+        _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
+                  yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict)
+
+
+@njit(cache=True, parallel=True)
+def step_parallel(x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
+                  yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
+    """step_serial with the environments spread over numba's threads."""
+    for b in prange(x.shape[0]):
+        _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
+                  yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict)
+
+
+@njit(cache=True)
+def geometry(x, lead, gap, xy, rear, conflict, P):
+    """Gaps, positions and collision flags of every env from x (after writing x outside)."""
+    for b in range(x.shape[0]):
+        rear[b], conflict[b] = _env_geometry(b, x, lead, gap, xy, P)

@@ -1,0 +1,84 @@
+"""The compiled figure-eight paths against their definitions: VecEnv's observations, state,
+reward terms and graphs against the generic functions of svmix.envs.mdp, and the threaded
+kernel step against the serial one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import svmix
+from svmix.envs import mdp
+from svmix.sim import figure_eight_jit
+
+
+def _generic(k, collided):
+    feats = mdp.vehicle_features(k)
+    obs = mdp.observations(k, feats)
+    mask = k.agent_vehicle >= 0
+    return (obs, mdp.global_state(k, obs, feats), mdp.reward_terms(k, collided),
+            mdp.agent_graph(mask), mdp.v2v_graph(k, mask))
+
+
+# 160 envs x 14 vehicles takes the threaded path; the penalty and a short range make every
+# term of the reward and both kinds of V2V entries appear
+@pytest.mark.parametrize("num_envs", [1, 5, 160])
+def test_figure_eight_outputs_match_generic_functions(num_envs):
+    env = svmix.make_vec_env("figureeight1", num_envs=num_envs, seed=1, penalty_coef=0.1,
+                             desired_gap_m=30.0, comm_range_m=60.0)
+    obs, state, mask = env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    seen_penalty = seen_edge = seen_no_edge = False
+    for t in range(120):
+        a = rng.uniform(-1.0, 3.0, (num_envs, env.num_agents))
+        obs, state, reward, term, trunc, info = env.step(a)
+        if info.get("final_obs") is not None:
+            continue  # an env restarted: the kernel holds the new episode
+        g_obs, g_state, g_terms, g_agent, g_v2v = _generic(env.kernel, info["collided"])
+        np.testing.assert_array_equal(obs, g_obs)
+        np.testing.assert_array_equal(state, g_state)
+        np.testing.assert_allclose(reward, g_terms["reward"], rtol=0, atol=1e-12)
+        for name in ("speed", "headway_penalty"):
+            np.testing.assert_allclose(info["reward_terms"][name], g_terms[name], rtol=0,
+                                       atol=1e-12)
+        np.testing.assert_array_equal(info["agent_graph"], g_agent)
+        np.testing.assert_array_equal(info["v2v_graph"], g_v2v)
+        np.testing.assert_allclose(info["mean_speed"], env.kernel.v.mean(axis=1), atol=1e-12)
+        seen_penalty |= bool(np.any(g_terms["headway_penalty"] > 0))
+        seen_edge |= bool(g_v2v.any())
+        seen_no_edge |= bool((~g_v2v & g_agent).any())
+    assert seen_penalty and seen_edge and seen_no_edge
+
+
+def test_threaded_kernel_step_equals_serial():
+    sc = svmix.get_scenario("figureeight1")
+    from svmix.sim.figure_eight import FigureEightKernel
+    a, b = FigureEightKernel(sc, 160, seed=4), FigureEightKernel(sc, 160, seed=4)
+    assert a._step_fn is figure_eight_jit.step_parallel
+    b._step_fn = figure_eight_jit.step_serial
+    rng = np.random.default_rng(3)
+    moved = 0.0
+    for t in range(200):
+        cmd = None if t % 5 == 0 else rng.uniform(-3.0, 3.0, (160, sc.num_agents))
+        ea, eb = a.step(cmd), b.step(cmd)
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.v, b.v)
+        np.testing.assert_array_equal(a.committed, b.committed)
+        np.testing.assert_array_equal(ea.collided, eb.collided)
+        moved += float(a.v.sum())
+    assert moved > 0
+
+
+def test_actions_array_not_modified_and_outputs_fresh():
+    """The step must neither write into the caller's actions nor hand out arrays that a later
+    step overwrites (rollout buffers keep them)."""
+    env = svmix.make_vec_env("figureeight1", num_envs=2, seed=0)
+    env.reset(seed=0)
+    a = np.full((2, 7), 5.0)  # beyond the bounds: clipped inside, not in place
+    obs1, state1, r1, *_ = env.step(a)
+    keep = obs1.copy(), state1.copy(), r1.copy()
+    for _ in range(5):
+        env.step(a)
+    np.testing.assert_array_equal(a, 5.0)
+    for before, now in zip(keep, (obs1, state1, r1)):
+        np.testing.assert_array_equal(before, now)
