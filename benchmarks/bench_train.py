@@ -30,6 +30,9 @@ def measure(num_envs: int, rounds: int, horizon: int) -> dict:
     torch.manual_seed(0)
     env = svmix.make_vec_env("figureeight1", num_envs=num_envs, seed=0, horizon_steps=horizon)
     lrn = VDPPO(VDPPOConfig(algo="svmix"), env.num_agents, env.obs_dim, env.state_dim)
+    # one untimed round first: loading the compiled kernels and torch's first backward
+    # passes are one-off costs, not throughput
+    train_round(lrn, env)
     steps, updates = 0, 0
     t = time.perf_counter()
     for _ in range(rounds):
