@@ -82,3 +82,10 @@ def test_actions_array_not_modified_and_outputs_fresh():
     np.testing.assert_array_equal(a, 5.0)
     for before, now in zip(keep, (obs1, state1, r1)):
         np.testing.assert_array_equal(before, now)
+
+
+def test_kernel_rejects_wrong_command_shape():
+    from svmix.sim.figure_eight import FigureEightKernel
+    k = FigureEightKernel(svmix.get_scenario("figureeight1"), 2, seed=0)
+    with pytest.raises(ValueError, match=r"expected \(num_envs, num_agents\) = \(2, 7\)"):
+        k.step(np.zeros((2, 6)))

@@ -137,6 +137,9 @@ class FigureEightKernel(Kernel):
         # rl_accel=None drives the RL vehicles as humans (the IDM baseline).
         use_cmd = rl_accel is not None
         cmd = np.ascontiguousarray(rl_accel, dtype=np.float64) if use_cmd else self._no_cmd
+        if cmd.shape != self._no_cmd.shape:  # the compiled step does not check its bounds
+            raise ValueError(f"rl_accel has shape {cmd.shape}: expected (num_envs, num_agents)"
+                             f" = {self._no_cmd.shape}")
         use_noise = sc.human_noise_std > 0
         # one (B, M) draw per simulation step, in order: the stream of the reference tests
         noise = self.rng.standard_normal((sc.sim_substeps, self.num_envs, self.num_slots)) \
