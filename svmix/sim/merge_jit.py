@@ -1,0 +1,559 @@
+"""Compiled per-env step of the merge kernel (numba), on the state of svmix.sim.merge.
+
+Why compiled: the NumPy kernel paid for dozens of array calls per simulation step whatever
+the batch size (B = 1 ran at ~1k steps/s), and its gathers over (slot, env) flat indices
+were memory bound at large B. Here one call runs a whole MDP step, env by env, vehicle by
+vehicle, with the linked view lists of the NumPy kernel (see merge.py's docstring) updated
+in place.
+
+Exactness: every formula is written operation for operation as in drivers.py, junction.py,
+traffic.py and road.py (same operand order, no fastmath, no FMA contraction, no
+reciprocals), so the compiled kernel gives the NumPy kernel's results bit for bit, and the
+same on any number of threads (envs are independent; nothing is reduced across envs).
+Random draws stay outside (NumPy's generator, passed in), so the random stream is unchanged.
+
+State layout (env-major, so that one env's data is contiguous for its thread):
+  F (B, 4, M + 1) float64: X, V, WAIT, GAP     I (B, 8, M + 1) int64: view links, ENTRY, AGENT
+  Z (B, 4, M + 1) bool: ALIVE, RAMP, RL, COMM  XY (B, M + 1, 2) float64
+  P (B, 4) int64: TAIL_M, TAIL_R, NEXT, KB (1 + highest slot that may hold a vehicle)
+Column M is the sentinel "no vehicle" (x = inf, v = 0, gap = inf, links M, xy = 0); it is
+never written, so that gathers through a missing link read zeros / inf.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+X, V, WAIT, GAP = 0, 1, 2, 3
+MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
+ALIVE, RAMP, RL, COMM = 0, 1, 2, 3
+TAIL_M, TAIL_R, NEXT, KB = 0, 1, 2, 3
+# scenario constants, one float64 vector (the compiled code serves every merge scenario)
+(DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, NOISE, PATIENCE,
+ IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC) = range(23)
+NPARAM = 23
+# inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
+S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
+FAR = 1e6  # x of empty slots (as the NumPy kernel)
+jit = njit(cache=True)
+
+
+def params(sc, road, zone_start: float) -> np.ndarray:
+    p = sc.human
+    out = np.zeros(NPARAM)
+    out[[DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, PATIENCE]] = (
+        sc.sim_dt_s, sc.emergency_decel_mps2, sc.vehicle_length_m, zone_start, road.merge_x,
+        road.length, road.ramp_start, sc.speed_limit_mps, sc.rl_accel_min_mps2,
+        sc.rl_accel_max_mps2, sc.merge_patience_s)
+    out[NOISE] = np.sqrt(sc.sim_dt_s) * sc.human_noise_std  # as the NumPy kernel groups it
+    out[[IA, IB, IV0, IT, IS0, IDELTA]] = (p.accel_mps2, p.decel_mps2, p.v0_mps,
+                                           p.time_headway_s, p.min_gap_m, p.delta)
+    out[ISQ] = 2.0 * np.sqrt(p.accel_mps2 * p.decel_mps2)
+    out[[COS, SIN, SUBSTEPS]] = road.cos, road.sin, sc.sim_substeps
+    # 1 / (2 b_e), rounded down a little: only used in a conservative bound (failsafe_slack)
+    out[LBFAC] = (1.0 - 1e-12) / (2.0 * sc.emergency_decel_mps2)
+    return out
+
+
+# -- scalar formulas (drivers.py / junction.py, same operation order) ------------------------
+@jit
+def _max(a, b):  # np.maximum without NaNs (none arise here)
+    return a if a >= b else b
+
+
+@jit
+def _min(a, b):
+    return a if a <= b else b
+
+
+@jit
+def idm_inter(v, v_lead, gap, s0, th, sq):
+    dv = v - v_lead
+    s_star = s0 + _max(0.0, v * th + v * dv / sq)
+    ratio = s_star / _max(gap, 1e-3)
+    return ratio * ratio
+
+
+@jit
+def idm_free(v, v0, delta):
+    q = v / v0
+    if delta == 4.0:
+        q = q * q
+        return 1.0 - q * q
+    return 1.0 - np.abs(q) ** delta
+
+
+@jit
+def stopping_distance(v, decel, dt):
+    u = decel * dt
+    n = np.floor(v / u)
+    return dt * (n * v - u * n * (n + 1.0) * 0.5)
+
+
+@jit
+def safe_speed(gap, v_lead, decel, dt):
+    u = decel * dt
+    budget = _min(_max(gap, 0.0) + stopping_distance(v_lead, decel, dt), 1e7)
+    n = np.floor((math.sqrt(1.0 + 8.0 * budget / (dt * u)) - 1.0) * 0.5)
+    v = (budget / dt + u * n * (n + 1.0) * 0.5) / (n + 1.0)
+    return _max(v - 1e-9, 0.0)
+
+
+@jit
+def failsafe_slack(vn, gap, v_lead, dt, u, lb_fac):
+    """True if safe_speed(gap, v_lead, b_e, dt) >= vn for sure, so that min(vn, safe_speed)
+    is vn and the (division-heavy) failsafe need not be computed — an exact shortcut.
+
+    With F(v) = v dt + D(v) and D the stopping distance of drivers.py, safe_speed solves
+    F(v) = budget = min(max(gap, 0) + D(v_lead), 1e7) (then subtracts 1e-9). Bounds, for
+    u = b_e dt: D(v) <= v^2 / (2 b_e), and D(v) >= (v - u)^2 / (2 b_e) for v >= u (the sum
+    of D against its integral). So if vn dt + vn^2 / (2 b_e) (here at vn + 1e-6) stays 1e-6
+    below the lower bound of the budget, the solution is above vn + 1e-6, far more than the
+    1e-9 and the rounding errors (~1e-12) of the computed failsafe speed."""
+    w = vn + 1e-6
+    if w <= 0.0:
+        return True  # the failsafe speed is >= 0
+    r = v_lead - u
+    lb = _max(gap, 0.0) + (r * r * lb_fac if r > 0.0 else 0.0)
+    lb = _min(lb, 1e7) * (1.0 - 1e-9) - 1e-6
+    return w * dt + w * w * lb_fac * (1.0 + 1e-9) <= lb
+
+
+@jit
+def time_to_cover(dist, v, accel, v_max):
+    v = _min(v, v_max)
+    t_acc = (v_max - v) / accel
+    d_acc = v * t_acc + 0.5 * accel * t_acc * t_acc
+    if dist <= d_acc:
+        return (math.sqrt(v * v + 2.0 * accel * _max(dist, 0.0)) - v) / accel
+    return t_acc + (dist - d_acc) / v_max
+
+
+@jit
+def brake_lookahead(v, prm):
+    return v * v / (2.0 * prm[IB]) + v * prm[DT] + prm[IS0] + 5.0
+
+
+# -- one env, one simulation step (the NumPy kernel's _move, _exit, _insert, _update) ---------
+@jit
+def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
+    """IDM + failsafe against the leaders and gaps of the last `update` (all from the
+    speeds before this step: new speeds go to a buffer first); ramp drivers that have not
+    committed stop at the zone entry; then ramp vehicles whose front passed the merge point
+    join the main road (committed, so in the main view already) and leave the ramp view.
+    Returns True if the views must be rebuilt (a joined vehicle was not committed: cannot
+    happen while committing is sticky)."""
+    M = F.shape[2] - 1
+    K = P[b, KB]
+    dt, be, zs, a, vmax = prm[DT], prm[BE], prm[ZS], prm[IA], prm[VMAX]
+    s0, th, sq, v0, delta = prm[IS0], prm[IT], prm[ISQ], prm[IV0], prm[IDELTA]
+    u = be * dt
+    x, v, wait, gap = F[b, X], F[b, V], F[b, WAIT], F[b, GAP]
+    alive, ramp, com = Z[b, ALIVE], Z[b, RAMP], Z[b, COMM]
+    lead, agent = I[b, LEAD], I[b, AGENT]
+    v_new = np.empty(K)
+    lb_fac = prm[LBFAC]
+    for m in range(K):
+        if not alive[m]:
+            continue
+        vm, g = v[m], gap[m]
+        vl = v[lead[m]]  # the sentinel's speed is 0
+        if ramp[m]:
+            wait[m] = wait[m] + (dt if vm < 0.1 else 0.0)
+        else:
+            wait[m] = 0.0
+        inter = idm_inter(vm, vl, g, s0, th, sq)
+        acc = a * (idm_free(vm, v0, delta) - inter)
+        stop = False
+        d_r = 0.0
+        if ramp[m] and not com[m]:
+            d_r = _max(zs - x[m], 0.0)
+            if x[m] < zs and d_r < brake_lookahead(vm, prm):
+                stop = True
+                acc = a * (idm_free(vm, v0, delta)
+                           - _max(inter, idm_inter(vm, 0.0, d_r, s0, th, sq)))
+        if has_noise:
+            acc += prm[NOISE] * noise[sub, b, m]
+        if has_cmd and agent[m] >= 0:  # np.clip(command, lo, hi)
+            acc = _min(_max(cmd[b, agent[m]], prm[AMIN]), prm[AMAX])
+        vn = _min(vm + acc * dt, vmax)
+        if not failsafe_slack(vn, g, vl, dt, u, lb_fac):
+            vn = _min(vn, safe_speed(g, vl, be, dt))
+        if stop:
+            vn = _min(vn, safe_speed(d_r, 0.0, be, dt))
+        v_new[m] = _max(vn, _max(vm - be * dt, 0.0))
+    rlead, rfol = I[b, RLEAD], I[b, RFOL]
+    stale = False
+    joined = False
+    for m in range(K):
+        if not alive[m]:
+            continue
+        v[m] = v_new[m]
+        x[m] = x[m] + v_new[m] * dt
+        if ramp[m] and x[m] >= prm[MX]:
+            joined = True
+            stale |= not com[m]
+            ramp[m] = False
+            com[m] = False
+            if rfol[m] < M:
+                rlead[rfol[m]] = M
+            rfol[m] = M
+            rlead[m] = M
+    if joined and not ramp[P[b, TAIL_R]]:  # the back of the ramp left it (ramp[M] is False)
+        P[b, TAIL_R] = M
+    return stale
+
+
+@jit
+def exit_main(b, F, I, Z, XY, P, AV, prm):
+    """Main-road vehicles whose front passed the end leave (the front of the main view)."""
+    M = F.shape[2] - 1
+    x = F[b, X]
+    alive, ramp = Z[b, ALIVE], Z[b, RAMP]
+    mlead, mfol, agent = I[b, MLEAD], I[b, MFOL], I[b, AGENT]
+    n = 0
+    for m in range(P[b, KB]):
+        if not alive[m] or ramp[m] or x[m] < prm[END]:
+            continue
+        n += 1
+        alive[m] = False
+        x[m] = FAR
+        F[b, V, m] = 0.0
+        F[b, GAP, m] = np.inf
+        if mfol[m] < M:
+            mlead[mfol[m]] = M
+        mlead[m] = mfol[m] = I[b, LEAD, m] = I[b, FOL, m] = M
+        XY[b, m, 0] = XY[b, m, 1] = 0.0
+        if agent[m] >= 0:
+            AV[b, agent[m]] = -1
+        agent[m] = -1
+        Z[b, RL, m] = False
+    if n:
+        if not alive[P[b, TAIL_M]]:
+            P[b, TAIL_M] = M
+        K = P[b, KB]  # the slots in use may have shrunk
+        while K > 0 and not alive[K - 1]:
+            K -= 1
+        P[b, KB] = K
+    return n
+
+
+@jit
+def _due(t, period):  # InflowSchedule.due for one stream
+    return np.int64(np.floor(t / period + 1e-9)) + 1
+
+
+@jit
+def insert(b, F, I, Z, P, T, E, INS, ST, prm):
+    """InflowSchedule.next_on_road + insertion_clear + the lowest free slot, main entry
+    then ramp entry: the newcomer is the back of its view."""
+    M = F.shape[2] - 1
+    x, v = F[b, X], F[b, V]
+    alive = Z[b, ALIVE]
+    L, t = prm[LV], T[b]
+    n = 0
+    for on_ramp in (False, True):
+        s = -1
+        best = np.inf
+        for k in range(ST.shape[0]):  # the waiting vehicle due longest ago, first stream on ties
+            if (ST[k, S_RAMP] != 0.0) == on_ramp and _due(t, ST[k, S_PERIOD]) - INS[b, k] > 0:
+                nd = INS[b, k] * ST[k, S_PERIOD]
+                if nd < best:
+                    best, s = nd, k
+        if s < 0:
+            continue
+        entry_x = (prm[RAMP0] if on_ramp else 0.0) + L
+        tp = TAIL_R if on_ramp else TAIL_M
+        tail = P[b, tp]
+        gap = x[tail] - L - entry_x  # inf: empty road
+        v_dep = ST[s, S_DEP]
+        if not (gap >= prm[IS0] and v_dep <= safe_speed(gap, v[tail], prm[IB], prm[DT])):
+            continue
+        m = 0
+        while m < M and alive[m]:
+            m += 1
+        if m == M:
+            continue  # no free slot
+        if on_ramp:
+            I[b, RLEAD, m] = tail
+            I[b, RFOL, m] = M
+            if tail < M:
+                I[b, RFOL, tail] = m
+            if P[b, NEXT] == M:
+                P[b, NEXT] = m
+        else:
+            I[b, MLEAD, m] = tail
+            I[b, MFOL, m] = M
+            if tail < M:
+                I[b, MFOL, tail] = m
+        P[b, tp] = m
+        x[m] = entry_x
+        v[m] = v_dep
+        alive[m] = True
+        Z[b, RAMP, m] = on_ramp
+        Z[b, RL, m] = ST[s, S_RL] != 0.0
+        Z[b, COMM, m] = False
+        F[b, WAIT, m] = 0.0
+        I[b, AGENT, m] = -1
+        I[b, ENTRY, m] = E[b]
+        E[b] += 1
+        INS[b, s] += 1
+        n += 1
+        P[b, KB] = max(P[b, KB], m + 1)
+    return n
+
+
+@jit
+def decide(b, F, I, Z, P, prm):
+    """MergeKernel._decide_merge for one env (see its docstring): the front-most ramp driver
+    that has not committed, once within its brake lookahead of the zone, commits if the
+    main-view vehicles around it (nearest behind or beside, nearest ahead) let it; then it is
+    linked into the main view between them."""
+    M = F.shape[2] - 1
+    c = P[b, NEXT]
+    if c == M:
+        return
+    x, v = F[b, X], F[b, V]
+    alive, ramp, com = Z[b, ALIVE], Z[b, RAMP], Z[b, COMM]
+    dt, be, L, mx, s0 = prm[DT], prm[BE], prm[LV], prm[MX], prm[IS0]
+    x_c, v_c = x[c], v[c]
+    d_r = _max(prm[ZS] - x_c, 0.0)
+    if not d_r < brake_lookahead(v_c, prm):
+        return
+    f, ld = M, M  # argmax / argmin over slots: the lowest slot on ties
+    x_f, x_l = -np.inf, np.inf
+    for m in range(P[b, KB]):
+        if alive[m] and (not ramp[m] or com[m]):
+            if x[m] <= x_c:
+                if x[m] > x_f:
+                    x_f, f = x[m], m
+            elif x[m] < x_l:
+                x_l, ld = x[m], m
+    decel = be if F[b, WAIT, c] >= prm[PATIENCE] else prm[IB]
+    ok = True
+    if f < M:
+        v_f = v[f]
+        g_land = mx - L - x_f
+        brake_ok = v_f * dt + stopping_distance(v_f, decel, dt) <= g_land + stopping_distance(
+            v_c, decel, dt)
+        now_ok = safe_speed(x_c - L - x_f, v_c, be, dt) >= v_f - decel * dt
+        ok = g_land >= s0 and brake_ok and now_ok
+    if ld < M:
+        v_l = v[ld]
+        t_reach = time_to_cover(mx - x_c, v_c, prm[IA], prm[VMAX])
+        land = x_l + v_l * t_reach - L - mx
+        lead_ok = safe_speed(x_l - L - x_c, v_l, be, dt) >= v_c - decel * dt
+        ok = ok and land >= s0 and lead_ok
+    cannot_stop = safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
+    if not (ok or cannot_stop):
+        return
+    com[c] = True
+    I[b, MLEAD, c] = ld
+    I[b, MFOL, c] = f
+    if ld < M:
+        I[b, MFOL, ld] = c
+    if f < M:
+        I[b, MLEAD, f] = c
+    else:
+        P[b, TAIL_M] = c
+    P[b, NEXT] = I[b, RFOL, c]
+
+
+@jit
+def update(b, F, I, Z, P, prm, with_decide):
+    """[decide, then] each vehicle's leader (main view for main-road and committed ramp
+    vehicles, else the ramp view) and bumper gap; returns the (rear-end, merge-conflict)
+    flags: an overlap on one lane, or between a ramp and a main-road vehicle once the
+    follower's front is past the start of the zone where the lanes overlap."""
+    if with_decide:
+        decide(b, F, I, Z, P, prm)
+    x = F[b, X]
+    alive, ramp, com = Z[b, ALIVE], Z[b, RAMP], Z[b, COMM]
+    mlead, rlead, lead = I[b, MLEAD], I[b, RLEAD], I[b, LEAD]
+    L, zs = prm[LV], prm[ZS]
+    rear = conflict = False
+    for m in range(P[b, KB]):
+        if not alive[m]:
+            continue
+        ld = mlead[m] if (not ramp[m] or com[m]) else rlead[m]
+        g = x[ld] - L - x[m]  # the sentinel is at x = inf
+        lead[m] = ld
+        F[b, GAP, m] = g
+        if g < -1e-6:
+            if ramp[m] != ramp[ld]:
+                if x[m] > zs:
+                    conflict = True
+            else:
+                rear = True
+    return rear, conflict
+
+
+@jit
+def publish(b, F, I, Z, XY, P, prm):
+    """Followers (in the view the leader comes from, as the NumPy kernel) and xy (road.xy)."""
+    x = F[b, X]
+    alive, ramp = Z[b, ALIVE], Z[b, RAMP]
+    mx = prm[MX]
+    for m in range(P[b, KB]):
+        if not alive[m]:
+            continue
+        if ramp[m]:
+            I[b, FOL, m] = I[b, RFOL, m]
+            to_merge = mx - x[m]
+            XY[b, m, 0] = mx - to_merge * prm[COS]
+            XY[b, m, 1] = -to_merge * prm[SIN]
+        else:
+            I[b, FOL, m] = I[b, MFOL, m]
+            XY[b, m, 0] = x[m]
+            XY[b, m, 1] = 0.0
+
+
+@jit
+def rebuild(b, F, I, Z, P):
+    """The view lists, tails and next candidate from a stable sort of the positions (state
+    written from outside); the same lists as the incremental updates give."""
+    M = F.shape[2] - 1
+    x = F[b, X]
+    alive, ramp, com = Z[b, ALIVE], Z[b, RAMP], Z[b, COMM]
+    key = np.empty(M)
+    K = 0
+    for m in range(M):
+        key[m] = x[m] if alive[m] else FAR
+        if alive[m]:
+            K = m + 1
+    P[b, KB] = K
+    order = np.argsort(key, kind="mergesort")
+    for view in range(2):
+        lo, fo = (MLEAD, MFOL) if view == 0 else (RLEAD, RFOL)
+        I[b, lo, :M] = M
+        I[b, fo, :M] = M
+        prev = M
+        for i in range(M):
+            m = order[i]
+            if alive[m] and ((not ramp[m] or com[m]) if view == 0 else ramp[m]):
+                I[b, fo, m] = prev
+                if prev < M:
+                    I[b, lo, prev] = m
+                prev = m
+    tm, tr, nx = M, M, M
+    btm, btr, bnx = np.inf, np.inf, np.inf
+    for m in range(M):  # argmin: the lowest slot on ties
+        if not alive[m]:
+            continue
+        if (not ramp[m] or com[m]) and x[m] < btm:
+            btm, tm = x[m], m
+        if ramp[m] and x[m] < btr:
+            btr, tr = x[m], m
+        if ramp[m] and not com[m] and -x[m] < bnx:
+            bnx, nx = -x[m], m
+    P[b, TAIL_M], P[b, TAIL_R], P[b, NEXT] = tm, tr, nx
+
+
+@jit
+def assign(b, Z, I, AV, P):
+    """assign_agents_vm for one env: free agent slots, in order, take the RL vehicles
+    present and not controlled, earliest entry first."""
+    alive, rl, agent, entry = Z[b, ALIVE], Z[b, RL], I[b, AGENT], I[b, ENTRY]
+    for j in range(AV.shape[1]):
+        if AV[b, j] >= 0:
+            continue
+        best, bm = np.iinfo(np.int64).max, -1
+        for m in range(P[b, KB]):
+            if alive[m] and rl[m] and agent[m] < 0 and entry[m] < best:
+                best, bm = entry[m], m
+        if bm < 0:
+            return
+        AV[b, j] = bm
+        agent[bm] = j
+
+
+# -- whole envs ---------------------------------------------------------------------------------
+@jit
+def env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi):
+    """One MDP step of env b; evb[:, b] = (rear-end, conflict, collided),
+    evi[:, b] = (inserted, exited, waiting)."""
+    rear = conflict = False
+    n_in = n_out = 0
+    for sub in range(int(prm[SUBSTEPS])):
+        stale = move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise)
+        T[b] = T[b] + prm[DT]
+        n_out += exit_main(b, F, I, Z, XY, P, AV, prm)
+        n_in += insert(b, F, I, Z, P, T, E, INS, ST, prm)
+        if stale:
+            rebuild(b, F, I, Z, P)
+        r, c = update(b, F, I, Z, P, prm, True)
+        rear |= r
+        conflict |= c
+    publish(b, F, I, Z, XY, P, prm)
+    assign(b, Z, I, AV, P)
+    waiting = 0
+    for k in range(ST.shape[0]):
+        waiting += _due(T[b], ST[k, S_PERIOD]) - INS[b, k]
+    evb[0, b], evb[1, b], evb[2, b] = rear, conflict, rear or conflict
+    evi[0, b], evi[1, b], evi[2, b] = n_in, n_out, waiting
+
+
+@jit
+def step_serial(F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi):
+    for b in range(F.shape[0]):
+        env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi)
+
+
+@njit(cache=True, parallel=True)
+def step_parallel(F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi):
+    for b in prange(F.shape[0]):
+        env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi)
+
+
+@jit
+def reset_envs(envs, F, I, Z, XY, P, T, E, AV, INS, ST, prm):
+    """Empty the envs where `envs` is True, then insert the vehicles due at t = 0."""
+    M = F.shape[2] - 1
+    for b in range(F.shape[0]):
+        if not envs[b]:
+            continue
+        F[b, X, :M] = FAR
+        F[b, V] = 0.0
+        F[b, WAIT] = 0.0
+        F[b, GAP] = np.inf
+        I[b, :ENTRY] = M
+        I[b, ENTRY] = 0
+        I[b, AGENT] = -1
+        Z[b] = False
+        XY[b] = 0.0
+        P[b, :KB] = M
+        P[b, KB] = 0
+        AV[b] = -1
+        T[b] = 0.0
+        E[b] = 0
+        INS[b] = 0
+        insert(b, F, I, Z, P, T, E, INS, ST, prm)
+        update(b, F, I, Z, P, prm, True)
+        publish(b, F, I, Z, XY, P, prm)
+
+
+@jit
+def rebuild_all(F, I, Z, P):
+    for b in range(F.shape[0]):
+        rebuild(b, F, I, Z, P)
+
+
+@jit
+def decide_all(F, I, Z, P, prm):
+    for b in range(F.shape[0]):
+        decide(b, F, I, Z, P, prm)
+
+
+@jit
+def update_all(F, I, Z, P, prm, with_decide, rear, conflict):
+    for b in range(F.shape[0]):
+        rear[b], conflict[b] = update(b, F, I, Z, P, prm, with_decide)
+
+
+@jit
+def publish_all(F, I, Z, XY, P, prm):
+    for b in range(F.shape[0]):
+        publish(b, F, I, Z, XY, P, prm)
