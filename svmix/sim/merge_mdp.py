@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .merge_jit import ALIVE, FOL, LEAD, V
 
@@ -74,53 +74,61 @@ def _observe_env(b, F, I, XY, AV, vmax, half, r2, obs, mask, g, close):
 
 
 @jit
-def observe_serial(F, I, XY, AV, vmax, half, r2, obs, mask, g, close):
+def observe(F, I, XY, AV, vmax, half, r2, obs, mask, g, close):
     for b in range(F.shape[0]):
-        _observe_env(b, F, I, XY, AV, vmax, half, r2, obs, mask, g, close)
-
-
-@njit(cache=True, parallel=True)
-def observe_parallel(F, I, XY, AV, vmax, half, r2, obs, mask, g, close):
-    for b in prange(F.shape[0]):
         _observe_env(b, F, I, XY, AV, vmax, half, r2, obs, mask, g, close)
 
 
 @jit
-def rewards(F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out):
-    """Eq. (2) per env: out[:, 0] reward, 1 speed term, 2 headway penalty, 3 mean speed.
-    The sums run over the slots in order (NumPy's bincount over the vehicles present)."""
+def _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out):
+    """Eq. (2) of env b: out[b] = (reward, speed term, headway penalty, mean speed). The sums
+    run over the slots in order (NumPy's bincount over the vehicles present did so too)."""
     M = F.shape[2] - 1
+    v = F[b, V]
+    alive = Z[b, ALIVE]
+    lead = I[b, LEAD]
+    n = 0
+    sq = 0.0
+    vs = 0.0
+    close = 0.0
+    for m in range(P[b, 3]):  # KB: the slots that may hold a vehicle
+        if not alive[m]:
+            continue
+        n += 1
+        dv = vd - v[m]
+        sq += dv * dv
+        vs += v[m]
+        if coef > 0:
+            ld = lead[m]
+            d = 0.0
+            if ld < M:
+                dx = XY[b, ld, 0] - XY[b, m, 0]
+                dy = XY[b, ld, 1] - XY[b, m, 1]
+                d = desired_gap - math.sqrt(dx * dx + dy * dy)
+                d = d if d > 0.0 else 0.0
+            close += d
+    speed = 0.0
+    if n > 0:
+        max_cost = vd * math.sqrt(n)
+        s = max_cost - math.sqrt(sq)
+        speed = (s if s > 0.0 else 0.0) / (max_cost + eps)
+    pen = coef * close if coef > 0 else 0.0
+    out[b, 0] = 0.0 if collided[b] else speed - pen
+    out[b, 1] = speed
+    out[b, 2] = pen
+    out[b, 3] = vs / n if n > 0 else 0.0
+
+
+@jit
+def rewards(F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out):
     for b in range(F.shape[0]):
-        v = F[b, V]
-        alive = Z[b, ALIVE]
-        lead = I[b, LEAD]
-        n = 0
-        sq = 0.0
-        vs = 0.0
-        close = 0.0
-        for m in range(P[b, 3]):  # KB: the slots that may hold a vehicle
-            if not alive[m]:
-                continue
-            n += 1
-            dv = vd - v[m]
-            sq += dv * dv
-            vs += v[m]
-            if coef > 0:
-                ld = lead[m]
-                d = 0.0
-                if ld < M:
-                    dx = XY[b, ld, 0] - XY[b, m, 0]
-                    dy = XY[b, ld, 1] - XY[b, m, 1]
-                    d = desired_gap - math.sqrt(dx * dx + dy * dy)
-                    d = d if d > 0.0 else 0.0
-                close += d
-        speed = 0.0
-        if n > 0:
-            max_cost = vd * math.sqrt(n)
-            s = max_cost - math.sqrt(sq)
-            speed = (s if s > 0.0 else 0.0) / (max_cost + eps)
-        pen = coef * close if coef > 0 else 0.0
-        out[b, 0] = 0.0 if collided[b] else speed - pen
-        out[b, 1] = speed
-        out[b, 2] = pen
-        out[b, 3] = vs / n if n > 0 else 0.0
+        _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out)
+
+
+@jit
+def outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, eps, collided,
+            obs, mask, g, close, out):
+    """Everything VecEnv.step needs after the kernel step, in one call."""
+    for b in range(F.shape[0]):
+        _observe_env(b, F, I, XY, AV, vmax, half, r2, obs, mask, g, close)
+        _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out)
