@@ -38,7 +38,9 @@ NPARAM = 23
 # inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
 S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
 FAR = 1e6  # x of empty slots (as the NumPy kernel)
-jit = njit(cache=True)
+# error_model='numpy': a division by zero gives inf / nan as in NumPy (the kernel this
+# replaces) instead of raising, and costs no test per division; IEEE arithmetic otherwise.
+jit = njit(cache=True, error_model="numpy")
 
 
 def params(sc, road, zone_start: float) -> np.ndarray:
@@ -144,8 +146,8 @@ def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
     speeds before this step: new speeds go to a buffer first); ramp drivers that have not
     committed stop at the zone entry; then ramp vehicles whose front passed the merge point
     join the main road (committed, so in the main view already) and leave the ramp view.
-    Returns True if the views must be rebuilt (a joined vehicle was not committed: cannot
-    happen while committing is sticky)."""
+    Returns (stale, leaving): the views must be rebuilt (a joined vehicle was not
+    committed: cannot happen while committing is sticky); some vehicle passed the end."""
     M = F.shape[2] - 1
     K = P[b, KB]
     dt, be, zs, a, vmax = prm[DT], prm[BE], prm[ZS], prm[IA], prm[VMAX]
@@ -154,45 +156,68 @@ def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
     x, v, wait, gap = F[b, X], F[b, V], F[b, WAIT], F[b, GAP]
     alive, ramp, com = Z[b, ALIVE], Z[b, RAMP], Z[b, COMM]
     lead, agent = I[b, LEAD], I[b, AGENT]
-    v_new = np.empty(K)
     lb_fac = prm[LBFAC]
+    vl = np.empty(K)
+    inter = np.empty(K)
+    v_new = np.empty(K)
+    for m in range(K):  # (empty slots: any link is a valid index; their results go unused)
+        vl[m] = v[lead[m]]  # the sentinel's speed is 0
+    # IDM against the leader and the speed limit, over every slot without branches: this
+    # loop vectorises and overlaps its divisions; the per-vehicle cases come after.
+    if delta == 4.0:
+        for m in range(K):
+            vm = v[m]
+            it = idm_inter(vm, vl[m], gap[m], s0, th, sq)
+            inter[m] = it
+            q = vm / v0
+            q = q * q
+            v_new[m] = _min(vm + a * ((1.0 - q * q) - it) * dt, vmax)
+    else:
+        for m in range(K):
+            vm = v[m]
+            it = idm_inter(vm, vl[m], gap[m], s0, th, sq)
+            inter[m] = it
+            v_new[m] = _min(vm + a * (idm_free(vm, v0, delta) - it) * dt, vmax)
     for m in range(K):
         if not alive[m]:
             continue
         vm, g = v[m], gap[m]
-        vl = v[lead[m]]  # the sentinel's speed is 0
         if ramp[m]:
             wait[m] = wait[m] + (dt if vm < 0.1 else 0.0)
         else:
             wait[m] = 0.0
-        inter = idm_inter(vm, vl, g, s0, th, sq)
-        acc = a * (idm_free(vm, v0, delta) - inter)
         stop = False
         d_r = 0.0
         if ramp[m] and not com[m]:
             d_r = _max(zs - x[m], 0.0)
-            if x[m] < zs and d_r < brake_lookahead(vm, prm):
-                stop = True
+            stop = x[m] < zs and d_r < brake_lookahead(vm, prm)
+        is_agent = has_cmd and agent[m] >= 0
+        vn = v_new[m]
+        if stop or has_noise or is_agent:  # another acceleration than plain IDM
+            acc = a * (idm_free(vm, v0, delta) - inter[m])
+            if stop:  # IDM against a standing obstacle at the zone entry too
                 acc = a * (idm_free(vm, v0, delta)
-                           - _max(inter, idm_inter(vm, 0.0, d_r, s0, th, sq)))
-        if has_noise:
-            acc += prm[NOISE] * noise[sub, b, m]
-        if has_cmd and agent[m] >= 0:  # np.clip(command, lo, hi)
-            acc = _min(_max(cmd[b, agent[m]], prm[AMIN]), prm[AMAX])
-        vn = _min(vm + acc * dt, vmax)
-        if not failsafe_slack(vn, g, vl, dt, u, lb_fac):
-            vn = _min(vn, safe_speed(g, vl, be, dt))
+                           - _max(inter[m], idm_inter(vm, 0.0, d_r, s0, th, sq)))
+            if has_noise:
+                acc += prm[NOISE] * noise[sub, b, m]
+            if is_agent:  # np.clip(command, lo, hi)
+                acc = _min(_max(cmd[b, agent[m]], prm[AMIN]), prm[AMAX])
+            vn = _min(vm + acc * dt, vmax)
+        if not failsafe_slack(vn, g, vl[m], dt, u, lb_fac):
+            vn = _min(vn, safe_speed(g, vl[m], be, dt))
         if stop:
             vn = _min(vn, safe_speed(d_r, 0.0, be, dt))
         v_new[m] = _max(vn, _max(vm - be * dt, 0.0))
     rlead, rfol = I[b, RLEAD], I[b, RFOL]
     stale = False
     joined = False
+    leaving = False
     for m in range(K):
         if not alive[m]:
             continue
         v[m] = v_new[m]
         x[m] = x[m] + v_new[m] * dt
+        leaving |= x[m] >= prm[END]  # (a ramp vehicle is never beyond the merge point)
         if ramp[m] and x[m] >= prm[MX]:
             joined = True
             stale |= not com[m]
@@ -204,7 +229,7 @@ def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
             rlead[m] = M
     if joined and not ramp[P[b, TAIL_R]]:  # the back of the ramp left it (ramp[M] is False)
         P[b, TAIL_R] = M
-    return stale
+    return stale, leaving
 
 
 @jit
@@ -425,7 +450,15 @@ def rebuild(b, F, I, Z, P):
         if alive[m]:
             K = m + 1
     P[b, KB] = K
-    order = np.argsort(key, kind="mergesort")
+    # stable insertion sort (what np.argsort(kind="stable") gives; M is ~100 and this runs
+    # only on written-in states, and it compiles in a fraction of numba's argsort)
+    order = np.empty(M, np.int64)
+    for i in range(M):
+        j = i
+        while j > 0 and key[order[j - 1]] > key[i]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
     for view in range(2):
         lo, fo = (MLEAD, MFOL) if view == 0 else (RLEAD, RFOL)
         I[b, lo, :M] = M
@@ -478,9 +511,10 @@ def env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has
     rear = conflict = False
     n_in = n_out = 0
     for sub in range(int(prm[SUBSTEPS])):
-        stale = move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise)
+        stale, leaving = move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise)
         T[b] = T[b] + prm[DT]
-        n_out += exit_main(b, F, I, Z, XY, P, AV, prm)
+        if leaving:
+            n_out += exit_main(b, F, I, Z, XY, P, AV, prm)
         n_in += insert(b, F, I, Z, P, T, E, INS, ST, prm)
         if stale:
             rebuild(b, F, I, Z, P)
@@ -502,7 +536,7 @@ def step_serial(F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has
         env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def step_parallel(F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi):
     for b in prange(F.shape[0]):
         env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi)

@@ -18,7 +18,9 @@ from numba import njit
 
 from .merge_jit import ALIVE, FOL, LEAD, V
 
-jit = njit(cache=True)
+# error_model='numpy': a division by zero gives inf / nan as in NumPy (the kernel this
+# replaces) instead of raising, and costs no test per division; IEEE arithmetic otherwise.
+jit = njit(cache=True, error_model="numpy")
 
 
 @jit
