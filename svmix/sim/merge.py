@@ -70,7 +70,8 @@ class MergeKernel(Kernel):
         self._F = np.zeros((B, 4, M + 1))
         self._F[:, J.X, M] = np.inf
         self._F[:, J.GAP] = np.inf
-        self._I = np.full((B, 8, M + 1), M, np.int64)
+        # int32 links: a quarter less memory traffic at large B (what bounds the step there)
+        self._I = np.full((B, 8, M + 1), M, np.int32)
         self._I[:, J.AGENT] = -1
         self._Z = np.zeros((B, 4, M + 1), bool)
         self._xy = np.zeros((B, M + 1, 2))

@@ -13,7 +13,7 @@ same on any number of threads (envs are independent; nothing is reduced across e
 Random draws stay outside (NumPy's generator, passed in), so the random stream is unchanged.
 
 State layout (env-major, so that one env's data is contiguous for its thread):
-  F (B, 4, M + 1) float64: X, V, WAIT, GAP     I (B, 8, M + 1) int64: view links, ENTRY, AGENT
+  F (B, 4, M + 1) float64: X, V, WAIT, GAP     I (B, 8, M + 1) int32: view links, ENTRY, AGENT
   Z (B, 4, M + 1) bool: ALIVE, RAMP, RL, COMM  XY (B, M + 1, 2) float64
   P (B, 4) int64: TAIL_M, TAIL_R, NEXT, KB (1 + highest slot that may hold a vehicle)
 Column M is the sentinel "no vehicle" (x = inf, v = 0, gap = inf, links M, xy = 0); it is
