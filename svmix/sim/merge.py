@@ -118,14 +118,20 @@ class MergeKernel(Kernel):
     # -- Kernel API ----------------------------------------------------------------------
     def reset(self, envs: np.ndarray | None = None) -> None:
         e = np.ones(self.num_envs, bool) if envs is None else np.asarray(envs, bool)
-        J.reset_envs(e, *self._state())
+        if e.shape != (self.num_envs,):  # the compiled code does not check its bounds
+            raise ValueError(f"envs has shape {e.shape}: expected (num_envs,) = "
+                             f"({self.num_envs},) booleans")
+        J.reset_envs(np.ascontiguousarray(e), *self._state())
 
     def step(self, rl_accel: np.ndarray | None) -> StepEvents:
         sc = self.scenario
-        if rl_accel is None:
+        if rl_accel is None:  # the RL vehicles drive as humans (the IDM baseline)
             cmd, has_cmd = self._no_cmd, False
         else:
             cmd, has_cmd = np.ascontiguousarray(rl_accel, np.float64), True
+            if cmd.shape != (self.num_envs, self.num_agents):  # unchecked bounds below
+                raise ValueError(f"rl_accel has shape {cmd.shape}: expected (num_envs, "
+                                 f"num_agents) = ({self.num_envs}, {self.num_agents})")
         if sc.human_noise_std > 0:
             # one (B, M) draw per simulation step, as ever: the same stream
             noise = self.rng.standard_normal((sc.sim_substeps, self.num_envs, self.num_slots))
