@@ -37,9 +37,11 @@ from .kernel import Kernel, StepEvents
 from .road import MergeRoad
 from .traffic import InflowSchedule
 
-# From this many envs a step may run on all cores (None: never). Off: with numba's OpenMP
-# threading layer (its default here) a parallel region costs ~8 ms whenever another process
-# keeps a core busy (measured on a shared 2-core machine), more than a serial step at B = 1024.
+# From this many envs a step runs on all cores (prange over envs; the same results as the
+# serial step, bit for bit), None: never. Off by default: with numba's OpenMP threading layer
+# (its default here) a parallel region took ~8 ms whenever another process kept a core busy
+# (measured on a shared 2-core machine), more than the whole serial step at B = 1024 (~5 ms).
+# On a quiet machine, 256 is a sensible value.
 PARALLEL_MIN_ENVS: int | None = None
 
 
