@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -530,16 +530,15 @@ def env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has
     evi[0, b], evi[1, b], evi[2, b] = n_in, n_out, waiting
 
 
-@jit
-def step_serial(F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi):
-    for b in range(F.shape[0]):
-        env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi)
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def step_parallel(F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi):
-    for b in prange(F.shape[0]):
-        env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi)
+@njit(cache=True, error_model="numpy", nogil=True)
+def step_envs(lo, hi, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise,
+              evb, evi):
+    """One MDP step of envs lo..hi-1. Without the GIL: merge.py runs disjoint ranges on
+    Python threads for large batches (the envs share nothing, so any split gives the same
+    results), which needs no second, parallel=True compilation (~10 s) of the step."""
+    for b in range(lo, hi):
+        env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise,
+                 evb, evi)
 
 
 @jit
