@@ -36,6 +36,7 @@ import numpy as np
 from ..scenarios import Merge
 from . import merge_jit as J
 from .kernel import Kernel, StepEvents
+from .merge_formulas import params
 from .road import MergeRoad
 from .traffic import InflowSchedule
 
@@ -88,7 +89,7 @@ class MergeKernel(Kernel):
         # Lanes overlap over the last lane_width / sin(angle) metres before the merge point.
         self.zone = sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
         self._zone_start = self.road.merge_x - self.zone
-        self._prm = J.params(sc, self.road, self._zone_start)
+        self._prm = params(sc, self.road, self._zone_start)
         inf = self.inflow
         self._streams = np.stack([inf.period, inf.road, inf.is_rl, inf.depart_speed],
                                  axis=1).astype(np.float64)
