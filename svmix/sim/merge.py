@@ -43,9 +43,10 @@ from .traffic import InflowSchedule
 # From this many envs (on a machine with several cores) the kernel times a step split over
 # threads (disjoint env ranges, one per core; the same results, bit for bit) against the
 # serial step now and then and runs the faster; None: always serial. Why measure instead of a
-# fixed rule: on a shared machine the threads can lose — on 2 cores with another process
-# keeping one busy, numba's own threaded loop took ~8 ms per step, more than the whole serial
-# step at B = 1024 (~5 ms) — while on a quiet machine they nearly halve the step.
+# fixed rule: on a shared machine threads can lose — on 2 cores with another process keeping
+# one busy, numba's own threaded loop took ~8 ms per step, more than the whole serial step at
+# B = 1024 (~5 ms), and these threads gained nothing — while on an idle machine they can
+# nearly halve the step.
 PARALLEL_MIN_ENVS: int | None = 256
 _PROBE_EVERY = 50  # steps between two timings of the other variant
 _KEEP = 7  # timings of the variant in use, for their median
