@@ -9,7 +9,7 @@ import pytest
 
 import svmix
 from svmix.envs import mdp
-from svmix.sim import figure_eight_jit
+from svmix.sim import threads
 
 
 def _generic(k, collided):
@@ -20,10 +20,19 @@ def _generic(k, collided):
             mdp.agent_graph(mask), mdp.v2v_graph(k, mask))
 
 
-# 160 envs x 14 vehicles takes the threaded path; the penalty and a short range make every
-# term of the reward and both kinds of V2V entries appear
-@pytest.mark.parametrize("num_envs", [1, 5, 160])
-def test_figure_eight_outputs_match_generic_functions(num_envs):
+@pytest.fixture
+def split_small_batches(monkeypatch):
+    """Split steps over 2 threads from 2 envs on (whatever the machine's cores)."""
+    monkeypatch.setattr(threads, "MIN_SLOTS", 2)
+    monkeypatch.setattr(threads, "num_threads", lambda: 2)
+
+
+# the penalty and a short range make every term of the reward and both kinds of V2V entries
+# appear; "split" runs the step and the outputs over two threads
+@pytest.mark.parametrize("num_envs,split", [(1, False), (5, False), (7, True)])
+def test_figure_eight_outputs_match_generic_functions(num_envs, split, request):
+    if split:
+        request.getfixturevalue("split_small_batches")
     env = svmix.make_vec_env("figureeight1", num_envs=num_envs, seed=1, penalty_coef=0.1,
                              desired_gap_m=30.0, comm_range_m=60.0)
     obs, state, mask = env.reset(seed=1)
@@ -50,16 +59,17 @@ def test_figure_eight_outputs_match_generic_functions(num_envs):
     assert seen_penalty and seen_edge and seen_no_edge
 
 
-def test_threaded_kernel_step_equals_serial():
+def test_threaded_kernel_step_equals_serial(split_small_batches):
     sc = svmix.get_scenario("figureeight1")
     from svmix.sim.figure_eight import FigureEightKernel
-    a, b = FigureEightKernel(sc, 160, seed=4), FigureEightKernel(sc, 160, seed=4)
-    assert a._step_fn is figure_eight_jit.step_parallel
-    b._step_fn = figure_eight_jit.step_serial
+    B = 9
+    a, b = FigureEightKernel(sc, B, seed=4), FigureEightKernel(sc, B, seed=4)
+    assert a._split
+    b._split = False
     rng = np.random.default_rng(3)
     moved = 0.0
     for t in range(200):
-        cmd = None if t % 5 == 0 else rng.uniform(-3.0, 3.0, (160, sc.num_agents))
+        cmd = None if t % 5 == 0 else rng.uniform(-3.0, 3.0, (B, sc.num_agents))
         ea, eb = a.step(cmd), b.step(cmd)
         np.testing.assert_array_equal(a.x, b.x)
         np.testing.assert_array_equal(a.v, b.v)

@@ -11,7 +11,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from ..sim import threads
 
 from .mdp import _EPS32, agent_graph
 
@@ -54,21 +56,10 @@ def _env_outputs(b, v, xy, rows, agents, lead, collided, vmax, half, vd, desired
             v2v[b, i, j] = i != j and math.sqrt(dx * dx + dy * dy) <= comm_range
 
 
-@njit(cache=True)
-def _outputs_serial(v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
-                    penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed,
-                    v2v):
-    for b in range(v.shape[0]):
-        _env_outputs(b, v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
-                     penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed,
-                     v2v)
-
-
-@njit(cache=True, parallel=True)
-def _outputs_parallel(v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
-                      penalty_coef, comm_range, obs, state, reward, speed, penalty,
-                      mean_speed, v2v):
-    for b in prange(v.shape[0]):
+@njit(cache=True, nogil=True)
+def _outputs(lo, hi, v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
+             penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed, v2v):
+    for b in range(lo, hi):
         _env_outputs(b, v, xy, rows, agents, lead, collided, vmax, half, vd, desired_gap,
                      penalty_coef, comm_range, obs, state, reward, speed, penalty, mean_speed,
                      v2v)
@@ -90,7 +81,7 @@ class FigureEightFast:
         self._graph = np.broadcast_to(agent_graph(np.ones((1, N), bool)), (B, N, N))
         self._mask = np.ones((B, N), bool)
         self._mask.setflags(write=False)
-        self._fn = _outputs_parallel if B * M >= 2048 else _outputs_serial
+        self._split = threads.should_split(B, M)
         sc = k.scenario
         self._consts = (float(sc.speed_limit_mps), float(k.half_extent),
                         float(sc.desired_speed_mps), float(sc.desired_gap_m),
@@ -103,8 +94,12 @@ class FigureEightFast:
         state = np.empty((B, 3 * M), np.float32)
         reward, speed, penalty, mean_speed = (np.empty(B) for _ in range(4))
         v2v = np.empty((B, N, N), bool)
-        self._fn(k.v, k.xy, self._rows, self._agents, self._lead, collided, *self._consts,
-                 obs, state, reward, speed, penalty, mean_speed, v2v)
+        args = (k.v, k.xy, self._rows, self._agents, self._lead, collided, *self._consts,
+                obs, state, reward, speed, penalty, mean_speed, v2v)
+        if self._split:
+            threads.run_split(_outputs, B, *args)
+        else:
+            _outputs(0, B, *args)
         return obs, state, reward, speed, penalty, mean_speed, v2v
 
     def observe(self, k):

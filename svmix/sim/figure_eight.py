@@ -12,13 +12,9 @@ import numpy as np
 
 from ..scenarios import FigureEight
 from . import figure_eight_jit as jit
+from . import threads
 from .kernel import Kernel, StepEvents
 from .road import FigureEightRoad
-
-# Vehicles in a batch from which the step runs on numba's threads: below it, starting the
-# threads costs more than they save.
-_PARALLEL_MIN_VEHICLES = 2048
-
 
 class FigureEightKernel(Kernel):
     def __init__(self, sc: FigureEight, num_envs: int, seed: int | None = None):
@@ -68,8 +64,7 @@ class FigureEightKernel(Kernel):
         self._no_noise = np.zeros((1, B, M))
         self._no_events = np.zeros(B, dtype=np.int64)
         self._no_events.setflags(write=False)  # shared by every step's StepEvents
-        self._step_fn = jit.step_parallel if B * M >= _PARALLEL_MIN_VEHICLES \
-            else jit.step_serial
+        self._split = threads.should_split(B, M)
         self.reset()
 
     def _constants(self) -> np.ndarray:
@@ -147,10 +142,13 @@ class FigureEightKernel(Kernel):
         rear = np.empty(self.num_envs, dtype=bool)
         conflict = np.empty(self.num_envs, dtype=bool)
         d_maj, d_min, acc, lim = self._scratch
-        self._step_fn(self.x, self.v, self.committed, cmd, use_cmd, noise, use_noise,
-                      sc.sim_substeps, self._params, self._lead_cols, self._rl_cols,
-                      self._accel_max, self._yields, d_maj, d_min, acc, lim, self.gap, self.xy,
-                      rear, conflict)
+        args = (self.x, self.v, self.committed, cmd, use_cmd, noise, use_noise,
+                sc.sim_substeps, self._params, self._lead_cols, self._rl_cols, self._accel_max,
+                self._yields, d_maj, d_min, acc, lim, self.gap, self.xy, rear, conflict)
+        if self._split:
+            threads.run_split(jit.step_envs, self.num_envs, *args)
+        else:
+            jit.step_envs(0, self.num_envs, *args)
         self.time_s += sc.dt_s
         none = self._no_events
         return StepEvents(collided=rear | conflict, rear_end=rear, conflict=conflict,

@@ -7,8 +7,8 @@ braking for a foe inside the crossing, gap acceptance and commitment) run as sca
 No fastmath: every operation is the IEEE operation the NumPy formulas and the per-vehicle
 reference (tests/reference_sim.py) perform, so trajectories agree with them to rounding.
 
-Environments are independent, so `step_parallel` runs them on numba's threads with the same
-results as `step_serial` whatever the thread count; the kernel picks it for large batches.
+Environments are independent: `step_envs` steps a range of them, so that large batches can
+be split over threads (threads.py) with the results of one serial call.
 
 Scalars travel in one float64 array `P` (one argument to unbox instead of thirty, which
 matters at B = 1); the `_P_*` indices below name its entries.
@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_U, P_BE_DT, P_DTU, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
@@ -241,22 +241,13 @@ def _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_co
     conflict[b] = cc
 
 
-@njit(cache=True)
-def step_serial(x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-                yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
-    """Step every env, one after the other. Arrays (B, M) unless noted: x, v, com (bool)
-    are updated in place; cmd (B, N); noise (nsub, B, M) standard normals; gap and xy
-    (B, M, 2) and rear, conflict (B,) are outputs; the rest are scratch."""
-    for b in range(x.shape[0]):
-        _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-                  yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict)
-
-
-@njit(cache=True, parallel=True)
-def step_parallel(x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-                  yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
-    """step_serial with the environments spread over numba's threads."""
-    for b in prange(x.shape[0]):
+@njit(cache=True, nogil=True)
+def step_envs(lo, hi, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
+              yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
+    """Step envs lo..hi-1. Arrays (B, M) unless noted: x, v, com (bool) are updated in
+    place; cmd (B, N); noise (nsub, B, M) standard normals; gap and xy (B, M, 2) and rear,
+    conflict (B,) are outputs; the rest are scratch. Without the GIL: see threads.py."""
+    for b in range(lo, hi):
         _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
                   yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict)
 
