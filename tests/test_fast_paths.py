@@ -99,3 +99,57 @@ def test_kernel_rejects_wrong_command_shape():
     k = FigureEightKernel(svmix.get_scenario("figureeight1"), 2, seed=0)
     with pytest.raises(ValueError, match=r"expected \(num_envs, num_agents\) = \(2, 7\)"):
         k.step(np.zeros((2, 6)))
+
+
+@pytest.mark.parametrize("num_envs,split", [(1, False), (4, False), (5, True)])
+def test_merge_outputs_match_generic_functions(num_envs, split, request):
+    if split:
+        request.getfixturevalue("split_small_batches")
+    env = svmix.make_vec_env("merge1", num_envs=num_envs, seed=2, penalty_coef=0.1,
+                             desired_gap_m=40.0, comm_range_m=80.0)
+    env.reset(seed=2)
+    assert env.kernel._split == split
+    rng = np.random.default_rng(1)
+    seen_penalty = seen_edge = seen_no_edge = False
+    for t in range(300):
+        a = rng.uniform(-1.5, 1.5, (num_envs, env.num_agents))
+        obs, state, reward, term, trunc, info = env.step(a)
+        if t < 100 or info.get("final_obs") is not None:
+            continue  # let the road fill up first
+        k = env.kernel
+        g_obs, g_state, g_terms, g_agent, g_v2v = _generic(k, info["collided"])
+        np.testing.assert_array_equal(obs, g_obs)
+        np.testing.assert_array_equal(state, g_state)
+        np.testing.assert_allclose(reward, g_terms["reward"], rtol=0, atol=1e-12)
+        for name in ("speed", "headway_penalty"):
+            np.testing.assert_allclose(info["reward_terms"][name], g_terms[name], rtol=0,
+                                       atol=1e-12)
+        np.testing.assert_array_equal(info["agent_graph"], g_agent)
+        np.testing.assert_array_equal(info["v2v_graph"], g_v2v)
+        np.testing.assert_array_equal(info["num_vehicles"], k.alive.sum(axis=1))
+        seen_penalty |= bool(np.any(g_terms["headway_penalty"] > 0))
+        seen_edge |= bool(g_v2v.any())
+        seen_no_edge |= bool((~g_v2v & g_agent).any())
+    assert seen_penalty and seen_edge and seen_no_edge
+
+
+def test_threaded_merge_step_equals_serial(split_small_batches):
+    sc = svmix.get_scenario("merge1")
+    from svmix.sim.merge import MergeKernel
+    B = 5
+    a, b = MergeKernel(sc, B, seed=4), MergeKernel(sc, B, seed=4)
+    assert a._split
+    b._split = False
+    rng = np.random.default_rng(3)
+    for t in range(400):
+        cmd = None if t % 7 == 0 else rng.uniform(-3.0, 3.0, (B, sc.num_agents))
+        ea, eb = a.step(cmd), b.step(cmd)
+        for name in ("x", "v", "alive", "on_ramp", "committed", "agent_vehicle"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        for name in ("collided", "inserted", "exited", "waiting"):
+            np.testing.assert_array_equal(getattr(ea, name), getattr(eb, name), err_msg=name)
+        if t == 200:  # a partial reset too
+            mask = np.array([True, False, True, False, False])
+            a.reset(mask)
+            b.reset(mask)
+    assert a.alive.sum() > 5 * B

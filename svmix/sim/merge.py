@@ -20,55 +20,23 @@ exposed as (B, M) views; one compiled call (numba) steps every env through its s
 vehicle by vehicle, over the slots up to the highest one in use (slots are taken lowest
 first), with the same formulas, operation for operation, as the NumPy kernel this replaces
 (svmix.sim.drivers, junction, traffic, road), so results are the same bit for bit. Large
-batches may split the envs over threads (see PARALLEL_MIN_ENVS); envs are independent, so
-that changes no result. Human-driver noise is drawn with NumPy, outside the compiled code.
+batches split the envs over threads (threads.py); envs are independent, so that changes no
+result. Human-driver noise is drawn with NumPy, outside the compiled code.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from ..scenarios import Merge
 from . import merge_jit as J
+from . import threads
 from .kernel import Kernel, StepEvents
 from .merge_formulas import params
 from .road import MergeRoad
 from .traffic import InflowSchedule
-
-# From this many envs (on a machine with several cores) the kernel times a step split over
-# threads (disjoint env ranges, one per core; the same results, bit for bit) against the
-# serial step now and then and runs the faster; None: always serial. Why measure instead of a
-# fixed rule: on a shared machine threads can lose — on 2 cores with another process keeping
-# one busy, numba's own threaded loop took ~8 ms per step, more than the whole serial step at
-# B = 1024 (~5 ms), and these threads gained nothing — while on an idle machine they can
-# nearly halve the step.
-PARALLEL_MIN_ENVS: int | None = 256
-_PROBE_EVERY = 50  # steps between two timings of the other variant
-_KEEP = 7  # timings of the variant in use, for their median
-_pool: tuple[int, ThreadPoolExecutor, int] | None = None  # (pid, pool, size), on first use
-
-
-def _threads() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not on Linux
-        return os.cpu_count() or 1
-
-
-def _workers() -> tuple[ThreadPoolExecutor, int]:
-    """The worker threads (one per core but the caller's) and their number, made again in a
-    forked child (threads do not survive a fork)."""
-    global _pool
-    if _pool is None or _pool[0] != os.getpid():
-        n = max(_threads() - 1, 1)
-        _pool = (os.getpid(), ThreadPoolExecutor(n, "svmix-merge"), n)
-    return _pool[1], _pool[2]
-
 
 def _view(arr: str, row: int) -> property:
     """A writable (B, M) view of one field of an env-major (B, fields, M + 1) array."""
@@ -108,11 +76,7 @@ class MergeKernel(Kernel):
         self.agent_vehicle = np.full((B, N), -1, np.int64)
         self.time_s = np.zeros(B)
         self.entered = np.zeros(B, np.int64)
-        self._auto = (PARALLEL_MIN_ENVS is not None and B >= PARALLEL_MIN_ENVS
-                      and _threads() > 1)
-        self._parallel = False  # the variant in use
-        self._times: list[float] = []  # its last step times
-        self._steps = 0
+        self._split = threads.should_split(B, M)
         self.reset()
 
     # -- (B, M) views of the state --------------------------------------------------------
@@ -171,44 +135,11 @@ class MergeKernel(Kernel):
         evb = np.empty((3, self.num_envs), bool)
         evi = np.empty((3, self.num_envs), np.int64)
         args = (*self._state(), cmd, has_cmd, noise, sc.human_noise_std > 0, evb, evi)
-        if self._auto:
-            self._timed_step(args)
+        if self._split:
+            threads.run_split(J.step_envs, self.num_envs, *args)
         else:
             J.step_envs(0, self.num_envs, *args)
         return StepEvents(evb[2], evb[0], evb[1], evi[0], evi[1], evi[2])
-
-    def _timed_step(self, args: tuple) -> None:
-        """Run the variant in use, or every _PROBE_EVERY steps the other one; switch when the
-        other beat the median of the recent steps by 15 % (timings are noisy)."""
-        self._steps += 1
-        probe = self._steps % _PROBE_EVERY == 0 and len(self._times) >= 3
-        par = self._parallel != probe
-        t0 = time.perf_counter()
-        if par:
-            self._threaded_step(args)
-        else:
-            J.step_envs(0, self.num_envs, *args)
-        dt = time.perf_counter() - t0
-        times = self._times
-        if probe:
-            if dt < 0.85 * float(np.median(times)):
-                self._parallel = par
-                times.clear()
-                times.append(dt)
-        else:
-            times.append(dt)
-            if len(times) > _KEEP:
-                del times[0]
-
-    def _threaded_step(self, args: tuple) -> None:
-        """The step over equal env ranges, the last one on the calling thread."""
-        pool, n = _workers()
-        n += 1
-        cut = [self.num_envs * i // n for i in range(n + 1)]
-        jobs = [pool.submit(J.step_envs, cut[i], cut[i + 1], *args) for i in range(n - 1)]
-        J.step_envs(cut[n - 1], cut[n], *args)
-        for job in jobs:
-            job.result()
 
     # -- views (also used by tests on written-in states) ------------------------------------
     def _refresh(self) -> tuple[np.ndarray, np.ndarray]:
