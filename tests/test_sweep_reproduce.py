@@ -30,7 +30,8 @@ def test_reproduce_quick_sweeps_then_reports_reduced(tmp_path, monkeypatch, caps
     assert (res["sweep"]["done"], res["sweep"]["failed"]) == (8, 2)
     calls = [json.loads(x)["argv"] for x in (tmp_path / "calls.jsonl").read_text().splitlines()]
     first = calls[0]
-    assert first[first.index("--horizon") + 1] == "300" and "--test-episodes" in first
+    # the paper's horizon and 5 test episodes: only seeds and episodes are cut
+    assert "--horizon" not in first and first[first.index("--test-episodes") + 1] == "5"
     md = (runs / "report" / "report.md").read_text()
     assert "REDUCED RUN" in md and "2 seeds, 30 episodes" in md
     # the failed method is named, not dropped

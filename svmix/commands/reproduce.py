@@ -18,7 +18,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--scenario", choices=["figureeight1", "merge1", "all"], default=None,
                    help="which experiment (default: figureeight1; with --study: none)")
     p.add_argument("--quick", action="store_true",
-                   help="reduced size (~15 min on 2 cores); the report says so everywhere")
+                   help="reduced size: 3 seeds x 60 episodes (~8 min on 2 cores for figureeight1); the report says so everywhere")
     p.add_argument("--extended", action="store_true", help="add VDN, IPPO and MAPPO")
     p.add_argument("--study", choices=["sgnn"], default=None,
                    help="the SGNN hyperparameter study (p, K, F) on figureeight1")

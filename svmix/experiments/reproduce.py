@@ -29,13 +29,11 @@ class Size:
 
 FULL = Size(seeds={"figureeight1": 10, "merge1": 5}, episodes=300)
 
-# Sized for ~15 minutes of the figureeight1 experiment on a 2-core machine. Measured: the
-# real trainer runs ~210 env steps/s per process (svmix, training + tests), so a run of 60
-# episodes at horizon 300 plus 7 evaluations x 3 tests is ~25k steps, ~2 min; 3 learners x 3
-# seeds on 2 workers is ~10 min (IDM only tests; FIRL when it exists adds 3 runs). 60
-# episodes reach the paper's first two table columns (30, 60).
+# The paper's protocol (horizon, tests every 10 episodes, 5 test episodes) cut to 3 seeds and
+# the first 60 episodes, the paper's first two table columns. A figureeight1 run of 60
+# episodes takes ~75 s on one core, so the 4 learners x 3 seeds take ~8 min on 2 workers.
 QUICK = Size(seeds={"figureeight1": 3, "merge1": 2}, episodes=60, eval_every=10,
-             test_episodes=3, horizon=300, study_seeds=2)
+             test_episodes=5, horizon=None, study_seeds=2)
 
 QUICK_NOTE = "reduced run (svmix reproduce --quick): {seeds} seeds, {episodes} episodes, " \
              "{tests} test episodes per evaluation, horizon {horizon}"
@@ -44,7 +42,7 @@ QUICK_NOTE = "reduced run (svmix reproduce --quick): {seeds} seeds, {episodes} e
 def quick_note(size: Size, scenarios: list[str]) -> str:
     seeds = "/".join(str(size.seeds.get(s, max(size.seeds.values()))) for s in scenarios)
     return QUICK_NOTE.format(seeds=seeds, episodes=size.episodes, tests=size.test_episodes,
-                             horizon=size.horizon or "default")
+                             horizon=size.horizon or "as in the paper")
 
 
 def _fixed(size: Size) -> dict:
