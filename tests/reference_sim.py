@@ -1,7 +1,7 @@
 """A slow, obvious reference of the figure-eight step: one environment, plain Python loops over
-the vehicles, scalar `math`. Written from the rules documented in svmix/sim/figure_eight.py,
-junction.py and drivers.py, and deliberately sharing no code with them, so that the
-vectorised kernel can be checked against it (tests/test_reference.py).
+the vehicles, scalar `math`. Written from the rules documented in svmix/sim/figure_eight_jit.py
+and formulas.py, and deliberately sharing no code with them, so that the compiled kernel can
+be checked against it (tests/test_reference.py).
 
 State: lists x (loop position of the front bumper), v (speed), committed (a yielding driver
 has accepted a gap). Vehicle i's leader is vehicle i+1 (mod M): nobody overtakes.

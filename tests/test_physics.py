@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import svmix
-from svmix.sim.drivers import idm_accel, safe_speed, stopping_distance
+from svmix.sim import formulas
 from svmix.sim.kernel import make_kernel
 
 from conftest import crossing_actions, place_crossing_pair
@@ -18,6 +18,20 @@ from conftest import crossing_actions, place_crossing_pair
 FLOW = svmix.IDMParams()
 DT = 0.1
 BE = 9.0
+
+
+# The kernels' compiled scalar formulas, over arrays (what the tests below feed them).
+def idm_accel(v, v_lead, gap, p, has_leader=True):
+    sq = 2.0 * math.sqrt(p.accel_mps2 * p.decel_mps2)
+    one = np.vectorize(lambda a, b, g: p.accel_mps2 * (
+        formulas.idm_free(a, p.v0_mps, p.delta)
+        - (formulas.idm_inter(a, b, g, p.min_gap_m, p.time_headway_s, sq) if has_leader
+           else 0.0)))
+    return one(v, v_lead, gap)
+
+
+safe_speed = np.vectorize(formulas.safe_speed)
+stopping_distance = np.vectorize(formulas.stopping_distance)
 
 
 def s_e(v, p=FLOW):

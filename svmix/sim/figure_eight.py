@@ -72,7 +72,6 @@ class FigureEightKernel(Kernel):
         sc, p, road = self.scenario, self.scenario.human, self.road
         dt = sc.sim_dt_s
         be = sc.emergency_decel_mps2
-        u = be * dt
         P = np.zeros(jit.NUM_PARAMS)
         P[jit.P_DT], P[jit.P_L], P[jit.P_LEN] = dt, road.length, sc.vehicle_length_m
         P[jit.P_VMAX], P[jit.P_S0], P[jit.P_T] = sc.speed_limit_mps, p.min_gap_m, \
@@ -81,7 +80,7 @@ class FigureEightKernel(Kernel):
         P[jit.P_SQRT_AB2] = 2.0 * np.sqrt(p.accel_mps2 * p.decel_mps2)
         P[jit.P_V0], P[jit.P_DELTA] = p.v0_mps, p.delta
         P[jit.P_NOISE] = np.sqrt(dt) * sc.human_noise_std  # Flow: sqrt(dt) N(0, std^2)
-        P[jit.P_U], P[jit.P_BE_DT], P[jit.P_DTU] = u, be * dt, dt * u
+        P[jit.P_BE], P[jit.P_BE_DT] = be, be * dt
         P[jit.P_ZONE], P[jit.P_MAJ], P[jit.P_MIN] = self._zone_len, self._maj_start, \
             self._min_start
         P[jit.P_GAP_ACC] = sc.gap_acceptance_s

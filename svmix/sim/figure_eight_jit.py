@@ -2,10 +2,10 @@
 
 NumPy spends 2–3 µs per array call however small the array, and a figure-eight step is a
 few hundred such calls: at B = 1 that, not the arithmetic, was the whole cost. Compiled with
-numba, the same rules (drivers.py: IDM, exact discrete failsafe; junction.py: conflict zones,
+numba, the rules (formulas.py: IDM, the exact discrete failsafe; here: conflict zones,
 braking for a foe inside the crossing, gap acceptance and commitment) run as scalar code.
-No fastmath: every operation is the IEEE operation the NumPy formulas and the per-vehicle
-reference (tests/reference_sim.py) perform, so trajectories agree with them to rounding.
+No fastmath: every operation is the IEEE operation the per-vehicle reference
+(tests/reference_sim.py) performs, so trajectories agree with it to rounding.
 
 Environments are independent: `step_envs` steps a range of them, so that large batches can
 be split over threads (threads.py) with the results of one serial call.
@@ -21,48 +21,12 @@ import math
 import numpy as np
 from numba import njit
 
+from .formulas import idm_free, idm_inter, safe_speed, time_to_cover
+
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
- P_U, P_BE_DT, P_DTU, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
- P_E2, P_E3) = range(25)
-NUM_PARAMS = 25
-
-
-@njit(cache=True, inline="always")
-def _safe_speed(budget, P):
-    """drivers.safe_speed with the leader's stopping distance already in `budget`."""
-    dt, u = P[P_DT], P[P_U]
-    if budget > 1e7:
-        budget = 1e7
-    n = math.floor((math.sqrt(1.0 + 8.0 * budget / P[P_DTU]) - 1.0) * 0.5)
-    w = (budget / dt + u * n * (n + 1.0) * 0.5) / (n + 1.0) - 1e-9
-    return w if w > 0.0 else 0.0
-
-
-@njit(cache=True, inline="always")
-def _stopping_distance(w, P):
-    """drivers.stopping_distance at the emergency deceleration."""
-    u = P[P_U]
-    n = math.floor(w / u)
-    return P[P_DT] * (n * w - u * n * (n + 1.0) * 0.5)
-
-
-@njit(cache=True, inline="always")
-def _time_to_cover(dist, w, amax, P):
-    """drivers.time_to_cover up to the speed limit."""
-    vmax = P[P_VMAX]
-    vm = min(w, vmax)
-    t_acc = (vmax - vm) / amax
-    d_acc = vm * t_acc + 0.5 * amax * t_acc * t_acc
-    if dist <= d_acc:
-        return (math.sqrt(vm * vm + 2.0 * amax * max(dist, 0.0)) - vm) / amax
-    return t_acc + (dist - d_acc) / vmax
-
-
-@njit(cache=True, inline="always")
-def _idm_ratio(w, dv, gap, P):
-    """drivers.idm_interaction: (s*/s)^2."""
-    r = (P[P_S0] + max(0.0, w * P[P_T] + w * dv / P[P_SQRT_AB2])) / max(gap, 1e-3)
-    return r * r
+ P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
+ P_E2, P_E3) = range(24)
+NUM_PARAMS = 24
 
 
 @njit(cache=True, inline="always")
@@ -122,7 +86,7 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
     d_maj, d_min, acc, lim: (B, M) scratch rows."""
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
-    zone = P[P_ZONE]
+    zone, be = P[P_ZONE], P[P_BE]
     # crossing geometry, per approach: distance to the entry (0 inside), clearing times of
     # each zone's occupants, earliest arrival of a major-approach vehicle
     occ_maj = False
@@ -144,7 +108,7 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
             tc_maj = max(tc_maj, (zone - rel) / max(w, 0.5))
             foe_t = min(foe_t, 0.0)
         else:
-            foe_t = min(foe_t, _time_to_cover(dj, w, amax[m], P))
+            foe_t = min(foe_t, time_to_cover(dj, w, amax[m], P[P_VMAX]))
         if dn == 0.0:
             occ_min = True
             rel = x[b, m] - P[P_MIN]
@@ -167,8 +131,8 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
         near = dn < look and dn <= dj
         c = com[b, m]
         if near and not c:
-            t_own = _time_to_cover(dn + zone, w, am, P)
-            c = foe_t > t_own + P[P_GAP_ACC] or _safe_speed(dn, P) < w - P[P_BE_DT]
+            t_own = time_to_cover(dn + zone, w, am, P[P_VMAX])
+            c = foe_t > t_own + P[P_GAP_ACC] or safe_speed(dn, 0.0, be, dt) < w - P[P_BE_DT]
             if not c and dn != 0.0 and (yields[m] or not use_cmd):
                 stop_min = True
         com[b, m] = c and (dn == 0.0 or near)
@@ -179,21 +143,15 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
             gap = x[b, lm] - x[b, m]
             if gap < 0.0:
                 gap += L
-            ratio = _idm_ratio(w, w - v[b, lm], gap - P[P_LEN], P)
+            ratio = idm_inter(w, v[b, lm], gap - P[P_LEN], s0, P[P_T], P[P_SQRT_AB2])
         else:
             ratio = 0.0
         lim[b, m] = math.inf
         if stop_maj or stop_min:
             d_obs = dj if stop_maj else dn
-            ratio = max(ratio, _idm_ratio(w, w, d_obs, P))
-            lim[b, m] = _safe_speed(d_obs, P)
-        q = w / P[P_V0]
-        if P[P_DELTA] == 4.0:
-            q *= q
-            free = 1.0 - q * q
-        else:
-            free = 1.0 - abs(q) ** P[P_DELTA]
-        a = P[P_A] * (free - ratio)
+            ratio = max(ratio, idm_inter(w, 0.0, d_obs, s0, P[P_T], P[P_SQRT_AB2]))
+            lim[b, m] = safe_speed(d_obs, 0.0, be, dt)
+        a = P[P_A] * (idm_free(w, P[P_V0], P[P_DELTA]) - ratio)
         if use_noise:
             a += P[P_NOISE] * z[b, m]
         acc[b, m] = a
@@ -212,8 +170,7 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
             if gap < 0.0:
                 gap += L
             gap -= P[P_LEN]
-            u_new = min(u_new, _safe_speed(max(gap, 0.0) + _stopping_distance(v[b, lm], P),
-                                           P))
+            u_new = min(u_new, safe_speed(gap, v[b, lm], be, dt))
         u_new = min(u_new, lim[b, m])
         acc[b, m] = max(u_new, max(w - P[P_BE_DT], 0.0))
     for m in range(M):

@@ -18,10 +18,10 @@ Layout and code: the state lives in a few env-major arrays (see merge_jit.py), w
 M a sentinel "no vehicle" (x = inf, v = 0, features 0) that every missing link points to,
 exposed as (B, M) views; one compiled call (numba) steps every env through its substeps,
 vehicle by vehicle, over the slots up to the highest one in use (slots are taken lowest
-first), with the same formulas, operation for operation, as the NumPy kernel this replaces
-(svmix.sim.drivers, junction, traffic, road), so results are the same bit for bit. Large
-batches split the envs over threads (threads.py); envs are independent, so that changes no
-result. Human-driver noise is drawn with NumPy, outside the compiled code.
+first), with the same formulas, operation for operation, as the NumPy kernel it replaced, so
+results are the same bit for bit. Large batches split the envs over threads (threads.py);
+envs are independent, so that changes no result. Human-driver noise is drawn with NumPy,
+outside the compiled code.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from ..scenarios import Merge
 from . import merge_jit as J
 from . import threads
 from .kernel import Kernel, StepEvents
-from .merge_formulas import params
+from .merge_params import params
 from .road import MergeRoad
 from .traffic import InflowSchedule
 

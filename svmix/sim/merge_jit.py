@@ -6,10 +6,9 @@ were memory bound at large B. Here one call runs a whole MDP step, env by env, v
 vehicle, with the linked view lists of the NumPy kernel (see merge.py's docstring) updated
 in place.
 
-Exactness: every formula is written operation for operation as in drivers.py, junction.py,
-traffic.py and road.py (same operand order, no fastmath, no FMA contraction, no
-reciprocals), so the compiled kernel gives the NumPy kernel's results bit for bit, and the
-same on any number of threads (envs are independent; nothing is reduced across envs).
+Exactness: the formulas (formulas.py) and the rules here were written operation for operation
+as in the NumPy kernel this replaced (same operand order, no fastmath, no FMA contraction, no
+reciprocals), so they give its results bit for bit, and the same on any number of threads (envs are independent; nothing is reduced across envs).
 Random draws stay outside (NumPy's generator, passed in), so the random stream is unchanged.
 
 State layout (env-major, so that one env's data is contiguous for its thread):
@@ -25,11 +24,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .merge_formulas import (AMAX, AMIN, BE, COS, DT, END, IA, IB, IDELTA, IS0, ISQ, IT, IV0,
-                             LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, SIN, SUBSTEPS, VMAX, ZS,
-                             S_DEP, S_PERIOD, S_RAMP, S_RL, _max, _min, brake_lookahead,
-                             failsafe_slack, idm_free, idm_inter, jit, safe_speed,
-                             stopping_distance, time_to_cover)
+from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, idm_inter, jit,
+                       safe_speed, stopping_distance, time_to_cover)
+from .merge_params import (AMAX, AMIN, BE, COS, DT, END, IA, IB, IDELTA, IS0, ISQ, IT, IV0,
+                           LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, SIN, SUBSTEPS, VMAX, ZS,
+                           S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -89,7 +88,7 @@ def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
         d_r = 0.0
         if ramp[m] and not com[m]:
             d_r = _max(zs - x[m], 0.0)
-            stop = x[m] < zs and d_r < brake_lookahead(vm, prm)
+            stop = x[m] < zs and d_r < brake_lookahead(vm, prm[IB], prm[DT], prm[IS0])
         is_agent = has_cmd and agent[m] >= 0
         vn = v_new[m]
         if stop or has_noise or is_agent:  # another acceleration than plain IDM
@@ -245,7 +244,7 @@ def decide(b, F, I, Z, P, prm):
     dt, be, L, mx, s0 = prm[DT], prm[BE], prm[LV], prm[MX], prm[IS0]
     x_c, v_c = x[c], v[c]
     d_r = _max(prm[ZS] - x_c, 0.0)
-    if not d_r < brake_lookahead(v_c, prm):
+    if not d_r < brake_lookahead(v_c, prm[IB], prm[DT], prm[IS0]):
         return
     f, ld = M, M  # argmax / argmin over slots: the lowest slot on ties
     x_f, x_l = -np.inf, np.inf

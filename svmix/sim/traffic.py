@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .drivers import safe_speed
-
 
 class InflowSchedule:
     """Streams equally spaced in time, like SUMO's `vehsPerHour` flows: stream s has a
@@ -42,14 +40,6 @@ class InflowSchedule:
         return s, np.isfinite(next_due[np.arange(len(s)), s])
 
 
-def insertion_clear(gap: np.ndarray, v_last: np.ndarray, depart_speed: np.ndarray,
-                    min_gap: float, decel: float, dt: float) -> np.ndarray:
-    """An entry is clear when the gap to the last vehicle on the road is at least the jam gap
-    and the newcomer could drive at its depart speed and still stop behind that vehicle with
-    comfortable braking (SUMO refuses to insert a vehicle at an unsafe depart speed)."""
-    return (gap >= min_gap) & (depart_speed <= safe_speed(gap, v_last, decel, dt))
-
-
 def assign_agents(agent_vehicle: np.ndarray, agent_of: np.ndarray, candidate: np.ndarray,
                   entry: np.ndarray) -> None:
     """Fill free agent slots with waiting RL vehicles, first in first out (in place).
@@ -71,29 +61,3 @@ def assign_agents(agent_vehicle: np.ndarray, agent_of: np.ndarray, candidate: np
     agent_vehicle[take] = veh[take]
     b, j = np.nonzero(take)
     agent_of[b, veh[take]] = j
-
-
-def assign_agents_vm(agent_vehicle: np.ndarray, agent_of: np.ndarray, candidate: np.ndarray,
-                     entry: np.ndarray) -> None:
-    """`assign_agents` for vehicle-major arrays, touching only the envs that have both a
-    waiting RL vehicle and a free agent slot (in place).
-
-    agent_vehicle (B, N); agent_of (>= K, B); candidate (K, B); entry (>= K, B)."""
-    free = agent_vehicle < 0
-    rows = np.flatnonzero(candidate.any(axis=0) & free.any(axis=1))
-    if rows.size == 0:
-        return
-    K = candidate.shape[0]
-    N = agent_vehicle.shape[1]
-    cand = candidate[:, rows].T
-    key = np.where(cand, entry[:K, rows].T, np.iinfo(np.int64).max)
-    order = np.argsort(key, axis=1, kind="stable")[:, :N]  # earliest waiting first
-    n_cand = cand.sum(axis=1, keepdims=True)
-    fr = free[rows]
-    rank = np.cumsum(fr, axis=1) - 1  # j-th free agent slot takes the j-th candidate
-    take = fr & (rank < n_cand)
-    veh = np.take_along_axis(order, np.clip(rank, 0, order.shape[1] - 1), axis=1)
-    r, j = np.nonzero(take)
-    b, m = rows[r], veh[r, j]
-    agent_vehicle[b, j] = m
-    agent_of[m, b] = j

@@ -1,8 +1,9 @@
-"""Scalar formulas of the compiled merge kernel (numba) and its vector of scenario constants.
+"""The driver models as scalar compiled functions (numba), shared by both native kernels.
 
-Each formula is the one of svmix.sim.drivers / junction.py for one vehicle, written operation
-for operation in the same order (no fastmath, no FMA contraction, no reciprocals), so that
-the compiled kernel (merge_jit.py) gives the NumPy formulas' results bit for bit.
+IDM (free-road and interaction terms), the exact discrete failsafe speed and the stopping
+distance it rests on, travel times and the junction look-ahead. Plain IEEE arithmetic in a
+fixed operation order (no fastmath, no FMA contraction, no reciprocals), so that results do
+not depend on the kernel, the batch size or the number of threads.
 """
 
 from __future__ import annotations
@@ -12,35 +13,12 @@ import math
 import numpy as np
 from numba import njit
 
-# scenario constants, one float64 vector (the compiled code serves every merge scenario)
-(DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, NOISE, PATIENCE,
- IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC) = range(23)
-NPARAM = 23
-# inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
-S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
 # error_model='numpy': a division by zero gives inf / nan as in NumPy (the kernel this
 # replaces) instead of raising, and costs no test per division; IEEE arithmetic otherwise.
 jit = njit(cache=True, error_model="numpy")
 
 
-def params(sc, road, zone_start: float) -> np.ndarray:
-    p = sc.human
-    out = np.zeros(NPARAM)
-    out[[DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, PATIENCE]] = (
-        sc.sim_dt_s, sc.emergency_decel_mps2, sc.vehicle_length_m, zone_start, road.merge_x,
-        road.length, road.ramp_start, sc.speed_limit_mps, sc.rl_accel_min_mps2,
-        sc.rl_accel_max_mps2, sc.merge_patience_s)
-    out[NOISE] = np.sqrt(sc.sim_dt_s) * sc.human_noise_std  # as the NumPy kernel groups it
-    out[[IA, IB, IV0, IT, IS0, IDELTA]] = (p.accel_mps2, p.decel_mps2, p.v0_mps,
-                                           p.time_headway_s, p.min_gap_m, p.delta)
-    out[ISQ] = 2.0 * np.sqrt(p.accel_mps2 * p.decel_mps2)
-    out[[COS, SIN, SUBSTEPS]] = road.cos, road.sin, sc.sim_substeps
-    # 1 / (2 b_e), rounded down a little: only used in a conservative bound (failsafe_slack)
-    out[LBFAC] = (1.0 - 1e-12) / (2.0 * sc.emergency_decel_mps2)
-    return out
 
-
-# -- scalar formulas (drivers.py / junction.py, same operation order) ------------------------
 @jit
 def _max(a, b):  # np.maximum without NaNs (none arise here)
     return a if a >= b else b
@@ -53,6 +31,9 @@ def _min(a, b):
 
 @jit
 def idm_inter(v, v_lead, gap, s0, th, sq):
+    """(s*/s)^2, the IDM braking term for a leader (or an obstacle, v_lead = 0) at bumper gap
+    `gap`; s0 jam gap, th time headway, sq = 2 sqrt(a b). The gap is floored at 1 mm so the
+    term stays finite at contact."""
     dv = v - v_lead
     s_star = s0 + _max(0.0, v * th + v * dv / sq)
     ratio = s_star / _max(gap, 1e-3)
@@ -61,6 +42,7 @@ def idm_inter(v, v_lead, gap, s0, th, sq):
 
 @jit
 def idm_free(v, v0, delta):
+    """1 - (v/v0)^delta, the IDM free-road term (delta = 4 without a slow pow)."""
     q = v / v0
     if delta == 4.0:
         q = q * q
@@ -70,6 +52,9 @@ def idm_free(v, v0, delta):
 
 @jit
 def stopping_distance(v, decel, dt):
+    """Distance covered braking at `decel` from speed v in the simulator's update (speed
+    first, then position, one step of dt at a time): D(v) = dt sum_{k>=1} max(v - k u, 0),
+    u = decel dt."""
     u = decel * dt
     n = np.floor(v / u)
     return dt * (n * v - u * n * (n + 1.0) * 0.5)
@@ -77,6 +62,12 @@ def stopping_distance(v, decel, dt):
 
 @jit
 def safe_speed(gap, v_lead, decel, dt):
+    """The failsafe (SPEC 1.3): the largest speed for the next step from which the vehicle
+    can still stop behind its leader if both brake at `decel`, i.e. the largest v with
+    v dt + D(v) <= gap + D(v_lead), less 1e-9. It is an exact bound of the discrete update, so
+    a follower keeping to it never touches a leader that brakes at most that hard. F(v) =
+    v dt + D(v) is piecewise linear with kinks at v = n u, F(n u) = dt u n (n + 1) / 2, which
+    gives the segment n in closed form. Far leaders (gap = inf) count as 1e7 m of road."""
     u = decel * dt
     budget = _min(_max(gap, 0.0) + stopping_distance(v_lead, decel, dt), 1e7)
     n = np.floor((math.sqrt(1.0 + 8.0 * budget / (dt * u)) - 1.0) * 0.5)
@@ -89,7 +80,7 @@ def failsafe_slack(vn, gap, v_lead, dt, u, lb_fac):
     """True if safe_speed(gap, v_lead, b_e, dt) >= vn for sure, so that min(vn, safe_speed)
     is vn and the (division-heavy) failsafe need not be computed — an exact shortcut.
 
-    With F(v) = v dt + D(v) and D the stopping distance of drivers.py, safe_speed solves
+    With F(v) = v dt + D(v) and D the stopping distance above, safe_speed solves
     F(v) = budget = min(max(gap, 0) + D(v_lead), 1e7) (then subtracts 1e-9). Bounds, for
     u = b_e dt: D(v) <= v^2 / (2 b_e), and D(v) >= (v - u)^2 / (2 b_e) for v >= u (the sum
     of D against its integral). So if vn dt + vn^2 / (2 b_e) (here at vn + 1e-6) stays 1e-6
@@ -106,6 +97,8 @@ def failsafe_slack(vn, gap, v_lead, dt, u, lb_fac):
 
 @jit
 def time_to_cover(dist, v, accel, v_max):
+    """Time to cover `dist` from speed v accelerating at `accel` up to v_max, then cruising
+    (the earliest arrival a yielding driver assumes of a foe)."""
     v = _min(v, v_max)
     t_acc = (v_max - v) / accel
     d_acc = v * t_acc + 0.5 * accel * t_acc * t_acc
@@ -115,5 +108,7 @@ def time_to_cover(dist, v, accel, v_max):
 
 
 @jit
-def brake_lookahead(v, prm):
-    return v * v / (2.0 * prm[IB]) + v * prm[DT] + prm[IS0] + 5.0
+def brake_lookahead(v, decel, dt, s0):
+    """How far ahead a driver looks for a junction it may have to stop at: its comfortable
+    braking distance plus one step and the jam gap, plus 5 m (SUMO's 'brake gap' idea)."""
+    return v * v / (2.0 * decel) + v * dt + s0 + 5.0
