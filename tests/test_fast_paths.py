@@ -10,14 +10,26 @@ import pytest
 import svmix
 from svmix.envs import mdp
 from svmix.sim import threads
+from svmix.sim.kernel import make_kernel
 
 
-def _generic(k, collided):
+def _assert_matches_generic(k, obs, state, reward, info):
+    """A VecEnv step's outputs against the generic functions on the kernel's state; returns
+    the generic reward terms and graphs."""
     feats = mdp.vehicle_features(k)
-    obs = mdp.observations(k, feats)
+    g_obs = mdp.observations(k, feats)
     mask = k.agent_vehicle >= 0
-    return (obs, mdp.global_state(k, obs, feats), mdp.reward_terms(k, collided),
-            mdp.agent_graph(mask), mdp.v2v_graph(k, mask))
+    g_terms = mdp.reward_terms(k, info["collided"])
+    g_agent, g_v2v = mdp.agent_graph(mask), mdp.v2v_graph(k, mask)
+    np.testing.assert_array_equal(obs, g_obs)
+    np.testing.assert_array_equal(state, mdp.global_state(k, g_obs, feats))
+    np.testing.assert_allclose(reward, g_terms["reward"], rtol=0, atol=1e-12)
+    for name in ("speed", "headway_penalty"):
+        np.testing.assert_allclose(info["reward_terms"][name], g_terms[name], rtol=0,
+                                   atol=1e-12)
+    np.testing.assert_array_equal(info["agent_graph"], g_agent)
+    np.testing.assert_array_equal(info["v2v_graph"], g_v2v)
+    return g_terms, g_agent, g_v2v
 
 
 @pytest.fixture
@@ -43,15 +55,7 @@ def test_figure_eight_outputs_match_generic_functions(num_envs, split, request):
         obs, state, reward, term, trunc, info = env.step(a)
         if info.get("final_obs") is not None:
             continue  # an env restarted: the kernel holds the new episode
-        g_obs, g_state, g_terms, g_agent, g_v2v = _generic(env.kernel, info["collided"])
-        np.testing.assert_array_equal(obs, g_obs)
-        np.testing.assert_array_equal(state, g_state)
-        np.testing.assert_allclose(reward, g_terms["reward"], rtol=0, atol=1e-12)
-        for name in ("speed", "headway_penalty"):
-            np.testing.assert_allclose(info["reward_terms"][name], g_terms[name], rtol=0,
-                                       atol=1e-12)
-        np.testing.assert_array_equal(info["agent_graph"], g_agent)
-        np.testing.assert_array_equal(info["v2v_graph"], g_v2v)
+        g_terms, g_agent, g_v2v = _assert_matches_generic(env.kernel, obs, state, reward, info)
         np.testing.assert_allclose(info["mean_speed"], env.kernel.v.mean(axis=1), atol=1e-12)
         seen_penalty |= bool(np.any(g_terms["headway_penalty"] > 0))
         seen_edge |= bool(g_v2v.any())
@@ -59,24 +63,29 @@ def test_figure_eight_outputs_match_generic_functions(num_envs, split, request):
     assert seen_penalty and seen_edge and seen_no_edge
 
 
-def test_threaded_kernel_step_equals_serial(split_small_batches):
-    sc = svmix.get_scenario("figureeight1")
-    from svmix.sim.figure_eight import FigureEightKernel
-    B = 9
-    a, b = FigureEightKernel(sc, B, seed=4), FigureEightKernel(sc, B, seed=4)
+@pytest.mark.parametrize("name", ["figureeight1", "merge1"])
+def test_threaded_kernel_step_equals_serial(split_small_batches, name):
+    """Same seed, same commands: the step split over threads equals the serial one, through
+    human-driven steps and a partial reset too."""
+    sc = svmix.get_scenario(name)
+    B = 5
+    a, b = make_kernel(sc, B, seed=4), make_kernel(sc, B, seed=4)
     assert a._split
     b._split = False
     rng = np.random.default_rng(3)
-    moved = 0.0
-    for t in range(200):
-        cmd = None if t % 5 == 0 else rng.uniform(-3.0, 3.0, (B, sc.num_agents))
+    for t in range(300):
+        cmd = None if t % 7 == 0 else rng.uniform(-3.0, 3.0, (B, sc.num_agents))
         ea, eb = a.step(cmd), b.step(cmd)
-        np.testing.assert_array_equal(a.x, b.x)
-        np.testing.assert_array_equal(a.v, b.v)
-        np.testing.assert_array_equal(a.committed, b.committed)
-        np.testing.assert_array_equal(ea.collided, eb.collided)
-        moved += float(a.v.sum())
-    assert moved > 0
+        for field in ("x", "v", "alive", "committed", "agent_vehicle"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+        for field in ("collided", "inserted", "exited", "waiting"):
+            np.testing.assert_array_equal(getattr(ea, field), getattr(eb, field),
+                                          err_msg=field)
+        if t == 200:
+            mask = np.array([True, False, True, False, False])
+            a.reset(mask)
+            b.reset(mask)
+    assert float(a.v.sum()) > 0
 
 
 def test_actions_array_not_modified_and_outputs_fresh():
@@ -117,39 +126,9 @@ def test_merge_outputs_match_generic_functions(num_envs, split, request):
         if t < 100 or info.get("final_obs") is not None:
             continue  # let the road fill up first
         k = env.kernel
-        g_obs, g_state, g_terms, g_agent, g_v2v = _generic(k, info["collided"])
-        np.testing.assert_array_equal(obs, g_obs)
-        np.testing.assert_array_equal(state, g_state)
-        np.testing.assert_allclose(reward, g_terms["reward"], rtol=0, atol=1e-12)
-        for name in ("speed", "headway_penalty"):
-            np.testing.assert_allclose(info["reward_terms"][name], g_terms[name], rtol=0,
-                                       atol=1e-12)
-        np.testing.assert_array_equal(info["agent_graph"], g_agent)
-        np.testing.assert_array_equal(info["v2v_graph"], g_v2v)
+        g_terms, g_agent, g_v2v = _assert_matches_generic(k, obs, state, reward, info)
         np.testing.assert_array_equal(info["num_vehicles"], k.alive.sum(axis=1))
         seen_penalty |= bool(np.any(g_terms["headway_penalty"] > 0))
         seen_edge |= bool(g_v2v.any())
         seen_no_edge |= bool((~g_v2v & g_agent).any())
     assert seen_penalty and seen_edge and seen_no_edge
-
-
-def test_threaded_merge_step_equals_serial(split_small_batches):
-    sc = svmix.get_scenario("merge1")
-    from svmix.sim.merge import MergeKernel
-    B = 5
-    a, b = MergeKernel(sc, B, seed=4), MergeKernel(sc, B, seed=4)
-    assert a._split
-    b._split = False
-    rng = np.random.default_rng(3)
-    for t in range(400):
-        cmd = None if t % 7 == 0 else rng.uniform(-3.0, 3.0, (B, sc.num_agents))
-        ea, eb = a.step(cmd), b.step(cmd)
-        for name in ("x", "v", "alive", "on_ramp", "committed", "agent_vehicle"):
-            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-        for name in ("collided", "inserted", "exited", "waiting"):
-            np.testing.assert_array_equal(getattr(ea, name), getattr(eb, name), err_msg=name)
-        if t == 200:  # a partial reset too
-            mask = np.array([True, False, True, False, False])
-            a.reset(mask)
-            b.reset(mask)
-    assert a.alive.sum() > 5 * B

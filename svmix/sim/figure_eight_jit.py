@@ -38,6 +38,15 @@ def _to_zone(x, start, P):
     return 0.0 if rel < P[P_ZONE] else P[P_L] - rel
 
 
+@njit(cache=True, inline="always")
+def _clearing_time(x, w, start, P):
+    """Time until a vehicle inside a zone has its rear out (at 0.5 m/s at least)."""
+    rel = x - start
+    if rel < 0.0:
+        rel += P[P_L]
+    return (P[P_ZONE] - rel) / max(w, 0.5)
+
+
 @njit(cache=True)
 def _env_geometry(b, x, lead, gap, xy, P):
     """Gaps and front-bumper positions of env b from x; returns (rear-end, conflict)."""
@@ -102,19 +111,13 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
         d_min[b, m] = dn
         if dj == 0.0:
             occ_maj = True
-            rel = x[b, m] - P[P_MAJ]
-            if rel < 0.0:
-                rel += L
-            tc_maj = max(tc_maj, (zone - rel) / max(w, 0.5))
+            tc_maj = max(tc_maj, _clearing_time(x[b, m], w, P[P_MAJ], P))
             foe_t = min(foe_t, 0.0)
         else:
             foe_t = min(foe_t, time_to_cover(dj, w, amax[m], P[P_VMAX]))
         if dn == 0.0:
             occ_min = True
-            rel = x[b, m] - P[P_MIN]
-            if rel < 0.0:
-                rel += L
-            tc_min = max(tc_min, (zone - rel) / max(w, 0.5))
+            tc_min = max(tc_min, _clearing_time(x[b, m], w, P[P_MIN], P))
 
     for m in range(M):
         w = v[b, m]
