@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -155,7 +156,8 @@ class VecEnv:
         if a.shape != want:
             raise ValueError(f"actions have shape {a.shape}: expected (num_envs, num_agents) "
                              f"= {want} accelerations in m/s^2")
-        if not np.all(np.isfinite(a)):
+        # max |a| is NaN or inf exactly when an entry is (one reduction, no overflow)
+        if not math.isfinite(float(np.abs(a).max())):
             bad = np.argwhere(~np.isfinite(a))[0]
             raise ValueError(f"actions contain NaN or infinite values (first at env {bad[0]}, "
                              f"agent {bad[1]})")
