@@ -6,8 +6,9 @@ collision rate; with our initialisation (policy means ~0, vehicles start at rest
 untrained policy never moves its vehicles and never collides, so "lower than 0" cannot hold —
 the test checks "not higher" and reports both numbers.
 
-Run with ``pytest -m slow tests/test_algos_learning.py -s`` (about 5 min per seed on one
-free core).
+Run with ``pytest -m slow tests/test_algos_learning.py -s`` (about 80 s per seed on one
+free core; 2026-12-13: seed 0 U 0.006 -> 0.048, seed 1 0.008 -> 0.114, seed 2 0.008 -> 0.087,
+collision rate 0 -> 0 on all three).
 """
 
 import numpy as np
