@@ -68,6 +68,12 @@ class VDPPOConfig:
     19 vs 5 training-episode collisions in 3 x 40) and no clear margin at 2-3 seeds; extended
     to 60 episodes it falls behind (U@60 .056 / .009 / .139 with 5 collisions, defaults .081 /
     .125 / .087 with none), so it stays an option, not the default.
+
+    At the full 300 episodes (2026-12-13, seeds 0-3, mean test U over the evaluations at
+    210-300 episodes / share of collided test episodes there): defaults .071 / .315 / .121 /
+    .092 (mean .150, collided 24 %); normalize_advantages .270 / .206 / .069 / .126 (mean .168,
+    collided 36 %); per_agent_ratio on seeds 0 and 1 ended at .226 and .004 (defaults .042 and
+    .362). No setting beats the seed-to-seed spread, so the defaults stay the paper's.
     """
 
     algo: str = "svmix"  #: mixer name: svmix | qmix | vdn | mgan
