@@ -39,24 +39,39 @@ def split_small_batches(monkeypatch):
     monkeypatch.setattr(threads, "num_threads", lambda: 2)
 
 
-# the penalty and a short range make every term of the reward and both kinds of V2V entries
-# appear; "split" runs the step and the outputs over two threads
-@pytest.mark.parametrize("num_envs,split", [(1, False), (5, False), (7, True)])
-def test_figure_eight_outputs_match_generic_functions(num_envs, split, request):
+# Per scenario: overrides that make every term of the reward and both kinds of V2V entries
+# appear (the penalty on, a short range), the action bound, the steps, and how many to skip
+# first (the merge road starts empty).
+_OUTPUT_CASES = {
+    "figureeight1": (dict(desired_gap_m=30.0, comm_range_m=60.0), 3.0, 120, 0),
+    "merge1": (dict(desired_gap_m=40.0, comm_range_m=80.0), 1.5, 300, 100),
+}
+
+
+# "split" runs the step and the outputs over two threads
+@pytest.mark.parametrize("name,num_envs,split", [
+    ("figureeight1", 1, False), ("figureeight1", 5, False), ("figureeight1", 7, True),
+    ("merge1", 1, False), ("merge1", 4, False), ("merge1", 5, True)])
+def test_outputs_match_generic_functions(name, num_envs, split, request):
     if split:
         request.getfixturevalue("split_small_batches")
-    env = svmix.make_vec_env("figureeight1", num_envs=num_envs, seed=1, penalty_coef=0.1,
-                             desired_gap_m=30.0, comm_range_m=60.0)
-    obs, state, mask = env.reset(seed=1)
+    overrides, bound, steps, skip = _OUTPUT_CASES[name]
+    env = svmix.make_vec_env(name, num_envs=num_envs, seed=1, penalty_coef=0.1, **overrides)
+    env.reset(seed=1)
+    assert env.kernel._split == split
     rng = np.random.default_rng(0)
     seen_penalty = seen_edge = seen_no_edge = False
-    for t in range(120):
-        a = rng.uniform(-1.0, 3.0, (num_envs, env.num_agents))
+    for t in range(steps):
+        a = rng.uniform(-bound, bound, (num_envs, env.num_agents))
         obs, state, reward, term, trunc, info = env.step(a)
-        if info.get("final_obs") is not None:
+        if t < skip or info.get("final_obs") is not None:
             continue  # an env restarted: the kernel holds the new episode
-        g_terms, g_agent, g_v2v = _assert_matches_generic(env.kernel, obs, state, reward, info)
-        np.testing.assert_allclose(info["mean_speed"], env.kernel.v.mean(axis=1), atol=1e-12)
+        k = env.kernel
+        g_terms, g_agent, g_v2v = _assert_matches_generic(k, obs, state, reward, info)
+        n = k.alive.sum(axis=1)
+        np.testing.assert_array_equal(info["num_vehicles"], n)
+        np.testing.assert_allclose(info["mean_speed"],
+                                   np.where(k.alive, k.v, 0.0).sum(axis=1) / n, atol=1e-12)
         seen_penalty |= bool(np.any(g_terms["headway_penalty"] > 0))
         seen_edge |= bool(g_v2v.any())
         seen_no_edge |= bool((~g_v2v & g_agent).any())
@@ -108,27 +123,3 @@ def test_kernel_rejects_wrong_command_shape():
     k = FigureEightKernel(svmix.get_scenario("figureeight1"), 2, seed=0)
     with pytest.raises(ValueError, match=r"expected \(num_envs, num_agents\) = \(2, 7\)"):
         k.step(np.zeros((2, 6)))
-
-
-@pytest.mark.parametrize("num_envs,split", [(1, False), (4, False), (5, True)])
-def test_merge_outputs_match_generic_functions(num_envs, split, request):
-    if split:
-        request.getfixturevalue("split_small_batches")
-    env = svmix.make_vec_env("merge1", num_envs=num_envs, seed=2, penalty_coef=0.1,
-                             desired_gap_m=40.0, comm_range_m=80.0)
-    env.reset(seed=2)
-    assert env.kernel._split == split
-    rng = np.random.default_rng(1)
-    seen_penalty = seen_edge = seen_no_edge = False
-    for t in range(300):
-        a = rng.uniform(-1.5, 1.5, (num_envs, env.num_agents))
-        obs, state, reward, term, trunc, info = env.step(a)
-        if t < 100 or info.get("final_obs") is not None:
-            continue  # let the road fill up first
-        k = env.kernel
-        g_terms, g_agent, g_v2v = _assert_matches_generic(k, obs, state, reward, info)
-        np.testing.assert_array_equal(info["num_vehicles"], k.alive.sum(axis=1))
-        seen_penalty |= bool(np.any(g_terms["headway_penalty"] > 0))
-        seen_edge |= bool(g_v2v.any())
-        seen_no_edge |= bool((~g_v2v & g_agent).any())
-    assert seen_penalty and seen_edge and seen_no_edge
