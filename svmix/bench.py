@@ -33,7 +33,7 @@ def check_backend(backend: str, scenarios: Iterable[str]) -> None:
     """Fail before any timing if a backend cannot build a kernel (SUMO not installed or not
     implemented), so `--backend both` does not spend minutes on native first."""
     from .scenarios import get_scenario
-    from .sim.kernel import make_kernel
+    from .backends import make_kernel
     for name in scenarios:
         sc = get_scenario(name)
         try:

@@ -40,9 +40,27 @@ def _jsonable(o: Any) -> Any:
     return str(o)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's errors as one line, ``svmix <command>: error: ...``, exit status 2 (the
+    usage block it prints by default buries the message; --help still shows it)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """Errors that are the user's to fix: one line, exit status 2. OSError covers unwritable
+    folders and missing files, ImportError a missing optional extra. SVMIX_TRACEBACK=1 shows
+    the traceback instead (for bug reports)."""
+    from .backends import BackendUnavailable
+    return (CLIError, ValueError, OSError, ImportError, BackendUnavailable)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from . import __version__
+    parser = OneLineParser(
         prog="svmix", description="SVMIX and baselines on Flow's Figure Eight and Merge.")
+    parser.add_argument("--version", action="version", version=f"svmix {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in _COMMANDS:
         try:
@@ -55,19 +73,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in text:
+        text = f"{text}: {exc.filename}"
+    return text
+
+
 def main(argv: list[str] | None = None) -> int:
+    import os
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a one-line usage error
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    args._argv = argv
     try:
         return int(args.func(args) or 0)
-    except (CLIError, ValueError, FileNotFoundError, FileExistsError) as exc:
-        print(f"svmix {args.command}: error: {exc}", file=sys.stderr)
+    except _user_errors() as exc:
+        if os.environ.get("SVMIX_TRACEBACK"):
+            raise
+        print(f"svmix {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"svmix {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        detail = f": {exc}" if str(exc) else ""
+        print(f"svmix {args.command}: interrupted{detail}", file=sys.stderr)
         return 130
 
 

@@ -105,7 +105,7 @@ def test_bad_input_exit_2(capsys, tmp_path):
 
 
 def test_bench_sumo_unavailable_is_a_clear_error(capsys, monkeypatch):
-    import svmix.sim.kernel as kern
+    import svmix.backends as kern
 
     def no_sumo(*a, **k):
         raise RuntimeError("backend='sumo' needs SUMO: pip install 'svmix[sumo]'")

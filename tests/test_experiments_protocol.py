@@ -80,10 +80,13 @@ def test_resume_without_checkpoint_is_a_clear_error(tmp_path, capsys):
 
 
 def test_dry_run_prints_parameter_counts(tmp_path, capsys):
+    import yaml
     assert main(["train", "--dry-run", "--runs-dir", str(tmp_path), "--filters", "16"]) == 0
-    out = capsys.readouterr().out
-    assert "actor per agent: 4930" in out and "critic per agent: 4865" in out
-    assert "total per agent: 9795" in out and "mixer:" in out and "num_filters: 16" in out
+    cfg = yaml.safe_load(capsys.readouterr().out)  # valid YAML, the config.yaml to be
+    assert cfg["parameter_counts"] == {"actor_per_agent": 4930, "critic_per_agent": 4865,
+                                       "agent_total": 9795, "mixer": cfg["parameter_counts"]["mixer"]}
+    assert cfg["parameter_counts"]["mixer"] > 0 and cfg["learner"]["num_filters"] == 16
+    assert isinstance(cfg["learner"]["hidden"], list)
     assert not (tmp_path / "figureeight1").exists()
     assert main(["train", "--dry-run", "--json", "--algo", "vdn"]) == 0
     counts = json.loads(capsys.readouterr().out)["parameter_counts"]

@@ -10,7 +10,7 @@ import pytest
 import svmix
 from svmix.envs import mdp
 from svmix.sim import threads
-from svmix.sim.kernel import make_kernel
+from svmix.backends import make_kernel
 
 
 def _assert_matches_generic(k, obs, state, reward, info):

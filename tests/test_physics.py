@@ -11,7 +11,7 @@ import pytest
 
 import svmix
 from svmix.sim import formulas
-from svmix.sim.kernel import make_kernel
+from svmix.backends import make_kernel
 
 from conftest import crossing_actions, place_crossing_pair
 

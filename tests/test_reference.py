@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import svmix
-from svmix.sim.kernel import make_kernel
+from svmix.backends import make_kernel
 
 from conftest import place_crossing_pair
 from reference_sim import ReferenceFigureEight

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import svmix
-from svmix.sim.kernel import make_kernel
+from svmix.backends import make_kernel
 
 from reference_merge import ReferenceMerge
 

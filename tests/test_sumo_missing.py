@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from svmix.scenarios import PRESETS
-from svmix.sim.kernel import make_kernel
+from svmix.backends import make_kernel
 
 
 def test_missing_sumo_says_how_to_install(monkeypatch):

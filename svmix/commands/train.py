@@ -11,6 +11,9 @@ import torch
 from ..algos.registry import LearnerConfig, algo_names
 from ..cli import CLIError, emit
 from ..experiments import protocol
+from .argtypes import explicit_flags, nonnegative_int, positive_int
+
+_DEFAULT_EPISODES = 300  # SPEC 5
 
 # CLI flag -> LearnerConfig field, for the hyperparameters exposed on the command line.
 _LEARNER_FLAGS = {
@@ -26,28 +29,46 @@ def add_parser(subparsers) -> None:
     d = LearnerConfig()
     p = subparsers.add_parser(
         "train", help="train one method on one scenario (paper protocol)",
-        description="Train and evaluate one run; writes runs/<scenario>/<algo>/seed<k>/.")
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Train and evaluate one run; writes runs/<scenario>/<algo>/seed<k>/. "
+                    "Nothing is written until every input is checked and the envs and the "
+                    "policy are built.")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="a run's config.yaml (or --dry-run output): train that run again; "
+                        "flags given as well override it")
     p.add_argument("--scenario", default="figureeight1", help="preset, e.g. figureeight1, merge1")
     # Every registered mixer is an algo of the VD learner, plus ippo/firl/mappo/idm.
     p.add_argument("--algo", default="svmix", choices=algo_names())
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--episodes", type=int, default=300, help="training episodes N_episode")
+    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument("--episodes", type=nonnegative_int, default=None,
+                   help="training episodes N_episode (default 300; with --resume: the run's "
+                        "own, a larger value extends it)")
     p.add_argument("--runs-dir", default="runs", help="root of the run folders")
-    p.add_argument("--num-envs", type=int, default=1, help="episodes in parallel (paper: 1)")
-    p.add_argument("--eval-every", type=int, default=10)
-    p.add_argument("--test-episodes", type=int, default=5)
-    p.add_argument("--horizon", type=int, default=None, help="override the scenario horizon L")
+    p.add_argument("--num-envs", type=positive_int, default=1,
+                   help="episodes in parallel (paper: 1)")
+    p.add_argument("--eval-every", type=positive_int, default=10,
+                   help="training episodes between evaluations")
+    p.add_argument("--test-episodes", type=positive_int, default=5,
+                   help="test episodes per evaluation")
+    p.add_argument("--horizon", type=positive_int, default=None,
+                   help="override the scenario horizon L")
     p.add_argument("--backend", choices=("native", "sumo"), default="native",
-                   help="simulator (sumo needs svmix[sumo]; default native)")
+                   help="simulator (sumo needs svmix[sumo])")
     p.add_argument("--resume", action="store_true", help="continue from checkpoints/latest.pt")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing run folder (the old run is deleted only once the "
+                        "new one has its first checkpoint)")
+    p.add_argument("--checkpoint-every", type=positive_int, default=1, metavar="N",
+                   help="write checkpoints/latest.pt every N training episodes (and at every "
+                        "evaluation)")
     p.add_argument("--dry-run", action="store_true",
-                   help="print the resolved config and parameter counts, then exit")
-    p.add_argument("--threads", type=int, default=1,
-                   help="torch.set_num_threads (default 1: the networks are tiny, more threads only add overhead)")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--no-tensorboard", action="store_true")
-    p.add_argument("--json", action="store_true")
+                   help="print the config.yaml this run would write (YAML, parameter counts "
+                        "included), then exit")
+    p.add_argument("--threads", type=positive_int, default=1,
+                   help="torch threads (the networks are tiny: more threads only add overhead)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard events")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     g = p.add_argument_group("learner hyperparameters (defaults: SPEC 3 and LearnerConfig)")
     for flag, typ in _LEARNER_FLAGS.items():
         field = _FIELD.get(flag, flag)
@@ -56,65 +77,111 @@ def add_parser(subparsers) -> None:
     g.add_argument("--per-agent-ratio", action="store_true", help="per-agent PPO ratios")
     g.add_argument("--bootstrap-truncation", action="store_true",
                    help="bootstrap V_tot at the horizon (paper: done at t=T)")
-    g.add_argument("--normalize-advantages", action="store_true")
-    g.add_argument("--share-parameters", action="store_true")
-    p.set_defaults(func=run)
+    g.add_argument("--normalize-advantages", action="store_true",
+                   help="normalise advantages per update")
+    g.add_argument("--share-parameters", action="store_true",
+                   help="one actor and critic shared by all agents")
+    p.set_defaults(func=run, _parser=p)
 
 
-def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
-    pc = protocol.ProtocolConfig(
-        scenario=args.scenario, algo=args.algo, seed=args.seed, episodes=args.episodes,
-        num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
-        horizon=args.horizon, backend=args.backend)
-    kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
-    for flag in ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
-                 "share_parameters"):
+_PROTOCOL_FLAGS = ("scenario", "algo", "seed", "episodes", "num_envs", "eval_every",
+                   "test_episodes", "horizon", "backend")
+_BOOL_FLAGS = ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
+               "share_parameters")
+
+
+def _from_file(path: str) -> dict:
+    from pathlib import Path
+    import yaml
+    f = Path(path)
+    if not f.is_file():
+        raise CLIError(f"--config {path}: no such file")
+    try:
+        cfg = yaml.safe_load(f.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise CLIError(f"--config {path}: not readable YAML ({str(exc).splitlines()[0]})") \
+            from None
+    if not isinstance(cfg, dict) or not isinstance(cfg.get("protocol"), dict):
+        raise CLIError(f"--config {path}: not a run config (no 'protocol' section)")
+    return cfg
+
+
+def _configs(args, given: set[str] | None = None) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
+    """The run's configs from the flags, on top of --config FILE where given (a flag given
+    on the command line wins over the file)."""
+    given = set(vars(args)) if given is None else given
+    proto: dict = {}
+    learner: dict = {}
+    if args.config:
+        cfg = _from_file(args.config)
+        proto = dict(cfg["protocol"])
+        learner = dict(cfg.get("learner") or {})
+    for f in _PROTOCOL_FLAGS:
+        if f in given or f not in proto:
+            proto[f] = getattr(args, f)
+    if proto.get("episodes") is None:
+        proto["episodes"] = _DEFAULT_EPISODES
+    for f in _LEARNER_FLAGS:
+        if getattr(args, f) is not None:
+            learner[_FIELD.get(f, f)] = getattr(args, f)
+    for flag in _BOOL_FLAGS:
         if getattr(args, flag):
-            kw[flag] = True
-    lc = LearnerConfig(algo=args.algo if args.algo != "idm" else "svmix", **kw)
+            learner[flag] = True
+    unknown = set(proto) - {f.name for f in dataclasses.fields(protocol.ProtocolConfig)}
+    if unknown:
+        raise CLIError(f"--config {args.config}: unknown protocol field(s) {sorted(unknown)}")
+    try:
+        pc = protocol.ProtocolConfig(**proto)
+        learner["algo"] = pc.algo if pc.algo != "idm" else learner.get("algo", "svmix")
+        lc = LearnerConfig.from_dict(learner)
+    except (TypeError, ValueError) as exc:
+        raise CLIError(_flag_message(str(exc))) from None
     return pc, lc
 
 
-def _fmt_config(cfg: dict) -> str:
-    lines = []
-    for section, vals in cfg.items():
-        lines.append(f"{section}:")
-        for k, v in vals.items():
-            lines.append(f"  {k}: {v}")
-    return "\n".join(lines)
+def _flag_message(msg: str) -> str:
+    """'seed=-1 is invalid: ...' -> '--seed -1 is invalid: ...' (the flag a user typed)."""
+    name, sep, rest = msg.partition("=")
+    if sep and name.isidentifier():
+        return f"--{name.replace('_', '-')} {rest}"
+    return msg
+
+
+def _dry_run(args, pc, lc) -> int:
+    from ..experiments import runs
+    env = protocol.build_env(pc, pc.num_envs, seed=pc.seed)
+    policy = protocol.build_policy(pc, lc, env)
+    cfg = protocol.resolved_config(pc, lc, env, policy)
+    from ..experiments import provenance
+    cfg["provenance"] = provenance.collect(getattr(args, "_argv", None))
+    emit({"config": cfg, "parameter_counts": cfg["parameter_counts"]}, args.json,
+         runs.config_yaml(cfg).rstrip("\n"))
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.threads is not None:
-        torch.set_num_threads(args.threads)
-    try:
-        pc, lc = _configs(args)
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
-    if args.dry_run:
-        env = protocol.build_env(pc, pc.num_envs, seed=pc.seed)
-        policy = protocol.build_policy(pc, lc, env)
-        cfg = protocol.resolved_config(pc, lc, env, policy)
-        counts = policy.parameter_counts()
-        text = (_fmt_config(cfg) + "\nparameters:\n"
-                f"  actor per agent: {counts['actor_per_agent']}\n"
-                f"  critic per agent: {counts['critic_per_agent']}\n"
-                f"  total per agent: {counts['agent_total']}\n"
-                f"  mixer: {counts['mixer']}")
-        emit({"config": cfg, "parameter_counts": counts}, args.json, text)
-        return 0
+    torch.set_num_threads(args.threads)
     if args.resume and args.overwrite:
         raise CLIError("--resume and --overwrite exclude each other")
+    argv = getattr(args, "_argv", None)
+    given = None
+    if argv is not None and getattr(args, "_parser", None) is not None:
+        sub = argv[argv.index("train") + 1:] if "train" in argv else argv
+        given = explicit_flags(args._parser, sub)
+    pc, lc = _configs(args, given)
+    if args.dry_run:
+        return _dry_run(args, pc, lc)
     if args.resume and not args.json:
         print("resuming: the run's own config.yaml is used; only --episodes is taken from the "
               "command line", file=sys.stderr)
-    if not args.json and not args.resume:
-        print("learner config: " + ", ".join(
-            f"{k}={v}" for k, v in dataclasses.asdict(lc).items()) if pc.algo != "idm" else
-            "algo idm: no learner")
     s = protocol.train(pc, lc, runs_dir=args.runs_dir, resume=args.resume,
                        overwrite=args.overwrite, progress=not args.no_progress,
-                       tensorboard=not args.no_tensorboard)
+                       tensorboard=not args.no_tensorboard,
+                       checkpoint_every=args.checkpoint_every,
+                       resume_episodes=args.episodes if args.resume else None, argv=argv)
+    if s.get("already_finished"):
+        emit(s, args.json, f"run folder: {s['run_dir']} (finished; nothing changed)")
+        return 0
     text = (f"{s['algo']} on {s['scenario']} seed {s['seed']}: {s['episodes_trained']} training "
             f"episodes, final test U {s['final_test_utility_mean']:.4f} +- "
             f"{s['final_test_utility_std']:.4f} (episode {s['final_episode']}), collision rate "

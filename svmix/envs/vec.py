@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..scenarios import FigureEight, Scenario, get_scenario
-from ..sim.kernel import make_kernel
+from ..backends import make_kernel
 from . import mdp
 
 

@@ -27,7 +27,7 @@ from ..algos import registry
 from ..algos.registry import LearnerConfig
 from ..algos.vd_ppo import VDPPOConfig
 from ..envs.vec import make_vec_env
-from . import runs
+from . import provenance, runs
 
 __all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "train",
            "evaluate_checkpoint"]
@@ -52,6 +52,8 @@ class ProtocolConfig:
     backend: str = "native"  #: simulator: "native" or "sumo" (svmix[sumo])
 
     def __post_init__(self) -> None:
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise ValueError(f"seed={self.seed!r} is invalid: must be an integer >= 0")
         if self.algo not in registry.algo_names():
             raise ValueError(f"algo={self.algo!r} is invalid: must be one of "
                              f"{registry.algo_names()}")
@@ -102,6 +104,7 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
     cfg["env"] = {"num_agents": env.num_agents, "obs_dim": env.obs_dim,
                   "state_dim": env.state_dim, "horizon": env.horizon}
     if policy is not None:
+        cfg["parameter_counts"] = policy.parameter_counts()
         comm = registry.communication_overhead(policy, env.num_agents)
         if comm:
             cfg["communication"] = comm
@@ -146,6 +149,28 @@ def _summary(pc: ProtocolConfig, policy, env, metric_rows, counters, wall_s) -> 
     return out
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) during training; the message names the checkpoint kept and the
+    command that resumes from it."""
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def resume_command(pc: ProtocolConfig, runs_dir: str | Path) -> str:
+    import shlex
+    return (f"svmix train --resume --runs-dir {shlex.quote(str(runs_dir))} --scenario "
+            f"{pc.scenario} --algo {pc.algo} --seed {pc.seed}")
+
+
+def _load_checkpoint(path: Path) -> dict:
+    try:
+        return torch.load(path, weights_only=False)
+    except Exception as exc:  # a torn or foreign file: say which one
+        raise ValueError(f"cannot read checkpoint {path}: {exc}") from None
+
+
 def train(
     pc: ProtocolConfig,
     lc: VDPPOConfig,
@@ -154,17 +179,45 @@ def train(
     overwrite: bool = False,
     progress: bool = True,
     tensorboard: bool = True,
+    checkpoint_every: int = 1,
+    resume_episodes: int | None = None,
+    argv: list[str] | None = None,
 ) -> dict:
     """Run (or resume) one training run; returns its summary dict (also in summary.json).
 
-    On resume, the run's own config.yaml is used; only ``pc.episodes`` is taken from the
-    arguments (so a run can be extended).
+    Everything is validated and the envs and the policy are built before the run folder is
+    touched; a start that fails before its first checkpoint leaves the disk as it was (an
+    ``overwrite``-n old run comes back). ``latest.pt`` is written every ``checkpoint_every``
+    training episodes (at the end of the round that reaches them) and at every evaluation.
+
+    On resume, the run's own config.yaml is used; the target episode count is
+    ``resume_episodes`` if given (to extend a run), else the run's own. A finished run that
+    has nothing left to do is reported and left as it is.
     """
+    if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
+        raise ValueError(f"checkpoint_every={checkpoint_every!r} is invalid: must be an "
+                         "integer >= 1")
     path = runs.run_dir(runs_dir, pc.scenario, pc.algo, pc.seed)
-    runs.prepare_run_dir(path, overwrite=overwrite, resume=resume)
+    runs.check_writable_dir(runs_dir, "--runs-dir")
+    state = runs.check_start(path, overwrite=overwrite, resume=resume)
+    ck = None
+    old_cfg: dict = {}
     if resume:
-        saved_pc, lc = configs_from_dict(runs.read_config(path / "config.yaml"))
-        pc = dataclasses.replace(saved_pc, episodes=pc.episodes)
+        try:
+            old_cfg = runs.read_config(path / "config.yaml")
+            saved_pc, lc = configs_from_dict(old_cfg)
+        except (OSError, KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(f"cannot resume: {path / 'config.yaml'} is missing or not a run "
+                             f"config ({exc})") from None
+        pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes if resume_episodes is None
+                                 else resume_episodes)
+        ck = _load_checkpoint(path / "checkpoints" / "latest.pt")
+        done = int(ck["counters"]["episodes"])
+        if state == "finished" and done >= pc.episodes:
+            _say(f"run {path} is already finished ({done} training episodes); nothing was "
+                 f"changed (pass --episodes N with N > {done} to extend it)")
+            summary = runs.read_json(path / "summary.json")
+            return {**summary, "run_dir": str(path), "already_finished": True}
     lc = registry.as_learner_config(lc)
     if pc.algo != "idm" and lc.algo != pc.algo:
         lc = dataclasses.replace(lc, algo=pc.algo)
@@ -175,70 +228,88 @@ def train(
     eval_env = build_env(pc, pc.test_episodes, seed=None)
     policy = build_policy(pc, lc, env)
     cfg = resolved_config(pc, lc, env, policy)
-    runs.write_config(path / "config.yaml", cfg)
+    if resume and old_cfg.get("provenance"):
+        cfg["provenance"] = old_cfg["provenance"]
+        cfg["resumed"] = list(old_cfg.get("resumed") or []) + [
+            {"command": provenance.command_line(argv), "at_utc": provenance.now(),
+             "from_episode": int(ck["counters"]["episodes"]), **provenance.git_state()}]
+    else:
+        cfg["provenance"] = provenance.collect(argv)
 
-    metric_rows: list[dict] = []
-    train_rows: list[dict] = []
-    counters = {"episodes": 0, "env_steps": 0, "evals": 0, "wall_s": 0.0}
-    if resume:
-        ck = torch.load(path / "checkpoints" / "latest.pt", weights_only=False)
-        policy.load_checkpoint_state(ck["policy"])
-        _set_rng_state(env, ck["rng"])
-        counters = dict(ck["counters"])
-        metric_rows, train_rows = ck["metric_rows"], ck["train_rows"]
-
+    folder = runs.RunFolder(path)
+    if not resume:
+        folder.begin(replace=state != "absent")
+    kept: dict[str, Any] = {"episode": None if ck is None else int(ck["counters"]["episodes"])}
     writer = None
-    if tensorboard:
-        from torch.utils.tensorboard import SummaryWriter
-
-        # purge_step drops events a killed run wrote after its last checkpoint.
-        writer = SummaryWriter(str(path / "tb"), purge_step=counters["episodes"] if resume else None)
-
-    t0 = time.perf_counter()
-    wall_before = counters["wall_s"]
-
-    def checkpoint(name: str) -> None:
-        counters["wall_s"] = wall_before + time.perf_counter() - t0
-        torch.save({"policy": policy.checkpoint_state(), "rng": _rng_state(env),
-                    "counters": dict(counters), "metric_rows": metric_rows,
-                    "train_rows": train_rows, "config": cfg},
-                   path / "checkpoints" / name)
-
-    def run_eval() -> float:
-        recs = _run_tests(policy, eval_env, pc.seed, counters["evals"])
-        for i, r in enumerate(recs):
-            metric_rows.append({"episode": counters["episodes"], "test_index": i, **r})
-        counters["evals"] += 1
-        u = float(np.mean([r["utility"] for r in recs]))
-        if writer is not None:
-            writer.add_scalar("test/utility", u, counters["episodes"])
-            writer.add_scalar("test/collision_rate",
-                              float(np.mean([r["collided"] for r in recs])), counters["episodes"])
-            writer.add_scalar("test/mean_speed",
-                              float(np.mean([r["mean_speed"] for r in recs])), counters["episodes"])
-        runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, metric_rows)
-        runs.write_csv(path / "train.csv", runs.TRAIN_COLUMNS, train_rows)
-        checkpoint("latest.pt")
-        return u
-
-    last_u = float("nan")
-    if counters["evals"] == 0:
-        last_u = run_eval()
-    elif metric_rows:
-        last_u = float(np.mean([r["utility"] for r in metric_rows
-                                if r["episode"] == metric_rows[-1]["episode"]]))
-
-    from tqdm import tqdm
-
-    bar = tqdm(total=pc.episodes, initial=min(counters["episodes"], pc.episodes), unit="ep",
-               file=sys.stderr, disable=not progress, dynamic_ncols=True)
-    steps_this_session = 0
+    bar = None
     try:
+        runs.write_config(path / "config.yaml", cfg)
+        metric_rows: list[dict] = []
+        train_rows: list[dict] = []
+        counters = {"episodes": 0, "env_steps": 0, "evals": 0, "wall_s": 0.0}
+        if ck is not None:
+            policy.load_checkpoint_state(ck["policy"])
+            _set_rng_state(env, ck["rng"])
+            counters = dict(ck["counters"])
+            metric_rows, train_rows = ck["metric_rows"], ck["train_rows"]
+
+        if tensorboard:
+            from torch.utils.tensorboard import SummaryWriter
+
+            # Events a killed run wrote after its checkpoint (steps > its episode count) are
+            # dropped; those at the checkpoint's own step were part of it and stay.
+            writer = SummaryWriter(str(path / "tb"),
+                                   purge_step=counters["episodes"] + 1 if resume else None)
+
+        t0 = time.perf_counter()
+        wall_before = counters["wall_s"]
+
+        def checkpoint(name: str) -> None:
+            counters["wall_s"] = wall_before + time.perf_counter() - t0
+            runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, metric_rows)
+            runs.write_csv(path / "train.csv", runs.TRAIN_COLUMNS, train_rows)
+            runs.save_checkpoint({"policy": policy.checkpoint_state(), "rng": _rng_state(env),
+                                  "counters": dict(counters), "metric_rows": metric_rows,
+                                  "train_rows": train_rows, "config": cfg},
+                                 path / "checkpoints" / name)
+            if name == "latest.pt":
+                kept["episode"] = counters["episodes"]
+                folder.commit()  # the new run is safe on disk: the replaced one can go
+
+        def run_eval() -> float:
+            recs = _run_tests(policy, eval_env, pc.seed, counters["evals"])
+            for i, r in enumerate(recs):
+                metric_rows.append({"episode": counters["episodes"], "test_index": i, **r})
+            counters["evals"] += 1
+            u = float(np.mean([r["utility"] for r in recs]))
+            if writer is not None:
+                e = counters["episodes"]
+                writer.add_scalar("test/utility", u, e)
+                writer.add_scalar("test/collision_rate",
+                                  float(np.mean([r["collided"] for r in recs])), e)
+                writer.add_scalar("test/mean_speed",
+                                  float(np.mean([r["mean_speed"] for r in recs])), e)
+            checkpoint("latest.pt")
+            return u
+
+        last_u = float("nan")
+        if counters["evals"] == 0:
+            last_u = run_eval()
+        elif metric_rows:
+            last_u = float(np.mean([r["utility"] for r in metric_rows
+                                    if r["episode"] == metric_rows[-1]["episode"]]))
+
+        from tqdm import tqdm
+
+        bar = tqdm(total=pc.episodes, initial=min(counters["episodes"], pc.episodes), unit="ep",
+                   file=sys.stderr, disable=not progress, dynamic_ncols=True)
+        steps_this_session = 0
         while counters["episodes"] < pc.episodes:
             before = counters["episodes"]
             if isinstance(policy, IDMPolicy):
                 # Nothing to learn: jump to the next evaluation point.
-                counters["episodes"] = min(pc.episodes, (before // pc.eval_every + 1) * pc.eval_every)
+                counters["episodes"] = min(pc.episodes,
+                                           (before // pc.eval_every + 1) * pc.eval_every)
             else:
                 episodes, updates, steps = train_round(policy, env)
                 counters["env_steps"] += steps
@@ -256,26 +327,46 @@ def train(
             crossed = counters["episodes"] // pc.eval_every > before // pc.eval_every
             if crossed or counters["episodes"] >= pc.episodes:
                 last_u = run_eval()
+            elif counters["episodes"] // checkpoint_every > before // checkpoint_every:
+                checkpoint("latest.pt")
             bar.update(min(counters["episodes"], pc.episodes) - min(before, pc.episodes))
             sps = steps_this_session / max(time.perf_counter() - t0, 1e-9)
             bar.set_postfix(test_U=f"{last_u:.3f}", steps_per_s=f"{sps:.0f}")
-    finally:
         bar.close()
         if writer is not None:
             writer.close()
+            writer = None
 
-    if not (path / "checkpoints" / "latest.pt").exists() or counters["evals"] == 0:
-        run_eval()
-    checkpoint("final.pt")
-    runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, metric_rows)
-    runs.write_csv(path / "train.csv", runs.TRAIN_COLUMNS, train_rows)
-    runs.plot_curve(metric_rows, path / "curve.png",
-                    f"{pc.algo} on {pc.scenario}, seed {pc.seed}")
-    summary = _summary(pc, policy, env, metric_rows, counters, counters["wall_s"])
-    summary["run_dir"] = str(path)
-    summary["steps_per_s_this_session"] = steps_this_session / max(time.perf_counter() - t0, 1e-9)
-    runs.write_json(path / "summary.json", summary)
-    return summary
+        if counters["evals"] == 0:
+            run_eval()
+        checkpoint("final.pt")
+        runs.plot_curve(metric_rows, path / "curve.png",
+                        f"{pc.algo} on {pc.scenario}, seed {pc.seed}")
+        summary = _summary(pc, policy, env, metric_rows, counters, counters["wall_s"])
+        summary["run_dir"] = str(path)
+        summary["steps_per_s_this_session"] = (steps_this_session
+                                               / max(time.perf_counter() - t0, 1e-9))
+        summary["provenance"] = {**cfg["provenance"], "finished_utc": provenance.now()}
+        if cfg.get("resumed"):
+            summary["resumed"] = cfg["resumed"]
+        runs.write_json(path / "summary.json", summary)
+        return summary
+    except BaseException as exc:
+        if bar is not None:
+            bar.close()
+        if writer is not None:
+            writer.close()
+        if kept["episode"] is None:
+            folder.rollback()  # nothing of the new run worth keeping: as it was before
+        if isinstance(exc, KeyboardInterrupt):
+            if kept["episode"] is None:
+                what = ("stopped before the first checkpoint: nothing was kept"
+                        + (" (the replaced run is back in place)" if overwrite else ""))
+                raise Interrupted(what) from None
+            raise Interrupted(
+                f"kept {path / 'checkpoints' / 'latest.pt'} (after {kept['episode']} training "
+                f"episodes); resume with: {resume_command(pc, runs_dir)}") from None
+        raise
 
 
 def evaluate_checkpoint(run: str | Path, episodes: int = 5, checkpoint: str = "final",

@@ -162,7 +162,10 @@ def discover(runs_dir: str | Path) -> list[Run]:
     for name in ("config.yaml", "metrics.csv"):
         for f in root.rglob(name):
             rel = f.parent.relative_to(root).as_posix()
-            if rel.split("/")[0] in (SWEEP_DIR,) or "checkpoints" in rel.split("/"):
+            parts = rel.split("/")
+            # a run moved aside by --overwrite waits in a hidden .<name>.replaced folder
+            if parts[0] == SWEEP_DIR or "checkpoints" in parts or any(
+                    p.startswith(".") for p in parts):
                 continue
             folders.add(rel)
     errors = load_sweep_errors(root)

@@ -2,13 +2,15 @@
 
 Contents: config.yaml (resolved config, scenario fields included), metrics.csv (one row per
 test episode), train.csv (one row per training episode), tb/ (TensorBoard), checkpoints/
-(latest.pt at every evaluation, final.pt at the end), curve.png, summary.json.
+(latest.pt every --checkpoint-every episodes and at every evaluation, final.pt at the end;
+each written to a temporary file and renamed), curve.png, summary.json.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 from pathlib import Path
 from typing import Any
@@ -16,8 +18,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["METRIC_COLUMNS", "TRAIN_COLUMNS", "run_dir", "prepare_run_dir", "write_csv",
-           "read_csv", "write_config", "read_config", "plot_curve"]
+__all__ = ["METRIC_COLUMNS", "TRAIN_COLUMNS", "run_dir", "folder_state", "check_start",
+           "RunFolder", "check_writable_dir", "save_checkpoint", "write_csv", "read_csv",
+           "write_config", "read_config", "plot_curve"]
 
 METRIC_COLUMNS = ["episode", "test_index", "utility", "mean_speed", "collided", "length"]
 TRAIN_COLUMNS = ["episode", "env_steps", "return", "utility", "mean_speed", "collided",
@@ -29,24 +32,124 @@ def run_dir(runs_dir: str | Path, scenario: str, algo: str, seed: int) -> Path:
     return Path(runs_dir) / scenario / algo / f"seed{seed}"
 
 
-def prepare_run_dir(path: Path, overwrite: bool, resume: bool) -> None:
-    """Create the folder; refuse to touch an existing run unless resuming or overwriting."""
+def folder_state(path: Path) -> str:
+    """absent (no folder or an empty one), finished (final.pt), partial (latest.pt only),
+    or stale (files but no checkpoint: a start that stopped before its first save)."""
+    if not path.is_dir() or not any(path.iterdir()):
+        return "absent"
+    ck = path / "checkpoints"
+    if (ck / "final.pt").is_file():
+        return "finished"
+    if (ck / "latest.pt").is_file():
+        return "partial"
+    return "stale"
+
+
+def check_start(path: Path, overwrite: bool, resume: bool) -> str:
+    """The folder's state, after refusing a start that would lose or block results.
+    Touches nothing."""
+    if path.exists() and not path.is_dir():
+        raise NotADirectoryError(f"run folder {path} is a file, not a folder")
+    state = folder_state(path)
     if resume:
-        if not (path / "checkpoints" / "latest.pt").is_file():
-            raise FileNotFoundError(f"cannot resume: no checkpoint at {path / 'checkpoints' / 'latest.pt'}")
-        return
-    if path.exists() and any(path.iterdir()):
-        if not overwrite:
-            raise FileExistsError(
-                f"run folder {path} already exists; pass --overwrite to replace it or --resume "
-                "to continue it")
-        shutil.rmtree(path)
-    (path / "checkpoints").mkdir(parents=True, exist_ok=True)
+        if state == "absent":
+            raise FileNotFoundError(f"cannot resume: no run folder {path} (drop --resume to "
+                                    "start it)")
+        if state == "stale":
+            raise FileNotFoundError(
+                f"cannot resume: {path} has no checkpoint (the earlier start stopped before "
+                "its first one); pass --overwrite instead of --resume to start it again")
+    elif state != "absent" and not overwrite:
+        hint = ("it holds no checkpoint (an earlier start stopped before its first one); "
+                "pass --overwrite to start it again" if state == "stale" else
+                "pass --resume to continue it or --overwrite to replace it")
+        raise FileExistsError(f"run folder {path} already exists: {hint}")
+    return state
+
+
+class RunFolder:
+    """Creating a run folder so that a failed start leaves the disk as it was.
+
+    ``begin`` moves an old run aside (``--overwrite``) and creates the folder; ``commit``,
+    called after the new run's first checkpoint, deletes the old run; ``rollback`` removes
+    what this start created and moves the old run back. The old run waits in a hidden
+    sibling folder, which `svmix report` does not read.
+    """
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.aside = path.parent / f".{path.name}.replaced"
+        self.created = False
+        self.moved = False
+
+    def begin(self, replace: bool) -> None:
+        if replace and self.path.exists():
+            if self.aside.exists():  # left by a start that was killed outright
+                shutil.rmtree(self.aside)
+            self.path.rename(self.aside)
+            self.moved = True
+        self.created = not self.path.exists()
+        (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
+
+    def commit(self) -> None:
+        if self.moved:
+            shutil.rmtree(self.aside, ignore_errors=True)
+            self.moved = False
+        self.created = False
+
+    def rollback(self) -> None:
+        if self.created:
+            shutil.rmtree(self.path, ignore_errors=True)
+            _remove_empty_parents(self.path.parent)
+        if self.moved:
+            self.aside.rename(self.path)
+        self.created = self.moved = False
+
+
+def _remove_empty_parents(folder: Path, levels: int = 2) -> None:
+    """<runs>/<scenario>/<algo>/ made for a start that failed: remove them if empty."""
+    for _ in range(levels):
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+        folder = folder.parent
+
+
+def check_writable_dir(path: str | Path, flag: str) -> None:
+    """A one-line error naming ``flag`` unless ``path`` is (or can be made) a writable
+    folder. Creates nothing."""
+    p = Path(path)
+    probe = p
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        where = "" if probe == p else f" ({probe} is a file)"
+        raise NotADirectoryError(f"{flag} {path}: not a folder{where}")
+    if probe.exists() and not os.access(probe, os.W_OK | os.X_OK):
+        raise PermissionError(f"{flag} {path}: {probe} is not writable")
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def save_checkpoint(obj: dict, path: Path) -> None:
+    """torch.save to a temporary file, then a rename: a kill mid-write leaves the previous
+    checkpoint intact."""
+    import torch
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
 
 
 def write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
     """Rewrite the whole file (small files; a rewrite keeps it consistent with a checkpoint)."""
-    tmp = path.with_suffix(".tmp")
+    tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
         w.writeheader()
@@ -69,9 +172,12 @@ def _plain(o: Any) -> Any:
     return o
 
 
+def config_yaml(config: dict) -> str:
+    return yaml.safe_dump(_plain(config), sort_keys=False)
+
+
 def write_config(path: Path, config: dict) -> None:
-    with open(path, "w") as f:
-        yaml.safe_dump(_plain(config), f, sort_keys=False)
+    atomic_write_text(path, config_yaml(config))
 
 
 def read_config(path: Path) -> dict:
@@ -79,8 +185,16 @@ def read_config(path: Path) -> dict:
         return yaml.safe_load(f)
 
 
+def read_json(path: Path) -> dict:
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return d if isinstance(d, dict) else {}
+
+
 def write_json(path: Path, obj: dict) -> None:
-    path.write_text(json.dumps(_plain(obj), indent=2) + "\n")
+    atomic_write_text(path, json.dumps(_plain(obj), indent=2) + "\n")
 
 
 def plot_curve(metric_rows: list[dict], path: Path, title: str) -> None:

@@ -2,6 +2,7 @@
 
 A kernel owns the traffic state of B environments as arrays over M vehicle slots, and steps
 them together. The MDP layer (svmix.envs) reads only the attributes declared on `Kernel`.
+Which kernel runs which backend is svmix.backends' business; nothing here imports a kernel.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenarios import FigureEight, Merge, Scenario
+from ..scenarios import Scenario
 
 
 @dataclass
@@ -72,25 +73,3 @@ class Kernel:
 
     def close(self) -> None:
         """Release resources (nothing for the native kernel)."""
-
-
-def make_kernel(scenario: Scenario, num_envs: int, seed: int | None = None,
-                backend: str = "native") -> Kernel:
-    """Build the kernel for a scenario. Importing a backend happens here, not at import time."""
-    if backend == "native":
-        if isinstance(scenario, FigureEight):
-            from .figure_eight import FigureEightKernel
-            return FigureEightKernel(scenario, num_envs, seed)
-        if isinstance(scenario, Merge):
-            from .merge import MergeKernel
-            return MergeKernel(scenario, num_envs, seed)
-        raise ValueError(f"no native kernel for scenario type {type(scenario).__name__}")
-    if backend == "sumo":
-        try:
-            from ..sumo import make_sumo_kernel
-        except ImportError as exc:  # pragma: no cover - depends on the optional extra
-            raise RuntimeError(
-                "backend='sumo' needs SUMO: pip install 'svmix[sumo]' "
-                f"(eclipse-sumo and libsumo) — {exc}") from None
-        return make_sumo_kernel(scenario, num_envs, seed)
-    raise ValueError(f"backend={backend!r} is unknown: must be 'native' or 'sumo'")

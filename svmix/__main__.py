@@ -1,0 +1,7 @@
+"""`python -m svmix ...` is the `svmix` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
