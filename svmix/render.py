@@ -186,51 +186,68 @@ class Renderer:
 
 
 def _policy(name: str, env: Any, rng: np.random.Generator):
+    """act(obs) -> actions for a named fixed policy."""
     sc = env.scenario
     shape = (env.num_envs, env.num_agents)
     if name == "idm":
-        return lambda: None  # every vehicle drives by IDM
+        return lambda obs: None  # every vehicle drives by IDM
     if name == "zero":
-        return lambda: np.zeros(shape)
+        return lambda obs: np.zeros(shape)
     if name == "random":
         lo, hi = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
-        return lambda: rng.uniform(lo, hi, shape)
+        return lambda obs: rng.uniform(lo, hi, shape)
     raise ValueError(f"policy={name!r} is unknown: must be one of idm, zero, random")
+
+
+def check_out(out: str | Path) -> Path:
+    """The output file's checks, before any simulation: a known extension, a folder that
+    exists and is one."""
+    out = Path(out)
+    if out.suffix.lower() not in SUFFIXES:
+        raise ValueError(f"--out {str(out)!r}: unknown extension {out.suffix or '(none)'!r}, "
+                         "must be .gif (animation) or .png (still)")
+    if out.is_dir():
+        raise IsADirectoryError(f"--out {out}: is a folder, give a file name ending .gif/.png")
+    parent = out.parent
+    if parent.exists() and not parent.is_dir():
+        raise NotADirectoryError(f"--out {out}: {parent} is a file, not a folder")
+    if not parent.exists():
+        raise FileNotFoundError(f"--out {out}: folder {str(parent)!r} does not exist")
+    return out
 
 
 def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
                    seed: int | None = 0, policy: str = "idm", fps: int = 10,
                    every: int | None = None, dpi: int = 80, backend: str = "native",
-                   **overrides: Any) -> dict[str, Any]:
+                   env: Any = None, **overrides: Any) -> dict[str, Any]:
     """Simulate one episode and write it to `out`: `.gif` animates every `every`-th step,
     `.png` is a still of the state after `steps` steps. Returns a summary dict.
 
-    steps defaults to the horizon L; every defaults to what keeps a GIF near 150 frames.
-    The episode stops early at a collision (the collision frame is drawn).
+    ``policy`` is idm, zero, random, or a callable act(obs) -> (1, N) actions (a trained
+    policy); ``env`` a ready one-env VecEnv to draw (then scenario, backend and overrides
+    are its own). steps defaults to the horizon L; every defaults to what keeps a GIF near
+    150 frames. The episode stops early at a collision (the collision frame is drawn).
     """
     import svmix
     from PIL import Image
 
-    out = Path(out)
+    out = check_out(out)
     suffix = out.suffix.lower()
-    if suffix not in SUFFIXES:
-        raise ValueError(f"--out {str(out)!r}: unknown extension {out.suffix or '(none)'!r}, "
-                         "must be .gif (animation) or .png (still)")
     if fps is not None and fps <= 0:
         raise ValueError(f"fps={fps!r} is invalid: must be >= 1")
     if steps is not None and steps < 0:
         raise ValueError(f"steps={steps!r} is invalid: must be >= 0")
     if every is not None and every <= 0:
         raise ValueError(f"every={every!r} is invalid: must be >= 1")
-    if not out.parent.exists():
-        raise FileNotFoundError(f"output folder {str(out.parent)!r} does not exist")
-    env = svmix.make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False,
-                             backend=backend, **overrides)
-    act = _policy(policy, env, np.random.default_rng(seed))
+    if env is None:
+        env = svmix.make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False,
+                                 backend=backend, **overrides)
+    act = policy if callable(policy) else _policy(policy, env, np.random.default_rng(seed))
+    policy_name = getattr(policy, "__name__", "trained") if callable(policy) else policy
     steps = env.horizon if steps is None else min(int(steps), env.horizon)
     if every is None:
         every = max(1, steps // 150)
-    env.reset(seed)
+    obs, _, _ = env.reset(seed)
     k = env.kernel
     r = Renderer(k, dpi=dpi)
     frames: list[np.ndarray] = []
@@ -241,7 +258,7 @@ def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
     collided = False
     t = 0
     for t in range(1, steps + 1):
-        _, _, _, term, trunc, info = env.step(act())
+        obs, _, _, term, trunc, info = env.step(act(obs))
         mean_speed = float(info["mean_speed"][0])
         end = bool(term[0] or trunc[0])
         collided = bool(term[0])
@@ -267,7 +284,7 @@ def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
                      duration=int(round(1000 / fps)), loop=0, optimize=False)
     env.close()
     return {"out": str(out), "format": suffix[1:], "frames": len(frames), "steps": t,
-            "every": every, "fps": fps, "policy": policy, "seed": seed,
+            "every": every, "fps": fps, "policy": policy_name, "seed": seed,
             "collided": collided, "final_mean_speed_mps": mean_speed,
             "final_time_s": float(k.time_s[0]), "width": int(frames[-1].shape[1]),
             "height": int(frames[-1].shape[0])}

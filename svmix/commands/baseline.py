@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from .argtypes import nonnegative_int, positive_int
+
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
@@ -17,11 +19,12 @@ def add_parser(subparsers) -> None:
                     "'optimal baseline') and print U (mean ± std), mean speed and collisions.")
     p.add_argument("--scenario", default="figureeight1",
                    help="preset name (figureeight0/1/2, merge0/1/2); default figureeight1")
-    p.add_argument("--episodes", type=int, default=5, help="episodes to run (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--episodes", type=positive_int, default=5,
+                   help="episodes to run (default 5)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (default 0)")
     p.add_argument("--backend", choices=("native", "sumo"), default="native",
                    help="simulator (sumo needs svmix[sumo]; default native)")
-    p.add_argument("--horizon", type=int, default=None,
+    p.add_argument("--horizon", type=positive_int, default=None,
                    help="MDP steps per episode (default: the scenario's L)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
@@ -116,9 +119,11 @@ def format_result(r: dict[str, Any]) -> str:
 
 
 def run(args) -> int:
-    from ..cli import CLIError, emit
-    if args.episodes <= 0:  # before the progress line, which would read "0 episode(s)"
-        raise CLIError(f"--episodes {args.episodes} is invalid: must be an integer >= 1")
+    from ..cli import emit
+    from ..backends import check_backend
+    from ..scenarios import get_scenario
+    get_scenario(args.scenario)  # every check before the progress line
+    check_backend(args.backend)
     print(f"svmix baseline: running {args.episodes} episode(s) of {args.scenario} ...",
           file=sys.stderr)
     r = run_baseline(args.scenario, args.episodes, args.seed, args.horizon, args.backend)

@@ -1,30 +1,47 @@
-"""`svmix eval`: re-evaluate a run's checkpoint with mean actions mu_i."""
+"""`svmix eval`: re-evaluate a run's checkpoint on fresh test episodes."""
 
 from __future__ import annotations
 
 import argparse
 
-from ..cli import CLIError, emit
+import torch
+
+from ..cli import emit
 from ..experiments import protocol
+from .argtypes import nonnegative_int, positive_int
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("eval", help="re-evaluate a run folder's checkpoint",
-                              description="Run fresh test episodes with a saved policy.")
+    p = subparsers.add_parser(
+        "eval", help="re-evaluate a run folder's checkpoint",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        description="Run fresh test episodes with a saved policy (mean actions mu_i unless "
+                    "--stochastic). The test traffic is reproducible: seeded from the run's "
+                    "seed and an index no training-time evaluation uses, or from --seed.")
     p.add_argument("--run", required=True, help="run folder runs/<scenario>/<algo>/seed<k>")
-    p.add_argument("--episodes", type=int, default=5)
+    p.add_argument("--episodes", type=positive_int, default=5, help="test episodes")
     p.add_argument("--checkpoint", choices=("final", "latest"), default="final")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--seed", type=nonnegative_int, default=None,
+                   help="seed of the test traffic (default: from the run's seed)")
+    p.add_argument("--backend", choices=("native", "sumo"), default=None,
+                   help="simulator (default: the run's own)")
+    p.add_argument("--stochastic", action="store_true",
+                   help="sample actions from the policy instead of taking its means")
+    p.add_argument("--threads", type=positive_int, default=1,
+                   help="torch threads (the networks are tiny: more threads only add overhead)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.episodes < 1:
-        raise CLIError(f"--episodes={args.episodes} is invalid: must be >= 1")
-    r = protocol.evaluate_checkpoint(args.run, episodes=args.episodes, checkpoint=args.checkpoint)
-    text = (f"{r['run_dir']} [{r['checkpoint']}, {r['episodes_trained']} training episodes]: "
-            f"test U {r['utility_mean']:.4f} +- {r['utility_std']:.4f} over {args.episodes} "
-            f"episodes, collision rate {r['collision_rate']:.2f}, mean speed "
-            f"{r['mean_speed']:.2f} m/s")
+    torch.set_num_threads(args.threads)
+    r = protocol.evaluate_checkpoint(args.run, episodes=args.episodes,
+                                     checkpoint=args.checkpoint, seed=args.seed,
+                                     backend=args.backend, stochastic=args.stochastic)
+    mode = "sampled actions" if args.stochastic else "mean actions"
+    text = (f"{r['run_dir']} [{r['checkpoint']}, {r['episodes_trained']} training episodes, "
+            f"{r['backend']}, {mode}]: test U {r['utility_mean']:.4f} +- "
+            f"{r['utility_std']:.4f} over {args.episodes} episodes, collision rate "
+            f"{r['collision_rate']:.2f}, mean speed {r['mean_speed']:.2f} m/s")
     emit(r, args.json, text)
     return 0

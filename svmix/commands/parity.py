@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from .argtypes import nonnegative_int, positive_int
+
 _STOP_MPS = 0.1  # a vehicle below this speed is stopped
 
 
@@ -25,9 +27,9 @@ def add_parser(subparsers) -> None:
                    help="preset name (figureeight1, merge1, ...); default figureeight1")
     p.add_argument("--policy", choices=("idm", "zero"), default="idm",
                    help="idm: every vehicle on IDM (default); zero: agents command 0 m/s^2")
-    p.add_argument("--horizon", type=int, default=None,
+    p.add_argument("--horizon", type=positive_int, default=None,
                    help="MDP steps (default: the scenario's L)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (default 0)")
     p.add_argument("--backends", default="native,sumo",
                    help="comma-separated backends to run (default native,sumo)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -109,7 +111,22 @@ def run_episode(scenario: str, backend: str, policy: str = "idm", horizon: int |
 def run(args) -> int:
     from ..cli import emit
 
+    from ..backends import BACKENDS, SUMO_HINT, BackendUnavailable, check_backend
+    from ..scenarios import get_scenario
+    get_scenario(args.scenario)
     backends = [b.strip() for b in args.backends.split(",") if b.strip()]
+    bad = [b for b in backends if b not in BACKENDS]
+    if bad or not backends:
+        raise ValueError(f"--backends {args.backends!r}: must be a comma-separated list of "
+                         f"{', '.join(BACKENDS)}")
+    for b in backends:
+        try:
+            check_backend(b)
+        except BackendUnavailable:
+            raise BackendUnavailable(
+                f"--backends {args.backends}: the {b} backend is not installed: "
+                + (f"{SUMO_HINT} (or compare nothing: --backends native)" if b == "sumo"
+                   else "install its optional dependencies")) from None
     results = {b: run_episode(args.scenario, b, args.policy, args.horizon, args.seed)
                for b in backends}
     out: dict[str, Any] = {"scenario": args.scenario, "policy": args.policy, "seed": args.seed,

@@ -26,8 +26,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from ..cli import emit
     from ..experiments.report import build_report, format_result
+    from ..experiments.runs import check_writable_dir
     if args.bootstrap_reps < 1:
         raise ValueError(f"--bootstrap-reps must be >= 1, got {args.bootstrap_reps}")
+    check_writable_dir(args.out, "--out")
     res = build_report(args.runs_dir, args.out, reduced=args.reduced,
                        bootstrap_reps=args.bootstrap_reps, seed=args.seed,
                        command=f"svmix report {args.runs_dir} --out {args.out}")

@@ -115,6 +115,8 @@ def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None 
         raise ValueError(f"--workers must be >= 0, got {args.workers}")
     if args.retries < 0:
         raise ValueError(f"--retries must be >= 0, got {args.retries}")
+    from ..experiments.runs import check_writable_dir
+    check_writable_dir(runs_dir, "--runs-dir")
     trainer = shlex.split(args.trainer_cmd) if args.trainer_cmd else list(DEFAULT_TRAINER)
     return SweepOptions(runs_dir=Path(runs_dir), workers=args.workers, trainer_cmd=trainer,
                         retries=args.retries, run_timeout_s=args.run_timeout,

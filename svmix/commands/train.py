@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 
 import torch
 
@@ -171,9 +170,6 @@ def run(args: argparse.Namespace) -> int:
     pc, lc = _configs(args, given)
     if args.dry_run:
         return _dry_run(args, pc, lc)
-    if args.resume and not args.json:
-        print("resuming: the run's own config.yaml is used; only --episodes is taken from the "
-              "command line", file=sys.stderr)
     s = protocol.train(pc, lc, runs_dir=args.runs_dir, resume=args.resume,
                        overwrite=args.overwrite, progress=not args.no_progress,
                        tensorboard=not args.no_tensorboard,

@@ -228,6 +228,10 @@ def train(
     eval_env = build_env(pc, pc.test_episodes, seed=None)
     policy = build_policy(pc, lc, env)
     cfg = resolved_config(pc, lc, env, policy)
+    if resume:
+        _say(f"resuming {path} after {ck['counters']['episodes']} training episodes, to "
+             f"{pc.episodes} (the run's own config.yaml is used; only --episodes is taken "
+             "from the command line)")
     if resume and old_cfg.get("provenance"):
         cfg["provenance"] = old_cfg["provenance"]
         cfg["resumed"] = list(old_cfg.get("resumed") or []) + [
@@ -369,29 +373,55 @@ def train(
         raise
 
 
-def evaluate_checkpoint(run: str | Path, episodes: int = 5, checkpoint: str = "final",
-                        seed_index: int = 10_000) -> dict:
-    """Re-evaluate a run's checkpoint on ``episodes`` fresh test episodes (mu_i actions).
-
-    The test env is seeded from (run seed, ``seed_index``), an index no training-time
-    evaluation uses, so the numbers are fresh traffic but reproducible.
-    """
+def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
+             backend: str | None = None):
+    """(pc, env, policy, checkpoint dict) of a run folder: its config, a fresh ``num_envs``
+    env (on ``backend`` if given, else the run's), the policy with the checkpoint loaded."""
     path = Path(run)
     cfg_path = path / "config.yaml"
     if not cfg_path.is_file():
-        raise FileNotFoundError(f"{path} is not a run folder (no config.yaml)")
+        raise FileNotFoundError(f"--run {path}: not a run folder (no config.yaml)")
     ck_path = path / "checkpoints" / f"{checkpoint}.pt"
     if not ck_path.is_file():
-        raise FileNotFoundError(f"no checkpoint {ck_path}")
-    pc, lc = configs_from_dict(runs.read_config(cfg_path))
-    env = build_env(pc, episodes, seed=None)
+        raise FileNotFoundError(f"--run {path}: no checkpoint checkpoints/{checkpoint}.pt"
+                                + (" (unfinished run: try --checkpoint latest)"
+                                   if checkpoint == "final" else ""))
+    try:
+        pc, lc = configs_from_dict(runs.read_config(cfg_path))
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(f"--run {path}: config.yaml is not a run config ({exc})") from None
+    if backend is not None:
+        pc = dataclasses.replace(pc, backend=backend)
+    env = build_env(pc, num_envs, seed=None)
     policy = build_policy(pc, lc, env)
-    ck = torch.load(ck_path, weights_only=False)
+    ck = _load_checkpoint(ck_path)
     policy.load_checkpoint_state(ck["policy"])
-    recs = _run_tests(policy, env, pc.seed, seed_index)
+    return pc, env, policy, ck
+
+
+def evaluate_checkpoint(run: str | Path, episodes: int = 5, checkpoint: str = "final",
+                        seed_index: int = 10_000, seed: int | None = None,
+                        backend: str | None = None, stochastic: bool = False) -> dict:
+    """Re-evaluate a run's checkpoint on ``episodes`` fresh test episodes.
+
+    The test env is seeded from (run seed, ``seed_index``), an index no training-time
+    evaluation uses, so the numbers are fresh traffic but reproducible; ``seed`` seeds it
+    directly instead. Actions are the means mu_i unless ``stochastic`` (sampled, as in
+    training). ``backend`` evaluates on another simulator than the run's.
+    """
+    path = Path(run)
+    pc, env, policy, ck = load_run(path, checkpoint, episodes, backend)
+    try:
+        test_seed = eval_seed(pc.seed, seed_index) if seed is None else seed
+        env.kernel.seed(test_seed)
+        torch.manual_seed(test_seed)  # the sampled actions of --stochastic
+        recs = evaluate(lambda obs: policy.act(obs, deterministic=not stochastic)[0], env)
+    finally:
+        env.close()
     u = np.array([r["utility"] for r in recs])
     return {"run_dir": str(path), "checkpoint": checkpoint,
             "episodes_trained": ck["counters"]["episodes"], "episodes": recs,
+            "backend": pc.backend, "seed": seed, "stochastic": stochastic,
             "utility_mean": float(u.mean()), "utility_std": float(u.std()),
             "collision_rate": float(np.mean([r["collided"] for r in recs])),
             "mean_speed": float(np.mean([r["mean_speed"] for r in recs]))}

@@ -53,6 +53,9 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     the incomplete runs."""
     root, out = Path(runs_dir), Path(out)
     runs = discover(root)
+    if not runs:
+        raise ValueError(f"no runs under {root}: nothing to report (a run folder holds "
+                         "config.yaml or metrics.csv)")
     out.mkdir(parents=True, exist_ok=True)
     red = reduced_note(runs, reduced)
     cap = f" *{red}.*" if red else ""
