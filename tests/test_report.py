@@ -231,3 +231,71 @@ def test_stratified_bootstrap_seedable_and_stratified():
     assert pt == pytest.approx((3.0, 3.0, 3.0))
     assert mean_std([0.15, 0.25])[1] == pytest.approx(math.sqrt(0.005))
     assert math.isnan(mean_std([0.3])[1])
+
+
+# --- reports that cannot mislead -----------------------------------------------------------
+
+def test_report_fails_on_zero_runs(tmp_path):
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="no runs under"):
+        build_report(tmp_path / "empty", tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_non_protocol_runs_are_flagged(tmp_path):
+    s = "figureeight1"
+    root = tmp_path / "runs"
+    make_run(root, f"{s}/svmix/seed0", s, "svmix", 0, {0: _u(0, 0), 300: _u(0.2, 0.2)},
+             episodes=300, eval_every=10, tests=5)
+    d = make_run(root, f"{s}/svmix/seed1", s, "svmix", 1, {0: _u(0, 0), 300: _u(0.2, 0.2)},
+                 episodes=300, eval_every=10, tests=1)
+    cfg = (d / "config.yaml").read_text().replace("env:", "  horizon: 100\nenv:")
+    (d / "config.yaml").write_text(cfg)
+    md = Path(build_report(root, tmp_path / "r", bootstrap_reps=20)["report"]).read_text()
+    section = md.split("## Runs that depart from the paper's protocol")[1].split("##")[0]
+    assert "`figureeight1/svmix/seed1`" in section and "horizon 100" in section
+    assert "test_episodes 1 (protocol: 5)" in section
+    assert "`figureeight1/svmix/seed0`" not in section  # the protocol run is not flagged
+    assert "NOT the paper's protocol: 1 of 2 runs" in md.splitlines()[2]
+    captions = [ln for ln in md.splitlines() if ln.startswith(("Test U:", "*Figure"))]
+    assert captions and all("NOT the paper's protocol" in c for c in captions)
+
+
+def test_no_ci_below_three_runs_and_aliases_merged(runs_dir, tmp_path):
+    s = "figureeight1"
+    # a vmix run is a qmix run under its other registered name
+    make_run(runs_dir, f"{s}/vmix/seed3", s, "vmix", 3,
+             {0: _u(0, 0), 30: _u(0.2, 0.2), 60: _u(0.2, 0.2)}, learner=VD)
+    from svmix.nn.mixers import MIXERS
+    assert MIXERS["vmix"] is MIXERS["qmix"]
+    md = Path(build_report(runs_dir, tmp_path / "r", bootstrap_reps=50)["report"]).read_text()
+    assert "| VMIX" not in md  # no method row of its own
+    agg = md.split("### Aggregate score")[1].split("##")[0]
+    rows = {ln.split("|")[1].strip(): ln for ln in agg.splitlines() if ln.startswith("| ")}
+    assert "| 4 |" in rows["QMIX"] and "[" in rows["QMIX"]  # qmix seeds 0-2 + vmix seed 3
+    for m in ("SVMIX", "IDM", "FIRL"):  # 2, 1, 1 runs
+        assert "no CI" in rows[m] and "[" not in rows[m], rows[m]
+
+
+def test_idm_line_always_said(tmp_path):
+    s = "figureeight1"
+    root = tmp_path / "runs"
+    make_run(root, f"{s}/svmix/seed0", s, "svmix", 0, {0: _u(0, 0), 30: _u(0.2, 0.2)},
+             summary={"idm_reference": {"utility_mean": 0.123, "episodes": 10}})
+    md = Path(build_report(root, tmp_path / "r", bootstrap_reps=20)["report"]).read_text()
+    assert "dashed black line: IDM baseline U = 0.123" in md
+    (root / f"{s}/svmix/seed0/summary.json").unlink()
+    md = Path(build_report(root, tmp_path / "r", bootstrap_reps=20)["report"]).read_text()
+    assert "no IDM line" in md and "dashed black line" not in md
+    for ln in md.splitlines():
+        if ln.startswith("*Figure"):
+            assert "band = ±1 std across seeds" in ln
+
+
+def test_report_names_no_absolute_path(runs_dir, tmp_path):
+    out = tmp_path / "r"
+    md = Path(build_report(runs_dir.resolve(), out, bootstrap_reps=20,
+                           command=f"svmix report {runs_dir.resolve()} --out {out}")
+              ["report"]).read_text()
+    assert str(tmp_path) not in md and "/tmp" not in md
+    assert "under `../runs`" in md and "svmix report ../runs --out ." in md

@@ -93,6 +93,19 @@ def _run_tests(policy, eval_env, seed: int, index: int) -> list[dict]:
     return evaluate(lambda obs: policy.act(obs, deterministic=True)[0], eval_env)
 
 
+def idm_reference(pc: ProtocolConfig, eval_env, evals: int) -> dict:
+    """The IDM baseline on the test traffic of a run's first and last evaluations (every
+    vehicle on IDM): the reference line of its curve, recorded in summary.json."""
+    indices = sorted({0, max(evals - 1, 0)})
+    recs = []
+    for i in indices:
+        eval_env.kernel.seed(eval_seed(pc.seed, i))
+        recs += evaluate(lambda obs: None, eval_env)
+    u = np.array([r["utility"] for r in recs])
+    return {"utility_mean": float(u.mean()), "utility_std": float(u.std()),
+            "episodes": len(recs), "evaluations": indices}
+
+
 def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> dict:
     """The run's config.yaml; with ``policy``, also its communication accounting (and, for
     firl, the ``firl`` section with tau and the counted N_para)."""
@@ -344,9 +357,12 @@ def train(
         if counters["evals"] == 0:
             run_eval()
         checkpoint("final.pt")
+        idm = None if pc.algo == "idm" else idm_reference(pc, eval_env, counters["evals"])
         runs.plot_curve(metric_rows, path / "curve.png",
-                        f"{pc.algo} on {pc.scenario}, seed {pc.seed}")
+                        f"{pc.algo} on {pc.scenario}, seed {pc.seed}", idm)
         summary = _summary(pc, policy, env, metric_rows, counters, counters["wall_s"])
+        if idm is not None:
+            summary["idm_reference"] = idm
         summary["run_dir"] = str(path)
         summary["steps_per_s_this_session"] = (steps_this_session
                                                / max(time.perf_counter() - t0, 1e-9))

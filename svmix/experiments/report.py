@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -57,20 +58,33 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
         raise ValueError(f"no runs under {root}: nothing to report (a run folder holds "
                          "config.yaml or metrics.csv)")
     out.mkdir(parents=True, exist_ok=True)
-    red = reduced_note(runs, reduced)
+    departing = [(r, r.departures()) for r in runs if r.departures()]
+    explicit = reduced_note(runs, reduced)
+    red = explicit or departure_note(departing, runs)
     cap = f" *{red}.*" if red else ""
     groups = tabs.group_runs(runs)
     incomplete = [(r, r.problems()) for r in runs if r.problems()]
     figures: list[str] = []
     md: list[str] = [f"# {title or 'svmix reproduction report'}", ""]
-    if red:
+    if explicit:
         md += [f"> **REDUCED RUN — {red}.** Fewer seeds, episodes and/or a shorter horizon "
                "than the paper's protocol; the numbers below are not a reproduction of the "
                "paper's tables.", ""]
-    md += [f"Built from {sum(1 for r in runs if r.exists)} run folders under `{root}` on "
+    elif red:
+        md += [f"> **{red}.** The numbers below are not comparable with the paper's "
+               "tables.", ""]
+    md += [f"Built from {sum(1 for r in runs if r.exists)} run folders under "
+           f"`{_rel(root, out)}` (relative to this report) on "
            f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC"
            + (f" by `{command}`" if command else "") + ". Every number is recomputed from "
            "the runs' `metrics.csv` (also in `results.csv`).", ""]
+    if departing:
+        md += ["## Runs that depart from the paper's protocol", "",
+               "The paper's protocol (SPEC 5): 300 training episodes, 5 test episodes every "
+               "10, one env, the scenario's horizon L. These runs differ, so their numbers "
+               "are not comparable with the paper's:", "", "| run | departs by |", "|---|---|"]
+        md += [f"| `{r.rel}` | {'; '.join(d)} |" for r, d in departing]
+        md.append("")
 
     md += ["## Incomplete or missing runs" + (f" ({red})" if red else ""), ""]
     if incomplete:
@@ -93,8 +107,13 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
                    f"Per seed over its test episodes, then mean ± std across seeds.{cap}", "",
                    tabs.md_safety_table(tabs.safety_rows(plain)), ""]
             figures += figs.curves(scen, plain, out, red)
+            ref = tabs.idm_reference(plain)
+            idm_txt = (f"dashed black line: IDM baseline U = {ref[0]:.3f} ({ref[1]})" if ref
+                       else "no IDM line: no IDM runs and no IDM tests in the runs' summaries")
             md += [f"![test utility curves, {scen}](curves_{scen}.png)", "",
-                   "*Figure: test U per method, mean ± std across seeds; dashed: IDM.*"
+                   "*Figure: test U per method after e training episodes; line = mean across "
+                   "seeds of each seed's mean over its test episodes, band = ±1 std across "
+                   f"seeds (no band for a method with one seed); {idm_txt}.*"
                    + (f" *{red}.*" if red else ""),
                    ""]
             agg = figs.aggregate_scores(plain, reps=bootstrap_reps, seed=seed)
@@ -121,12 +140,38 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     n_rows = write_results_csv(runs, out / "results.csv")
     md += ["## Files", "", f"- `results.csv`: {n_rows} test episodes (tidy long table)."]
     md += [f"- `{f}`" for f in figures]
-    (out / "report.md").write_text("\n".join(md) + "\n")
+    (out / "report.md").write_text(_no_absolute_paths("\n".join(md) + "\n", root, out))
     return {"out": str(out), "report": str(out / "report.md"),
             "results_csv": str(out / "results.csv"), "figures": figures,
             "runs": sum(1 for r in runs if r.exists), "scenarios": list(groups),
             "reduced": red,
             "incomplete": [{"run": r.rel, "problems": p} for r, p in incomplete]}
+
+
+def departure_note(departing: list[tuple[Run, list[str]]], runs: list[Run]) -> str | None:
+    """The caption label of a report with runs off the paper's protocol, e.g. 'NOT the
+    paper's protocol: 6 of 6 runs depart from it (horizon 100 steps ...)'."""
+    if not departing:
+        return None
+    kinds = sorted({d.split(" (")[0].split(" ")[0] for _, ds in departing for d in ds})
+    n = sum(1 for r in runs if r.exists)
+    return (f"NOT the paper's protocol: {len(departing)} of {n} runs depart from it "
+            f"({', '.join(kinds)}; see 'Runs that depart from the paper's protocol')")
+
+
+def _rel(path: Path, out: Path) -> str:
+    """``path`` as seen from the report folder ``out`` (reports name no absolute path)."""
+    return Path(os.path.relpath(path.resolve(), out.resolve())).as_posix()
+
+
+def _no_absolute_paths(text: str, root: Path, out: Path) -> str:
+    """Rewrite the absolute forms of the runs dir, the report folder and the working
+    folder (in commands, sweep error lines) relative to the report folder."""
+    for p in sorted({root.resolve(), out.resolve(), Path.cwd().resolve()},
+                    key=lambda q: -len(str(q))):
+        if str(p) != "/":
+            text = text.replace(str(p), _rel(p, out))
+    return text
 
 
 def _utility_section(scen: str, plain: dict[str, list[Run]], cap: str) -> list[str]:
@@ -153,10 +198,15 @@ def _aggregate_section(scen: str, agg: list[dict[str, Any]], reps: int, cap: str
              "Interquartile mean (IQM) across seeds of each run's final test U, with a 95 % "
              f"stratified-bootstrap confidence interval ({reps} resamples).{cap}", "",
              "| method | runs | IQM | 95 % CI |", "|---|---|---|---|"]
-    lines += [f"| {a['label']} | {a['n']} | {a['iqm']:.3f} | [{a['lo']:.3f}, {a['hi']:.3f}] |"
-              for a in agg]
+    lines += [f"| {a['label']} | {a['n']} | {a['iqm']:.3f} | {_ci(a)} |" for a in agg]
     lines += ["", f"![aggregate, {scen}](aggregate_{scen}.png)", ""]
     return lines
+
+
+def _ci(row: dict[str, Any]) -> str:
+    if not math.isfinite(row["lo"]):
+        return f"— (n < {figs.MIN_RUNS_FOR_CI}: no CI)"
+    return f"[{row['lo']:.3f}, {row['hi']:.3f}]"
 
 
 def _overhead_section(groups: dict[str, dict[str, list[Run]]], cap: str) -> list[str]:
@@ -205,6 +255,8 @@ def _all_scenarios(agg_all: dict[str, dict[str, list[float]]], out: Path, red: s
     for v, by_scen in multi.items():
         point, lo, hi = stratified_bootstrap_ci(list(by_scen.values()), iqm, reps=reps,
                                                 seed=seed)
+        if min(len(x) for x in by_scen.values()) < figs.MIN_RUNS_FOR_CI:
+            lo = hi = float("nan")
         rows.append({"variant": v, "label": tabs.label(v),
                      "n": sum(len(x) for x in by_scen.values()), "iqm": point, "lo": lo,
                      "hi": hi})
@@ -213,8 +265,7 @@ def _all_scenarios(agg_all: dict[str, dict[str, list[float]]], out: Path, red: s
            "IQM of final test U divided by the scenario's IDM baseline, 95 % CI from a "
            f"bootstrap stratified by scenario.{cap}", "", "| method | runs | IQM | 95 % CI |",
            "|---|---|---|---|"]
-    md += [f"| {r['label']} | {r['n']} | {r['iqm']:.3f} | [{r['lo']:.3f}, {r['hi']:.3f}] |"
-           for r in rows]
+    md += [f"| {r['label']} | {r['n']} | {r['iqm']:.3f} | {_ci(r)} |" for r in rows]
     md += ["", "![aggregate over scenarios](aggregate_all.png)", ""]
     return written
 

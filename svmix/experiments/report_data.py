@@ -24,6 +24,20 @@ METRIC_FLOATS = ("utility", "mean_speed", "collided", "length")
 # a manifest's params or in config.yaml's learner section.
 PARAM_ALIASES = {"p": ("keep_prob",), "K": ("order",), "F": ("num_filters", "filters")}
 
+# --algo names that are one method: the mixer registry registers VMIX as both "vmix" and
+# "qmix" (the paper's name); the report shows them as one method, qmix.
+ALGO_ALIASES = {"vmix": "qmix"}
+
+# The paper's protocol (SPEC 5): a run with other values is flagged in the report.
+PROTOCOL = {"episodes": 300, "eval_every": 10, "test_episodes": 5, "num_envs": 1,
+            "horizon": None}
+
+
+def canonical(variant: str) -> str:
+    """'vmix' -> 'qmix', 'vmix-keep_prob=0.5' -> 'qmix-keep_prob=0.5'."""
+    algo, sep, rest = variant.partition("-")
+    return ALGO_ALIASES.get(algo, algo) + sep + rest
+
 
 @dataclass
 class Run:
@@ -68,6 +82,21 @@ class Run:
             if short:
                 out.append(f"evaluations with fewer than {self.expected_tests} test "
                            f"episodes: {short[:5]}{'...' if len(short) > 5 else ''}")
+        return out
+
+    def departures(self) -> list[str]:
+        """How this run's config departs from the paper's protocol ([] if it does not)."""
+        if not self.exists:
+            return []
+        proto = self.config.get("protocol")
+        if not isinstance(proto, dict):
+            return ["no config.yaml protocol section: protocol unknown"]
+        out = []
+        if proto.get("horizon") is not None:
+            out.append(f"horizon {proto['horizon']} steps (protocol: the scenario's L)")
+        for key, want in PROTOCOL.items():
+            if key != "horizon" and key in proto and proto[key] != want:
+                out.append(f"{key} {proto[key]} (protocol: {want})")
         return out
 
     def param(self, short: str) -> Any:
@@ -174,8 +203,10 @@ def discover(runs_dir: str | Path) -> list[Run]:
         r.sweep_error = errors.get((manifest.get(r.rel) or {}).get("key", ""))
     for rel, entry in sorted(manifest.items()):
         if rel not in folders:
-            runs.append(Run(rel=rel, scenario=entry["scenario"], algo=entry["algo"],
-                            seed=entry.get("seed"), variant=entry.get("run_name", entry["algo"]),
+            runs.append(Run(rel=rel, scenario=entry["scenario"],
+                            algo=ALGO_ALIASES.get(entry["algo"], entry["algo"]),
+                            seed=entry.get("seed"),
+                            variant=canonical(entry.get("run_name", entry["algo"])),
                             params=dict(entry.get("params") or {}), exists=False,
                             note=entry.get("note"), sweep_error=errors.get(entry.get("key"))))
     runs.sort(key=lambda r: (r.scenario, r.variant, r.seed if r.seed is not None else -1))
@@ -201,8 +232,8 @@ def _load_run(root: Path, rel: str, entry: dict[str, Any] | None) -> Run:
     episodes = entry.get("episodes", proto.get("episodes"))
     eval_every = (entry.get("fixed") or {}).get("eval_every", proto.get("eval_every"))
     tests = (entry.get("fixed") or {}).get("test_episodes", proto.get("test_episodes"))
-    return Run(rel=rel, scenario=str(scenario), algo=str(algo),
-               seed=int(seed) if seed is not None else None, variant=str(variant),
+    return Run(rel=rel, scenario=str(scenario), algo=ALGO_ALIASES.get(str(algo), str(algo)),
+               seed=int(seed) if seed is not None else None, variant=canonical(str(variant)),
                params=params, config=cfg, summary=_load_json(d / "summary.json"),
                metrics=read_metrics(d / "metrics.csv"),
                finished=(d / "checkpoints" / "final.pt").is_file(),

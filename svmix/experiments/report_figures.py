@@ -1,10 +1,12 @@
 """The report's figures, each written as PNG and SVG (PNG to look at, SVG to print).
 
 - curves_<scenario>: test U vs training episodes per method, mean across seeds of the
-  per-seed test mean, band = +-1 std across seeds, IDM as a dashed line (paper Fig. 5/6).
+  per-seed test mean, band = +-1 std across seeds, IDM as a dashed line (paper Fig. 5/6):
+  the IDM runs, else the IDM tests the learners' summaries record; said when there is none.
 - box_<p|K|F>: SVMIX test U from the tests after 100, 110, ..., 200 episodes, one box per
   value of the hyperparameter with the other two at the study's defaults (paper Fig. 7).
-- aggregate_<scenario>: IQM of the per-run final test U with a 95 % stratified-bootstrap CI.
+- aggregate_<scenario>: IQM of the per-run final test U with a 95 % stratified-bootstrap CI
+  (no CI for fewer than MIN_RUNS_FOR_CI runs: a bootstrap of 1 or 2 values means nothing).
 """
 
 from __future__ import annotations
@@ -16,13 +18,14 @@ from typing import Any
 import numpy as np
 
 from .report_data import Run
-from .report_tables import idm_baseline, label, seed_value
+from .report_tables import idm_reference, label, seed_value
 from .stats import iqm, stratified_bootstrap_ci
 
 # The SGNN study (SPEC 5): each parameter varied with the other two held at these values.
 STUDY_DEFAULTS = {"p": 0.7, "K": 3, "F": 32}
 STUDY_NAMES = {"p": "RES keep probability p", "K": "filter order K", "F": "filters F"}
 BOX_EPISODES = tuple(range(100, 201, 10))
+MIN_RUNS_FOR_CI = 3
 
 
 def _plt():
@@ -64,13 +67,16 @@ def curves(scenario: str, groups: dict[str, list[Run]], out: Path,
         std = np.nan_to_num(std)
         line, = ax.plot(eps, mean, label=f"{label(variant)} (n={len(runs)})", lw=1.6)
         ax.fill_between(eps, mean - std, mean + std, color=line.get_color(), alpha=0.2)
-    idm = idm_baseline(groups)
-    if idm is not None and math.isfinite(idm[0]):
-        ax.axhline(idm[0], color="k", ls="--", lw=1.2, label=f"IDM baseline ({idm[0]:.3f})")
+    ref = idm_reference(groups)
+    if ref is not None:
+        ax.axhline(ref[0], color="k", ls="--", lw=1.2,
+                   label=f"IDM baseline {ref[0]:.3f} ({ref[1]})")
+    else:
+        ax.plot([], [], " ", label="no IDM reference (no IDM runs, none in the summaries)")
     ax.set_xlabel("training episodes")
     ax.set_ylabel("test utility U")
-    ax.set_title(f"{scenario}: test utility, mean ± std across seeds{_suffix(reduced)}",
-                 fontsize=10)
+    ax.set_title(f"{scenario}: test U, line = mean across seeds, band = ±1 std across seeds "
+                 f"(none for n = 1){_suffix(reduced)}", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -92,6 +98,8 @@ def aggregate_scores(groups: dict[str, list[Run]], reps: int = 2000, seed: int =
         if not scores:
             continue
         point, lo, hi = stratified_bootstrap_ci([scores], iqm, reps=reps, seed=seed)
+        if len(scores) < MIN_RUNS_FOR_CI:
+            lo = hi = float("nan")
         out.append({"variant": variant, "label": label(variant), "n": len(scores),
                     "iqm": point, "lo": lo, "hi": hi})
     return out
@@ -103,11 +111,15 @@ def aggregate_plot(name: str, rows: list[dict[str, Any]], out: Path, xlabel: str
     fig, ax = plt.subplots(figsize=(6, 0.5 * len(rows) + 1.6))
     y = np.arange(len(rows))[::-1]
     for yi, r in zip(y, rows):
-        ax.plot([r["lo"], r["hi"]], [yi, yi], lw=6, alpha=0.4, solid_capstyle="butt")
+        if math.isfinite(r["lo"]):
+            ax.plot([r["lo"], r["hi"]], [yi, yi], lw=6, alpha=0.4, solid_capstyle="butt")
         ax.plot([r["iqm"]], [yi], "k|", ms=14)
-    ax.set_yticks(y, [f"{r['label']} (n={r['n']})" for r in rows])
+    ax.set_yticks(y, [f"{r['label']} (n={r['n']})" + ("" if math.isfinite(r["lo"]) else
+                                                      ", no CI")
+                      for r in rows])
     ax.set_xlabel(xlabel)
-    ax.set_title(f"{name}: IQM, 95 % stratified-bootstrap CI{_suffix(reduced)}", fontsize=10)
+    ax.set_title(f"{name}: IQM (tick), bar = 95 % stratified-bootstrap CI (none for n < "
+                 f"{MIN_RUNS_FOR_CI}){_suffix(reduced)}", fontsize=9)
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     return _save(fig, out, f"aggregate_{name}")

@@ -173,6 +173,22 @@ def idm_baseline(groups: dict[str, list[Run]]) -> tuple[float, float, int] | Non
     return mean_std([_mean(m["utility"] for m in r.metrics) for r in runs])
 
 
+def idm_reference(groups: dict[str, list[Run]]) -> tuple[float, str] | None:
+    """(U, where it comes from) of the IDM line the curves draw: the IDM runs if there are
+    any, else the IDM tests every learning run records in its summary.json (the same test
+    traffic as its first and last evaluations); None if neither exists."""
+    idm = idm_baseline(groups)
+    if idm is not None and math.isfinite(idm[0]):
+        return idm[0], f"IDM runs, {idm[2]} seed(s)"
+    vals = [(r.summary.get("idm_reference") or {}).get("utility_mean")
+            for rs in groups.values() for r in rs]
+    vals = [float(v) for v in vals if v is not None and math.isfinite(float(v))]
+    if vals:
+        return float(np.mean(vals)), (f"IDM on the learners' own test traffic, mean of "
+                                      f"{len(vals)} run(s)")
+    return None
+
+
 def _first(d: dict[str, Any], *keys: str) -> Any:
     for k in keys:
         if isinstance(d, dict) and d.get(k) is not None:

@@ -197,8 +197,11 @@ def write_json(path: Path, obj: dict) -> None:
     atomic_write_text(path, json.dumps(_plain(obj), indent=2) + "\n")
 
 
-def plot_curve(metric_rows: list[dict], path: Path, title: str) -> None:
-    """Test U vs training episode: mean over the test episodes with a +-1 std band."""
+def plot_curve(metric_rows: list[dict], path: Path, title: str,
+               idm: dict | None = None) -> None:
+    """Test U vs training episode: mean over the test episodes with a +-1 std band, and the
+    IDM baseline on the same test traffic as a dashed line (``idm``: summary.json's
+    idm_reference; for an IDM run the curve is the baseline itself)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -210,13 +213,22 @@ def plot_curve(metric_rows: list[dict], path: Path, title: str) -> None:
     eps = np.array(sorted(by_ep))
     mean = np.array([np.mean(by_ep[e]) for e in eps])
     std = np.array([np.std(by_ep[e]) for e in eps])
+    n_tests = max(len(v) for v in by_ep.values())
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(eps, mean, marker="o", ms=3)
-    ax.fill_between(eps, mean - std, mean + std, alpha=0.25)
+    ax.plot(eps, mean, marker="o", ms=3, label=f"test U, mean of {n_tests} test episodes")
+    ax.fill_between(eps, mean - std, mean + std, alpha=0.25,
+                    label="band: ±1 std across those test episodes")
+    if idm is not None:
+        ax.axhline(idm["utility_mean"], color="k", ls="--", lw=1.2,
+                   label=f"IDM baseline {idm['utility_mean']:.3f} (same test traffic, "
+                         f"{idm['episodes']} episodes)")
+    else:
+        ax.plot([], [], " ", label="IDM run: this curve is the IDM baseline")
     ax.set_xlabel("training episodes")
     ax.set_ylabel("test utility U")
     ax.set_title(title)
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
