@@ -35,3 +35,17 @@ def explicit_flags(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]
         for a, d in saved:
             a.default = d
     return set(vars(ns))
+
+
+class DefaultsFormatter(argparse.HelpFormatter):
+    """--help shows each option's default, unless its help already names one or there is
+    none to show (None, False, an empty list)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        d = action.default
+        if ("default" in text or d is None or d is False or d == [] or d is argparse.SUPPRESS
+                or not action.option_strings):
+            return text
+        shown = ",".join(map(str, d)) if isinstance(d, (list, tuple)) else d
+        return f"{text} (default: {shown})" if text else f"(default: {shown})"

@@ -9,12 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from .argtypes import nonnegative_int, positive_int
+from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "baseline", help="IDM baseline (every vehicle human): utility U, speed, collisions",
+        "baseline", formatter_class=DefaultsFormatter,
+        help="IDM baseline (every vehicle human): utility U, speed, collisions",
         description="Run the IDM baseline (every vehicle driven by IDM, the paper's "
                     "'optimal baseline') and print U (mean ± std), mean speed and collisions.")
     p.add_argument("--scenario", default="figureeight1",

@@ -1,6 +1,7 @@
 """`svmix bench`: env-steps/s of the full MDP for several batch sizes (see svmix.bench)."""
 
 from __future__ import annotations
+from .argtypes import DefaultsFormatter
 
 
 def _csv(kind):
@@ -18,7 +19,8 @@ def _csv(kind):
 def add_parser(subparsers) -> None:
     from ..bench import DEFAULT_BATCHES, DEFAULT_SCENARIOS
     p = subparsers.add_parser(
-        "bench", help="env-steps/s of the full MDP (dynamics + observations + reward)",
+        "bench", formatter_class=DefaultsFormatter,
+        help="env-steps/s of the full MDP (dynamics + observations + reward)",
         description="Time VecEnv.step with zero actions for each scenario and batch size; "
                     "prints the median env-steps/s of the repeats, warm-up excluded.")
     p.add_argument("--scenarios", type=_csv(str), default=list(DEFAULT_SCENARIOS),

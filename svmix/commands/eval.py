@@ -8,13 +8,13 @@ import torch
 
 from ..cli import emit
 from ..experiments import protocol
-from .argtypes import nonnegative_int, positive_int
+from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "eval", help="re-evaluate a run folder's checkpoint",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        "eval", formatter_class=DefaultsFormatter,
+        help="re-evaluate a run folder's checkpoint",
         description="Run fresh test episodes with a saved policy (mean actions mu_i unless "
                     "--stochastic). The test traffic is reproducible: seeded from the run's "
                     "seed and an index no training-time evaluation uses, or from --seed.")

@@ -13,14 +13,15 @@ from typing import Any
 
 import numpy as np
 
-from .argtypes import nonnegative_int, positive_int
+from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
 
 _STOP_MPS = 0.1  # a vehicle below this speed is stopped
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "parity", help="one episode on the native simulator and on SUMO, compared",
+        "parity", formatter_class=DefaultsFormatter,
+        help="one episode on the native simulator and on SUMO, compared",
         description="Run the same episode (human-only, or a fixed zero-acceleration policy) "
                     "on both backends and compare speeds, stops, collisions and flows.")
     p.add_argument("--scenario", default="figureeight1",

@@ -6,13 +6,13 @@ import argparse
 import sys
 import time
 
-from .argtypes import nonnegative_int, positive_int
+from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "render", help="draw an episode: road and vehicles (RL red, observed humans blue)",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        "render", formatter_class=DefaultsFormatter,
+        help="draw an episode: road and vehicles (RL red, observed humans blue)",
         description="Simulate one episode and draw it. The output's extension picks the "
                     "format: .gif animates the episode, .png is a still of the last step. "
                     "With --run, the run's trained policy drives its RL vehicles (mean "

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+from .argtypes import DefaultsFormatter
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "report", help="report.md, figures and results.csv from run folders",
+        "report", formatter_class=DefaultsFormatter,
+        help="report.md, figures and results.csv from run folders",
         description="Build the paper-style report from the run folders under RUNS_DIR "
                     "(found by globbing; a sweep manifest adds the runs it expected).")
     p.add_argument("runs_dir", metavar="RUNS_DIR")

@@ -6,12 +6,14 @@ import argparse
 import dataclasses
 import time
 
-from .sweep import add_runner_args, options_from_args, sigterm_as_interrupt
+from .sweep import _plan_text, add_runner_args, options_from_args, sigterm_as_interrupt
+from .argtypes import DefaultsFormatter
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "reproduce", help="the paper's experiment (sweep + report)",
+        "reproduce", formatter_class=DefaultsFormatter,
+        help="the paper's experiment (sweep + report)",
         description="SVMIX, QMIX, MGAN, FIRL and IDM (+ VDN, IPPO, MAPPO with --extended), "
                     "10 seeds on Figure Eight and 5 on Merge, 300 episodes, tests every 10; "
                     "then `svmix report`. Stopped and started again, it resumes.")
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         summary = run_sweep(cells, opts)
     result = {"sweep": summary, "wall_s": round(time.monotonic() - t0, 1), "reduced": reduced}
     text = [format_summary(summary) if not opts.dry_run else
-            f"reproduce plan: {summary['total']} runs in {runs_dir}"]
+            _plan_text(summary).replace("sweep plan:", "reproduce plan:", 1)]
     if not opts.dry_run and not args.no_report:
         out = args.out or f"{runs_dir}/report"
         cmd = "svmix reproduce " + " ".join(

@@ -8,11 +8,13 @@ import shlex
 import signal
 from contextlib import contextmanager
 from typing import Any
+from .argtypes import DefaultsFormatter
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
-        "sweep", help="run a grid of training runs (scenario x algo x seed x hyperparameters)",
+        "sweep", formatter_class=DefaultsFormatter,
+        help="run a grid of training runs (scenario x algo x seed x hyperparameters)",
         description="Run every cell of a grid as an ordinary `svmix train` run folder. "
                     "Finished runs are skipped and unfinished ones resumed, so the same "
                     "command continues a stopped sweep.")

@@ -10,7 +10,7 @@ import torch
 from ..algos.registry import LearnerConfig, algo_names
 from ..cli import CLIError, emit
 from ..experiments import protocol
-from .argtypes import explicit_flags, nonnegative_int, positive_int
+from .argtypes import DefaultsFormatter, explicit_flags, nonnegative_int, positive_int
 
 _DEFAULT_EPISODES = 300  # SPEC 5
 
@@ -27,8 +27,8 @@ _FIELD = {"batch": "batch_size", "filters": "num_filters"}
 def add_parser(subparsers) -> None:
     d = LearnerConfig()
     p = subparsers.add_parser(
-        "train", help="train one method on one scenario (paper protocol)",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        "train", formatter_class=DefaultsFormatter,
+        help="train one method on one scenario (paper protocol)",
         description="Train and evaluate one run; writes runs/<scenario>/<algo>/seed<k>/. "
                     "Nothing is written until every input is checked and the envs and the "
                     "policy are built.")
@@ -37,8 +37,8 @@ def add_parser(subparsers) -> None:
                         "flags given as well override it")
     p.add_argument("--scenario", default="figureeight1", help="preset, e.g. figureeight1, merge1")
     # Every registered mixer is an algo of the VD learner, plus ippo/firl/mappo/idm.
-    p.add_argument("--algo", default="svmix", choices=algo_names())
-    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument("--algo", default="svmix", choices=algo_names(), help="method")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed")
     p.add_argument("--episodes", type=nonnegative_int, default=None,
                    help="training episodes N_episode (default 300; with --resume: the run's "
                         "own, a larger value extends it)")
