@@ -5,39 +5,17 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
-from typing import Any
+
+# Re-exported for callers of svmix.cli; subcommands import them from svmix.commands.common,
+# which does not import this module back.
+from .commands.common import CLIError, emit  # noqa: F401
 
 # (module, subcommand) in the order `svmix --help` lists them. A module that is missing is
 # skipped, so a partial install still has a working CLI.
 _COMMANDS = [
     "train", "eval", "baseline", "render", "bench", "sweep", "reproduce", "report", "parity",
 ]
-
-
-class CLIError(Exception):
-    """A user error: printed as one line, exit status 2, no traceback."""
-
-
-def emit(result: dict[str, Any], as_json: bool, text: str) -> None:
-    """Print a command's result: one JSON object with --json, else the human text."""
-    if as_json:
-        print(json.dumps(result, default=_jsonable))
-    else:
-        print(text)
-
-
-def _jsonable(o: Any) -> Any:
-    try:
-        import numpy as np
-        if isinstance(o, np.generic):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-    except ImportError:  # pragma: no cover
-        pass
-    return str(o)
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -120,7 +120,7 @@ def format_result(r: dict[str, Any]) -> str:
 
 
 def run(args) -> int:
-    from ..cli import emit
+    from .common import emit
     from ..backends import check_backend
     from ..scenarios import get_scenario
     get_scenario(args.scenario)  # every check before the progress line

@@ -41,7 +41,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from ..bench import format_table, run_bench
-    from ..cli import emit
+    from .common import emit
     r = run_bench(args.scenarios, args.batch, steps=args.steps, repeats=args.repeats,
                   warmup=args.warmup, seed=args.seed, backend=args.backend, progress=True)
     emit(r, args.json, format_table(r, markdown=args.markdown))

@@ -6,7 +6,7 @@ import argparse
 
 import torch
 
-from ..cli import emit
+from .common import emit
 from ..experiments import protocol
 from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
 

@@ -110,7 +110,7 @@ def run_episode(scenario: str, backend: str, policy: str = "idm", horizon: int |
 
 
 def run(args) -> int:
-    from ..cli import emit
+    from .common import emit
 
     from ..backends import BACKENDS, SUMO_HINT, BackendUnavailable, check_backend
     from ..scenarios import get_scenario

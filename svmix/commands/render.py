@@ -44,7 +44,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from ..backends import check_backend
-    from ..cli import emit
+    from .common import emit
     from ..render import check_out, render_episode
     from ..scenarios import get_scenario
     check_out(args.out)  # every check before the progress line and the simulation

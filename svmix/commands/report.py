@@ -26,7 +26,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..cli import emit
+    from .common import emit
     from ..experiments.report import build_report, format_result
     from ..experiments.runs import check_writable_dir
     if args.bootstrap_reps < 1:

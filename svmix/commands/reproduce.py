@@ -36,7 +36,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..cli import emit
+    from .common import emit
     from ..experiments import reproduce as rp
     from ..experiments.report import build_report, format_result
     from ..experiments.sweep import format_summary, run_sweep

@@ -167,5 +167,5 @@ def _plan_text(summary: dict[str, Any]) -> str:
 
 
 def _emit(result: dict[str, Any], as_json: bool, text: str) -> None:
-    from ..cli import emit
+    from .common import emit
     emit(result, as_json, text)

@@ -8,7 +8,7 @@ import dataclasses
 import torch
 
 from ..algos.registry import LearnerConfig, algo_names
-from ..cli import CLIError, emit
+from .common import CLIError, emit
 from ..experiments import protocol
 from .argtypes import DefaultsFormatter, explicit_flags, nonnegative_int, positive_int
 

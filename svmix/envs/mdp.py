@@ -108,33 +108,3 @@ def v2v_graph(k, mask: np.ndarray) -> np.ndarray:
     pos = _gather(k.xy, k.agent_vehicle)
     d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)
     return agent_graph(mask) & (d <= k.scenario.comm_range_m)
-
-
-# -- fast paths ---------------------------------------------------------------------------------
-# The functions above are the definition. The classes in fast_figure_eight.py and
-# fast_merge.py compute the same outputs (the observation, state and graphs bit for bit; the
-# speed term of the reward up to the summation order of its sum of squares, i.e. to ~1e-16)
-# directly from a kernel's internal arrays, so that a VecEnv step costs a few calls instead of
-# a few hundred. VecEnv uses one when `fast_path(kernel)` offers it.
-
-
-def _clip(a: np.ndarray) -> np.ndarray:
-    """np.clip(a, -1, 1, out=a) with two ufunc calls (np.clip's dispatch costs more than
-    the work on small arrays)."""
-    np.maximum(a, -1.0, out=a)
-    return np.minimum(a, 1.0, out=a)
-
-
-def fast_path(k):
-    """An object with observe / rewards / graphs for this kernel, or None (use the generic
-    functions)."""
-    from ..sim.figure_eight import FigureEightKernel
-    from ..sim.merge import MergeKernel
-    sc = k.scenario
-    if type(k) is FigureEightKernel and sc.obs_mode == "paper" and k.num_slots > 1:
-        from .fast_figure_eight import FigureEightFast
-        return FigureEightFast(k)
-    if type(k) is MergeKernel and sc.obs_mode == "paper":
-        from .fast_merge import MergeFast
-        return MergeFast(k)
-    return None

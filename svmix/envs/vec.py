@@ -10,6 +10,7 @@ import numpy as np
 from ..scenarios import FigureEight, Scenario, get_scenario
 from ..backends import make_kernel
 from . import mdp
+from .fast_paths import fast_path
 
 
 class VecEnv:
@@ -46,7 +47,7 @@ class VecEnv:
         self._ret = np.zeros(B)
         self._speed_sum = np.zeros(B)
         self._needs_reset = True
-        self._fast = mdp.fast_path(self.kernel) if backend == "native" else None
+        self._fast = fast_path(self.kernel) if backend == "native" else None
         # constants of every step's info (read-only, so that sharing them is safe)
         self._nan = np.full(B, np.nan)
         self._zeros = np.zeros(B, np.int64)

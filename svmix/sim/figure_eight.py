@@ -48,7 +48,7 @@ class FigureEightKernel(Kernel):
         self._zone_len = 2 * hw + sc.vehicle_length_m
         self._maj_start = self.road.major_conflict - hw
         self._min_start = self.road.minor_conflict - hw
-        self._start = self._start_positions()
+        self._start = self.road.start_positions(sc)
         self._params = self._constants()
 
         self.x = np.zeros((B, M))
@@ -88,28 +88,6 @@ class FigureEightKernel(Kernel):
         P[jit.P_R] = road.r
         P[jit.P_E1], P[jit.P_E2], P[jit.P_E3] = road.edges[1], road.edges[2], road.edges[3]
         return P
-
-    # -- setup ---------------------------------------------------------------------------
-    def _start_positions(self) -> np.ndarray:
-        """Evenly spaced along the loop (Flow's 'uniform' start), shifted so that no vehicle
-        starts inside or right at the crossing."""
-        sc, L = self.scenario, self.road.length
-        M = sc.num_vehicles
-        spacing = L / M
-        best, best_clear = 0.0, -np.inf
-        for offset in np.linspace(0.0, spacing, 64, endpoint=False):
-            s = offset + spacing * np.arange(M)
-            clear = np.inf
-            for start in (self._maj_start, self._min_start):
-                # distance of each body [s-len, s] from the zone [start, start+2hw]
-                rel = np.mod(s - start, L)
-                outside_after = rel - self._zone_len  # rear past the zone end
-                outside_before = L - rel  # front before the zone entry
-                clear = min(clear, np.min(np.maximum(np.minimum(outside_after,
-                                                                outside_before), -1.0)))
-            if clear > best_clear + 1e-9:
-                best, best_clear = offset, clear
-        return np.mod(best + spacing * np.arange(M), L)
 
     # -- Kernel API ----------------------------------------------------------------------
     def reset(self, envs: np.ndarray | None = None) -> None:

@@ -61,6 +61,35 @@ class FigureEightRoad:
         """Index into `edge_names` of each coordinate."""
         return np.searchsorted(self.edges, np.mod(s, self.length), side="right") - 1
 
+    def crossing_zone(self, sc: FigureEight) -> tuple[float, float, float]:
+        """(zone length, major start, minor start): a body overlaps the crossing while its
+        coordinate is within [start, start + zone length) of either approach."""
+        hw = 0.5 * sc.lane_width_m
+        return (2 * hw + sc.vehicle_length_m, self.major_conflict - hw,
+                self.minor_conflict - hw)
+
+    def start_positions(self, sc: FigureEight) -> np.ndarray:
+        """(M,) front-bumper coordinates at reset, for both backends: evenly spaced along
+        the loop (Flow's 'uniform' start), shifted so that no vehicle starts inside or right
+        at the crossing."""
+        L, M = self.length, sc.num_vehicles
+        zone_len, maj_start, min_start = self.crossing_zone(sc)
+        spacing = L / M
+        best, best_clear = 0.0, -np.inf
+        for offset in np.linspace(0.0, spacing, 64, endpoint=False):
+            s = offset + spacing * np.arange(M)
+            clear = np.inf
+            for start in (maj_start, min_start):
+                # distance of each body [s-len, s] from the zone [start, start+2hw]
+                rel = np.mod(s - start, L)
+                outside_after = rel - zone_len  # rear past the zone end
+                outside_before = L - rel  # front before the zone entry
+                clear = min(clear, np.min(np.maximum(np.minimum(outside_after,
+                                                                outside_before), -1.0)))
+            if clear > best_clear + 1e-9:
+                best, best_clear = offset, clear
+        return np.mod(best + spacing * np.arange(M), L)
+
 
 class MergeRoad:
     """Main road along y = 0 from x = 0 to its end; the ramp comes up from below at the merge

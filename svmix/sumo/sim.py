@@ -61,7 +61,6 @@ class SumoSim:
 
     # -- setup ----------------------------------------------------------------------------
     def _setup_figure_eight(self, sc: FigureEight) -> None:
-        from ..sim.figure_eight import FigureEightKernel
         self.road = FigureEightRoad(sc)
         d = network.network_dir(sc)
         self.net = str(d / "net.net.xml")
@@ -76,7 +75,7 @@ class SumoSim:
             acc += length
         # Same start as the native kernel (evenly spaced, clear of the crossing), mapped
         # onto SUMO's edges; a start inside a junction moves to the next edge's start.
-        starts_native = FigureEightKernel(sc, 1, 0)._start
+        starts_native = self.road.start_positions(sc)
         starts = []
         for s in starts_native:
             s_sumo = s / self.scale

@@ -1,0 +1,100 @@
+"""The package's import graph has no cycle: every `import` and `from ... import` in svmix,
+at module level and inside functions alike (a lazy import still makes the two modules
+depend on each other), plus importlib.import_module calls with a literal name."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parents[1] / "svmix"
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(PKG.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in PKG.rglob("*.py")}
+
+
+def _resolve(mod: str, is_pkg: bool, level: int, name: str | None) -> str:
+    """The absolute name of a (possibly relative) import inside module ``mod``."""
+    if level == 0:
+        return name or ""
+    base = mod.split(".") if is_pkg else mod.split(".")[:-1]
+    base = base[: len(base) - (level - 1)]
+    return ".".join(base + ([name] if name else []))
+
+
+def import_graph() -> dict[str, set[str]]:
+    mods = _modules()
+    graph: dict[str, set[str]] = {m: set() for m in mods}
+    for mod, path in mods.items():
+        is_pkg = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            targets: list[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = _resolve(mod, is_pkg, node.level, node.module)
+                # `from pkg import sub` imports the submodule pkg.sub if there is one
+                subs = [f"{base}.{a.name}" for a in node.names if f"{base}.{a.name}" in mods]
+                targets = subs if len(subs) == len(node.names) else [base, *subs]
+            elif (isinstance(node, ast.Call) and getattr(node.func, "attr", None) ==
+                  "import_module" and node.args):
+                arg = node.args[0]
+                if isinstance(arg, ast.Constant):
+                    targets = [arg.value]
+                elif isinstance(arg, ast.JoinedStr) and isinstance(arg.values[0], ast.Constant):
+                    # f"svmix.commands.{name}": any module under that prefix
+                    prefix = arg.values[0].value
+                    targets = [m for m in mods if m.startswith(prefix)]
+            for t in targets:
+                # the innermost svmix module named (svmix.a.b.name -> svmix.a.b)
+                while t and t not in mods:
+                    t = t.rpartition(".")[0]
+                if t and t != mod:
+                    graph[mod].add(t)
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> list[str] | None:
+        state[m] = 1
+        stack.append(m)
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                return stack[stack.index(n):] + [n]
+            if n not in state and (c := visit(n)):
+                return c
+        stack.pop()
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state and (c := visit(m)):
+            return c
+    return None
+
+
+def test_the_graph_sees_imports():
+    g = import_graph()
+    assert "svmix.sim.kernel" in g["svmix.sim.figure_eight"]  # module level
+    assert "svmix.sim.figure_eight" in g["svmix.backends"]  # inside a function
+    assert "svmix.sumo" in g["svmix.backends"]  # importlib.import_module("svmix.sumo")
+    assert "svmix.commands.train" in g["svmix.cli"]  # import_module(f"svmix.commands.{name}")
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_import_cycle():
+    cycle = find_cycle(import_graph())
+    assert cycle is None, " -> ".join(cycle)
