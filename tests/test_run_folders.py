@@ -146,3 +146,40 @@ def test_config_only_folder_suggests_overwrite(tmp_path, capsys):
         assert "no checkpoint" in err and "--overwrite" in err
     assert _train(tmp_path, "--overwrite", "--no-tensorboard") == 0
     assert (run / "checkpoints" / "final.pt").is_file()
+
+
+def test_kill_of_a_real_process_keeps_its_checkpoint(tmp_path):
+    """SIGTERM to a running `python -m svmix train` stops it like Ctrl-C: exit 130, the
+    checkpoint kept and the resume command on its last stderr line."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    latest = _run(tmp_path) / "checkpoints" / "latest.pt"
+    proc = subprocess.Popen([sys.executable, "-m", "svmix", "train", "--episodes", "100000",
+                             "--eval-every", "1000", "--runs-dir", str(tmp_path), *QUICK,
+                             "--no-tensorboard"], stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not latest.exists() and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+        time.sleep(1.0)  # a few training episodes
+        proc.send_signal(signal.SIGTERM)
+        err = proc.communicate(timeout=60)[1]
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    last = err.strip().splitlines()[-1]
+    assert "interrupted: kept" in last and "resume with: svmix train --resume" in last
+    n = torch.load(latest, weights_only=False)["counters"]["episodes"]
+    assert f"after {n} training episodes" in last
+
+
+def test_ctrl_c_before_the_first_checkpoint_leaves_nothing(tmp_path, capsys, monkeypatch):
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(protocol, "_run_tests", interrupted)
+    root = tmp_path / "new-runs"
+    assert _train(root, "--no-tensorboard") == 130
+    assert "nothing was kept" in capsys.readouterr().err
+    assert not root.exists()

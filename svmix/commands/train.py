@@ -170,11 +170,13 @@ def run(args: argparse.Namespace) -> int:
     pc, lc = _configs(args, given)
     if args.dry_run:
         return _dry_run(args, pc, lc)
-    s = protocol.train(pc, lc, runs_dir=args.runs_dir, resume=args.resume,
-                       overwrite=args.overwrite, progress=not args.no_progress,
-                       tensorboard=not args.no_tensorboard,
-                       checkpoint_every=args.checkpoint_every,
-                       resume_episodes=args.episodes if args.resume else None, argv=argv)
+    from .sweep import sigterm_as_interrupt
+    with sigterm_as_interrupt():  # a `kill` stops it the way Ctrl-C does
+        s = protocol.train(pc, lc, runs_dir=args.runs_dir, resume=args.resume,
+                           overwrite=args.overwrite, progress=not args.no_progress,
+                           tensorboard=not args.no_tensorboard,
+                           checkpoint_every=args.checkpoint_every,
+                           resume_episodes=args.episodes if args.resume else None, argv=argv)
     if s.get("already_finished"):
         emit(s, args.json, f"run folder: {s['run_dir']} (finished; nothing changed)")
         return 0

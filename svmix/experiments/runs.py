@@ -89,6 +89,12 @@ class RunFolder:
             self.path.rename(self.aside)
             self.moved = True
         self.created = not self.path.exists()
+        # the folders above it that this start creates (<runs>/<scenario>/<algo>/...)
+        self.new_parents = []
+        q = self.path.parent
+        while not q.exists():
+            self.new_parents.append(q)
+            q = q.parent
         (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
 
     def commit(self) -> None:
@@ -100,20 +106,14 @@ class RunFolder:
     def rollback(self) -> None:
         if self.created:
             shutil.rmtree(self.path, ignore_errors=True)
-            _remove_empty_parents(self.path.parent)
+            for q in getattr(self, "new_parents", []):
+                try:
+                    q.rmdir()
+                except OSError:  # something else was put there meanwhile
+                    break
         if self.moved:
             self.aside.rename(self.path)
         self.created = self.moved = False
-
-
-def _remove_empty_parents(folder: Path, levels: int = 2) -> None:
-    """<runs>/<scenario>/<algo>/ made for a start that failed: remove them if empty."""
-    for _ in range(levels):
-        try:
-            folder.rmdir()
-        except OSError:
-            return
-        folder = folder.parent
 
 
 def check_writable_dir(path: str | Path, flag: str) -> None:
