@@ -252,6 +252,8 @@ def train(
              "from_episode": int(ck["counters"]["episodes"]), **provenance.git_state()}]
     else:
         cfg["provenance"] = provenance.collect(argv)
+        if resume:  # a run started by a version that recorded none
+            cfg["provenance"]["note"] = "recorded when resumed; the start was not recorded"
 
     folder = runs.RunFolder(path)
     if not resume:
