@@ -105,16 +105,27 @@ def _from_file(path: str) -> dict:
     return cfg
 
 
-def _configs(args, given: set[str] | None = None) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
-    """The run's configs from the flags, on top of --config FILE where given (a flag given
-    on the command line wins over the file)."""
-    given = set(vars(args)) if given is None else given
-    proto: dict = {}
-    learner: dict = {}
-    if args.config:
-        cfg = _from_file(args.config)
-        proto = dict(cfg["protocol"])
-        learner = dict(cfg.get("learner") or {})
+def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
+    pc = protocol.ProtocolConfig(
+        scenario=args.scenario, algo=args.algo, seed=args.seed,
+        episodes=_DEFAULT_EPISODES if args.episodes is None else args.episodes,
+        num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
+        horizon=args.horizon, backend=args.backend)
+    kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
+    for flag in ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
+                 "share_parameters"):
+        if getattr(args, flag):
+            kw[flag] = True
+    lc = LearnerConfig(algo=args.algo if args.algo != "idm" else "svmix", **kw)
+    return pc, lc
+
+
+def _configs_from_file(args, given: set[str]) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
+    """--config FILE: the file's protocol and (complete, resolved) learner sections, with
+    the flags given on the command line on top."""
+    cfg = _from_file(args.config)
+    proto = dict(cfg["protocol"])
+    learner = dict(cfg.get("learner") or {})
     for f in _PROTOCOL_FLAGS:
         if f in given or f not in proto:
             proto[f] = getattr(args, f)
@@ -129,13 +140,19 @@ def _configs(args, given: set[str] | None = None) -> tuple[protocol.ProtocolConf
     unknown = set(proto) - {f.name for f in dataclasses.fields(protocol.ProtocolConfig)}
     if unknown:
         raise CLIError(f"--config {args.config}: unknown protocol field(s) {sorted(unknown)}")
+    pc = protocol.ProtocolConfig(**proto)
+    learner["algo"] = pc.algo if pc.algo != "idm" else learner.get("algo", "svmix")
+    return pc, LearnerConfig.from_dict(learner)
+
+
+def _checked_configs(args, given: set[str] | None):
+    """_configs or _configs_from_file, a bad value named by its flag (one line)."""
     try:
-        pc = protocol.ProtocolConfig(**proto)
-        learner["algo"] = pc.algo if pc.algo != "idm" else learner.get("algo", "svmix")
-        lc = LearnerConfig.from_dict(learner)
+        if args.config:
+            return _configs_from_file(args, set(vars(args)) if given is None else given)
+        return _configs(args)
     except (TypeError, ValueError) as exc:
         raise CLIError(_flag_message(str(exc))) from None
-    return pc, lc
 
 
 def _flag_message(msg: str) -> str:
@@ -167,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     if argv is not None and getattr(args, "_parser", None) is not None:
         sub = argv[argv.index("train") + 1:] if "train" in argv else argv
         given = explicit_flags(args._parser, sub)
-    pc, lc = _configs(args, given)
+    pc, lc = _checked_configs(args, given)
     if args.dry_run:
         return _dry_run(args, pc, lc)
     from .sweep import sigterm_as_interrupt

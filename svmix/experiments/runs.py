@@ -60,9 +60,11 @@ def check_start(path: Path, overwrite: bool, resume: bool) -> str:
                 f"cannot resume: {path} has no checkpoint (the earlier start stopped before "
                 "its first one); pass --overwrite instead of --resume to start it again")
     elif state != "absent" and not overwrite:
-        hint = ("it holds no checkpoint (an earlier start stopped before its first one); "
-                "pass --overwrite to start it again" if state == "stale" else
-                "pass --resume to continue it or --overwrite to replace it")
+        hint = {"stale": "it holds no checkpoint (an earlier start stopped before its first "
+                         "one); pass --overwrite to start it again",
+                "finished": "the run is finished; pass --overwrite to replace it or --resume "
+                            "--episodes N to extend it",
+                }.get(state, "pass --resume to continue it or --overwrite to replace it")
         raise FileExistsError(f"run folder {path} already exists: {hint}")
     return state
 
