@@ -183,3 +183,19 @@ def test_ctrl_c_before_the_first_checkpoint_leaves_nothing(tmp_path, capsys, mon
     assert _train(root, "--no-tensorboard") == 130
     assert "nothing was kept" in capsys.readouterr().err
     assert not root.exists()
+
+
+def test_checkpoint_every_n_episodes(tmp_path, monkeypatch):
+    saved = []
+    real = runs.save_checkpoint
+
+    def record(obj, path):
+        saved.append((path.name, obj["counters"]["episodes"]))
+        real(obj, path)
+    monkeypatch.setattr(runs, "save_checkpoint", record)
+    assert _train(tmp_path, "--no-tensorboard", "--checkpoint-every", "2", episodes=5,
+                  every=4) == 0
+    # evaluations at 0, 4, 5 (the end); every 2 episodes in between; final.pt last
+    assert saved == [("latest.pt", 0), ("latest.pt", 2), ("latest.pt", 4), ("latest.pt", 5),
+                     ("final.pt", 5)]
+    assert not list(_run(tmp_path).rglob("*.tmp"))
