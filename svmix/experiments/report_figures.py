@@ -118,8 +118,8 @@ def aggregate_plot(name: str, rows: list[dict[str, Any]], out: Path, xlabel: str
                                                       ", no CI")
                       for r in rows])
     ax.set_xlabel(xlabel)
-    ax.set_title(f"{name}: IQM (tick), bar = 95 % stratified-bootstrap CI (none for n < "
-                 f"{MIN_RUNS_FOR_CI}){_suffix(reduced)}", fontsize=9)
+    ax.set_title(f"{name}: IQM (tick), 95 % stratified-bootstrap CI (bar, n ≥ "
+                 f"{MIN_RUNS_FOR_CI} only){_suffix(reduced)}", fontsize=9)
     ax.grid(axis="x", alpha=0.3)
     fig.tight_layout()
     return _save(fig, out, f"aggregate_{name}")
