@@ -21,7 +21,9 @@ def make_vec_env(scenario: Scenario | str, num_envs: int = 1, backend: str = "na
     return _make(scenario, num_envs=num_envs, backend=backend, seed=seed, **overrides)
 
 
-def parallel_env(scenario: Scenario | str, backend: str = "native", **overrides: Any):
-    """PettingZoo ParallelEnv for a preset name or a scenario object."""
+def parallel_env(scenario: Scenario | str, backend: str = "native",
+                 render_mode: str | None = None, **overrides: Any):
+    """PettingZoo ParallelEnv for a preset name or a scenario object (render_mode None or
+    "rgb_array")."""
     from .envs.pettingzoo import parallel_env as _make
-    return _make(scenario, backend=backend, **overrides)
+    return _make(scenario, backend=backend, render_mode=render_mode, **overrides)

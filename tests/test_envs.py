@@ -356,3 +356,51 @@ def test_import_svmix_does_no_heavy_work():
             "svmix.get_scenario('merge1'); assert 'torch' not in sys.modules")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+# -- Gymnasium spaces, partial reset, action semantics -----------------------------------------
+@pytest.mark.parametrize("name,n,s,lo", [("figureeight1", 7, 42, -3.0), ("merge1", 13, 117, -1.5)])
+def test_vec_spaces(name, n, s, lo):
+    B = 2
+    env = svmix.make_vec_env(name, num_envs=B, seed=0)
+    assert env.observation_space.shape == (B, n, 9) and env.state_space.shape == (B, s)
+    assert env.action_space.shape == (B, n) and env.action_space.low.min() == lo
+    assert env.single_observation_space.shape == (n, 9)
+    assert env.single_state_space.shape == (s,) and env.single_action_space.shape == (n,)
+    obs, state, mask = env.reset(seed=0)
+    assert env.observation_space.contains(obs) and env.state_space.contains(state)
+    for _ in range(5):
+        obs, state, *_ = env.step(env.action_space.sample())
+    assert env.observation_space.contains(obs) and env.state_space.contains(state)
+
+
+def test_out_of_range_actions_are_clipped():
+    envs = [svmix.make_vec_env("figureeight1", num_envs=1, seed=0) for _ in range(2)]
+    for e in envs:
+        e.reset(seed=0)
+    for _ in range(20):
+        a, _, r_a, *_ = envs[0].step(np.full((1, 7), 3.0))
+        b, _, r_b, *_ = envs[1].step(np.full((1, 7), 50.0))
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(r_a, r_b)
+
+
+def test_non_numeric_actions_raise():
+    env = svmix.make_vec_env("figureeight1", num_envs=1, seed=0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="not a numeric array"):
+        env.step({"agent_0": 1.0})
+
+
+def test_partial_reset():
+    env = svmix.make_vec_env("figureeight1", num_envs=3, seed=0, auto_reset=False)
+    obs0, *_ = env.reset(seed=0)
+    for _ in range(10):
+        obs, *_, info = env.step(np.full((3, 7), 1.0))
+    obs, state, mask = env.reset(envs=np.array([False, True, False]))
+    np.testing.assert_array_equal(obs[1], obs0[1])
+    assert not np.allclose(obs[0], obs0[0]) and not np.allclose(obs[2], obs0[2])
+    *_, info = env.step(np.zeros((3, 7)))
+    np.testing.assert_array_equal(info["t"], [11, 1, 11])
+    with pytest.raises(ValueError, match="mask"):
+        env.reset(envs=np.array([True, False]))

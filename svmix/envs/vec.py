@@ -25,6 +25,17 @@ class VecEnv:
     info["episode_utility"] holds U = (1/L) sum_t r_t of each finished episode (NaN where the
     env did not finish this step), with info["episode_length"] and
     info["episode_mean_speed"].
+
+    Spaces (Gymnasium `Box`es): `observation_space` (B, N, d), `state_space` (B, S) and
+    `action_space` (B, N), with the one-env versions `single_observation_space` (N, d),
+    `single_state_space` (S,) and `single_action_space` (N,).
+
+    Actions are accelerations in m/s^2, shaped (B, N) or (B, N, 1): entry [b, i] is the
+    command of agent slot i in env b. Any other shape, and NaN or infinite values, raise a
+    ValueError. Finite values outside [rl_accel_min_mps2, rl_accel_max_mps2] are clipped to
+    that range, silently: it is the action space's bound, and Gaussian policies sample past
+    it all the time (SB3 and Flow clip the same way). Entries of empty agent slots (Merge)
+    are ignored. `None` drives every RL vehicle as a human (the IDM baseline).
     """
 
     def __init__(self, scenario: Scenario | str, num_envs: int = 1, backend: str = "native",
@@ -56,16 +67,45 @@ class VecEnv:
         if backend == "native" and isinstance(self.scenario, FigureEight):  # all slots full
             self._num_vehicles = np.full(B, self.kernel.num_slots)
             self._num_vehicles.setflags(write=False)
+        self._build_spaces()
+
+    def _build_spaces(self) -> None:
+        from gymnasium import spaces
+        sc, B, N = self.scenario, self.num_envs, self.num_agents
+        lo, hi = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
+        self.single_observation_space = spaces.Box(-1.0, 1.0, (N, self.obs_dim), np.float32)
+        self.single_state_space = spaces.Box(-1.0, 1.0, (self.state_dim,), np.float32)
+        self.single_action_space = spaces.Box(lo, hi, (N,), np.float32)
+        self.observation_space = spaces.Box(-1.0, 1.0, (B, N, self.obs_dim), np.float32)
+        self.state_space = spaces.Box(-1.0, 1.0, (B, self.state_dim), np.float32)
+        self.action_space = spaces.Box(lo, hi, (B, N), np.float32)
 
     # -- API ------------------------------------------------------------------------------
-    def reset(self, seed: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def reset(self, seed: int | None = None, envs: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Start new episodes: in every env, or only where the (B,) bool mask `envs` is True
+        (the others carry on). `seed` reseeds the random stream first. Returns obs, state,
+        mask of all B envs."""
         if seed is not None:
             self.kernel.seed(seed)
-        self.kernel.reset()
-        self._t[:] = 0
-        self._ret[:] = 0.0
-        self._speed_sum[:] = 0.0
-        self._needs_reset = False
+        if envs is None:
+            self.kernel.reset()
+            self._t[:] = 0
+            self._ret[:] = 0.0
+            self._speed_sum[:] = 0.0
+            self._needs_reset = False
+        else:
+            envs = np.asarray(envs, dtype=bool)
+            if envs.shape != (self.num_envs,):
+                raise ValueError(f"envs has shape {envs.shape}: expected a (num_envs,) = "
+                                 f"({self.num_envs},) bool mask")
+            if self._needs_reset and not envs.all():
+                raise RuntimeError("call reset() of every env first")
+            self.kernel.reset(envs)
+            self._t[envs] = 0
+            self._ret[envs] = 0.0
+            self._speed_sum[envs] = 0.0
+            self._needs_reset = False
         return self._observe()
 
     def step(self, actions: np.ndarray):
@@ -149,13 +189,17 @@ class VecEnv:
     def _check_actions(self, actions) -> np.ndarray | None:
         if actions is None:  # every vehicle drives as a human (the IDM baseline)
             return None
-        a = np.asarray(actions, dtype=np.float64)
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"actions of type {type(actions).__name__} are not a numeric "
+                             "array of accelerations in m/s^2") from None
         want = (self.num_envs, self.num_agents)
         if a.shape == want + (1,):
             a = a[..., 0]
         if a.shape != want:
             raise ValueError(f"actions have shape {a.shape}: expected (num_envs, num_agents) "
-                             f"= {want} accelerations in m/s^2")
+                             f"= {want} or {want + (1,)}, accelerations in m/s^2")
         # max |a| is NaN or inf exactly when an entry is (one reduction, no overflow)
         if not math.isfinite(float(np.abs(a).max())):
             bad = np.argwhere(~np.isfinite(a))[0]
