@@ -108,6 +108,11 @@ class VecEnv:
             self._needs_reset = False
         return self._observe()
 
+    @property
+    def needs_reset(self) -> bool:
+        """True before the first reset() and, without auto_reset, once every env has ended."""
+        return self._needs_reset
+
     def step(self, actions: np.ndarray):
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
