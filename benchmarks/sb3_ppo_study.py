@@ -55,7 +55,7 @@ def make_env(path: str, scenario: str, seed: int):
 
 
 def run_one(scenario: str, path: str, seed: int, steps: int, eval_every: int,
-            test_episodes: int) -> dict:
+            test_episodes: int, partial: Path | None = None) -> dict:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -77,6 +77,7 @@ def run_one(scenario: str, path: str, seed: int, steps: int, eval_every: int,
         env.venv.reset(seed=seed)  # seeds the PettingZoo env; learn()'s reset keeps it
     curve: list[dict] = []
     eval_time = [0.0]  # test time inside learn()
+    started = time.perf_counter()
 
     def test(env_steps: int) -> None:
         t0 = time.perf_counter()
@@ -91,6 +92,11 @@ def run_one(scenario: str, path: str, seed: int, steps: int, eval_every: int,
             eval_time[0] += time.perf_counter() - t0
         print(f"{scenario} {path} seed{seed}: {env_steps} env steps, test U "
               f"{u.mean():.4f} ± {u.std():.4f}", flush=True)
+        if partial is not None:  # the curve so far, in case the run is cut short
+            partial.write_text(json.dumps({
+                "scenario": scenario, "path": path, "seed": seed, "unfinished": True,
+                "wall_s_so_far": time.perf_counter() - started, "curve": curve,
+                "provenance": provenance()}, indent=1))
 
     class Tester(BaseCallback):
         def _on_step(self) -> bool:
@@ -149,7 +155,8 @@ def summarise(out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*/*-seed*.json"))]
+    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*/*-seed*.json"))
+            if not p.name.endswith(".partial.json")]
     if not runs:
         raise SystemExit(f"no runs in {out}")
     lines = ["# SB3 PPO (parameter sharing, default hyperparameters) on svmix", "",
@@ -213,11 +220,14 @@ def main() -> None:
             if f.exists():
                 print(f"{f}: done, skipped", flush=True)
                 continue
-            rec = run_one(a.scenario, path, seed, a.steps, a.eval_every, a.test_episodes)
+            partial = f.with_suffix(".partial.json")
+            rec = run_one(a.scenario, path, seed, a.steps, a.eval_every, a.test_episodes,
+                          partial)
             rec["provenance"] = provenance()
             tmp = f.with_suffix(".tmp")
             tmp.write_text(json.dumps(rec, indent=1))
             tmp.replace(f)
+            partial.unlink(missing_ok=True)
             print(f"{f}: {rec['env_steps_per_s']:.0f} env-steps/s, final U "
                   f"{rec['final_utility_mean']:.4f}", flush=True)
 
