@@ -64,6 +64,7 @@ def run_one(scenario: str, path: str, seed: int, steps: int, eval_every: int,
     from svmix.adapters.sb3 import evaluate_utility
 
     torch.set_num_threads(1)
+    prov = provenance()  # at the start: the code that runs is the code of this commit
     env = make_env(path, scenario, seed)
     n_agents = svmix_agents(scenario)
     if path == "adapter":
@@ -96,7 +97,7 @@ def run_one(scenario: str, path: str, seed: int, steps: int, eval_every: int,
             partial.write_text(json.dumps({
                 "scenario": scenario, "path": path, "seed": seed, "unfinished": True,
                 "wall_s_so_far": time.perf_counter() - started, "curve": curve,
-                "provenance": provenance()}, indent=1))
+                "provenance": prov}, indent=1))
 
     class Tester(BaseCallback):
         def _on_step(self) -> bool:
@@ -119,7 +120,8 @@ def run_one(scenario: str, path: str, seed: int, steps: int, eval_every: int,
             "agent_steps": int(model.num_timesteps), "num_agents": n_agents,
             "wall_s_with_tests": wall, "train_s": train_s,
             "env_steps_per_s": env_steps / train_s,
-            "curve": curve, "final_utility_mean": curve[-1]["utility_mean"]}
+            "curve": curve, "final_utility_mean": curve[-1]["utility_mean"],
+            "provenance": prov}
 
 
 def svmix_agents(scenario: str) -> int:
@@ -223,7 +225,6 @@ def main() -> None:
             partial = f.with_suffix(".partial.json")
             rec = run_one(a.scenario, path, seed, a.steps, a.eval_every, a.test_episodes,
                           partial)
-            rec["provenance"] = provenance()
             tmp = f.with_suffix(".tmp")
             tmp.write_text(json.dumps(rec, indent=1))
             tmp.replace(f)
