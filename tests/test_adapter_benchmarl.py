@@ -7,7 +7,11 @@ import math
 
 import pytest
 
-pytest.importorskip("benchmarl")
+try:  # also skip where BenchMARL is installed but cannot import (1.5.1 with TorchRL 0.14)
+    import benchmarl.experiment  # noqa: F401
+except ImportError as exc:
+    pytest.skip(f"BenchMARL unavailable ({exc}): pip install 'svmix[benchmarl]'",
+                allow_module_level=True)
 
 import torch  # noqa: E402
 from benchmarl.algorithms import IppoConfig, MappoConfig  # noqa: E402

@@ -103,3 +103,16 @@ def test_ppo_trains_and_its_test_utility_is_recorded(record_property):
     # the same model on the same seeds gives the same U (deterministic test episodes)
     again = evaluate_utility(model, "figureeight1", episodes=2, seed=123, horizon_steps=H)
     assert [r["utility"] for r in again] == u
+
+
+def test_the_documented_example_runs(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).resolve().parent.parent / "examples" / "sb3_ppo_figureeight.py"
+    out = subprocess.run([sys.executable, str(script), "--env-steps", "200", "--horizon", "50",
+                          "--save", str(tmp_path / "model.zip")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "IDM baseline U = " in out.stdout and "PPO after 2048 env steps: U = " in out.stdout
+    assert (tmp_path / "model.zip").exists()
