@@ -152,45 +152,85 @@ def provenance() -> dict:
     return d
 
 
+def _u_at(curve: list[dict], step: int) -> float | None:
+    """Test U of the evaluation at `step` env steps (the first one at or after it)."""
+    for p in curve:
+        if p["env_steps"] >= step:
+            return p["utility_mean"]
+    return None
+
+
 def summarise(out: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    runs = [json.loads(p.read_text()) for p in sorted(out.glob("*/*-seed*.json"))
-            if not p.name.endswith(".partial.json")]
+    runs = []
+    for p in sorted(out.glob("*/*-seed*.json")):
+        r = json.loads(p.read_text())
+        r.setdefault("unfinished", False)
+        if r["unfinished"]:
+            r["env_steps"] = r["curve"][-1]["env_steps"]
+        runs.append(r)
     if not runs:
         raise SystemExit(f"no runs in {out}")
     lines = ["# SB3 PPO (parameter sharing, default hyperparameters) on svmix", "",
              "Made by `python benchmarks/sb3_ppo_study.py --summarise --out " +
-             out.as_posix() + "`; each run's command, commit and versions are in its JSON.", "",
-             "| scenario | path | seed | env steps | final test U (5 ep.) | IDM U (same seeds) "
+             out.as_posix() + "`; each run's command, commit and versions are in its JSON. "
+             "Test U: 5 test episodes (deterministic actions) every 10,000 env steps, the "
+             "same seeds for every run and for the IDM baseline. Train time excludes the "
+             "tests. Runs marked unfinished were cut by the deadline; their curve stops where "
+             "they were.", "",
+             "| scenario | path | seed | env steps | test U at the end | best test U | IDM U "
              "| collided tests | train time (s) | env-steps/s | commit |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     scenarios = sorted({r["scenario"] for r in runs})
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(6 * len(scenarios), 4), squeeze=False)
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(6.5 * len(scenarios), 4.2),
+                             squeeze=False)
+    agg = ["", "Mean ± std over the seeds that got there (n):", "",
+           "| scenario | path | U at 50k | U at 100k | U at 150k | IDM U |",
+           "|---|---|---:|---:|---:|---:|"]
     for ax, sc in zip(axes[0], scenarios):
-        idm = json.loads((out / sc / "idm.json").read_text())["utility_mean"]
+        idm = float(np.mean(json.loads((out / sc / "idm.json").read_text())["utility_mean"]))
+        lows = [idm]
         for r in (r for r in runs if r["scenario"] == sc):
             c = r["curve"]
+            done = not r["unfinished"]
             lines.append(
-                f"| {sc} | {r['path']} | {r['seed']} | {r['env_steps']:,} | "
+                f"| {sc} | {r['path']} | {r['seed']} | {r['env_steps']:,}"
+                f"{'' if done else ' (unfinished)'} | "
                 f"{c[-1]['utility_mean']:.4f} ± {c[-1]['utility_std']:.4f} | "
-                f"{np.mean(idm[:len(c)]):.4f} | {sum(p['collided'] for p in c)} / "
-                f"{5 * len(c)} | {r['train_s']:.0f} | {r['env_steps_per_s']:,.0f} | "
-                f"{r['provenance']['commit']} |")
-            ax.plot([p["env_steps"] for p in c], [p["utility_mean"] for p in c],
-                    ls="-" if r["path"] == "adapter" else "--",
-                    label=f"{r['path']} seed {r['seed']}")
-        ax.axhline(float(np.mean(idm)), color="k", lw=1, ls=":", label="IDM baseline")
-        ax.set_title(f"{sc}: SB3 PPO, test U (mean of 5 episodes)")
+                f"{max(p['utility_mean'] for p in c):.4f} | {idm:.4f} | "
+                f"{sum(p['collided'] for p in c)} / {sum(len(p['utility']) for p in c)} | "
+                + (f"{r['train_s']:.0f} | {r['env_steps_per_s']:,.0f}" if done else
+                   f"({r['wall_s_so_far']:.0f} so far, tests incl.) | ")
+                + f" | {r['provenance']['commit']} |")
+            xs = [p["env_steps"] for p in c]
+            ys = [p["utility_mean"] for p in c]
+            lows += ys[1:]
+            ax.plot(xs, ys, ls="-" if r["path"] == "adapter" else "--", marker=".",
+                    label=f"{r['path']} seed {r['seed']}" + ("" if done else " (unfinished)"))
+        for path in sorted({r["path"] for r in runs if r["scenario"] == sc}):
+            cells = []
+            for step in (50_000, 100_000, 150_000):
+                us = [u for r in runs if r["scenario"] == sc and r["path"] == path
+                      for u in [_u_at(r["curve"], step)] if u is not None]
+                cells.append(f"{np.mean(us):.4f} ± {np.std(us):.4f} ({len(us)})" if us
+                             else "–")
+            agg.append(f"| {sc} | {path} | " + " | ".join(cells) + f" | {idm:.4f} |")
+        ax.axhline(idm, color="k", lw=1, ls=":", label="IDM baseline")
+        ax.set_ylim(min(0.0, min(lows)) - 0.02, max(lows) + 0.05)
+        ax.set_title(f"{sc}: SB3 PPO, test U (5 episodes)", fontsize=10)
         ax.set_xlabel("env steps")
         ax.set_ylabel("U")
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "curves.png", dpi=90)
-    (out / "summary.md").write_text("\n".join(lines) + "\n\n![curves](curves.png)\n")
-    print("\n".join(lines))
+    note = ("", "The y axis starts at 0: the untrained policy's U on merge1 (-13.8, from the "
+            "headway penalty of its bunched traffic) is off the plot.")
+    (out / "summary.md").write_text("\n".join(lines + agg + list(note)) +
+                                    "\n\n![curves](curves.png)\n")
+    print("\n".join(lines + agg))
 
 
 def main() -> None:
