@@ -133,20 +133,21 @@ class SvmixTorchRLEnv(_envs.EnvBase):
     def _pack(self, obs, state, mask, reward, term, trunc, utility, speed, length):
         B, N = self.env.num_envs, self.env.num_agents
         dev = self.device
+        cpu = dev is None or torch.device(dev).type == "cpu"
 
-        def t(x, device):  # no copy, except of the VecEnv's read-only arrays
-            return torch.from_numpy(np.require(x, requirements="W")).to(device)
-        agents = {"observation": t(obs, device=dev), "mask": t(mask, device=dev)}
+        def t(x):  # no copy, except of the VecEnv's read-only arrays
+            x = torch.from_numpy(np.require(x, requirements="W"))
+            return x if cpu else x.to(dev)
+        agents = {"observation": t(obs), "mask": t(mask)}
         if reward is not None:
-            r = np.broadcast_to(reward.astype(np.float32)[:, None, None], (B, N, 1))
-            agents["reward"] = t(np.ascontiguousarray(r), device=dev)
-        done = term | trunc
-        return _tensordict.TensorDict(
-            {GROUP: _tensordict.TensorDict(agents, batch_size=(B, N), device=dev),
-             "state": t(state, device=dev),
-             "done": t(done, device=dev), "terminated": t(term, device=dev),
-             "truncated": t(trunc, device=dev),
-             "episode_utility": t(np.asarray(utility, np.float32)[:, None], device=dev),
-             "episode_mean_speed": t(np.asarray(speed, np.float32)[:, None], device=dev),
-             "episode_length": t(np.asarray(length, np.int64)[:, None], device=dev)},
-            batch_size=(B,), device=dev)
+            agents["reward"] = t(np.repeat(reward.astype(np.float32), N).reshape(B, N, 1))
+        # _new_unsafe: the shapes are right by construction, and TensorDict's checks cost
+        # ten times the simulator step at small B
+        make = _tensordict.TensorDict._new_unsafe
+        return make({GROUP: make(agents, batch_size=torch.Size((B, N)), device=dev),
+                     "state": t(state), "done": t(term | trunc), "terminated": t(term),
+                     "truncated": t(trunc),
+                     "episode_utility": t(np.asarray(utility, np.float32)[:, None]),
+                     "episode_mean_speed": t(np.asarray(speed, np.float32)[:, None]),
+                     "episode_length": t(np.asarray(length, np.int64)[:, None])},
+                    batch_size=torch.Size((B,)), device=dev)
