@@ -33,12 +33,14 @@ def main() -> None:
     ap.add_argument("--env-steps", type=int, default=150_000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--horizon", type=int, default=None, help="override L (steps/episode)")
+    ap.add_argument("--n-steps", type=int, default=2048,
+                    help="PPO rollout length per sub-env (SB3's default 2048)")
     ap.add_argument("--save", default="sb3_ppo_figureeight1.zip")
     a = ap.parse_args()
     torch.set_num_threads(1)
     overrides = {} if a.horizon is None else {"horizon_steps": a.horizon}
     env = SB3VecEnv(a.scenario, num_envs=1, **overrides)
-    model = PPO("MlpPolicy", env, seed=a.seed, device="cpu", verbose=0)
+    model = PPO("MlpPolicy", env, seed=a.seed, n_steps=a.n_steps, device="cpu", verbose=0)
     test = dict(episodes=5, seed=10_000 + a.seed, **overrides)
     print(f"IDM baseline U = {mean_u(evaluate_utility(None, a.scenario, **test)):.4f}")
     print(f"untrained PPO U = {mean_u(evaluate_utility(model, a.scenario, **test)):.4f}")

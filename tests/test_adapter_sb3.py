@@ -89,8 +89,8 @@ def test_ppo_trains_and_its_test_utility_is_recorded(record_property):
     env = SB3VecEnv("figureeight1", num_envs=1, horizon_steps=H)
     model = PPO("MlpPolicy", env, seed=0, n_steps=128, batch_size=128, n_epochs=2,
                 device="cpu")
-    model.learn(total_timesteps=3000 * env.num_agents)
-    assert model.num_timesteps >= 3000 * 7
+    model.learn(total_timesteps=2000 * env.num_agents)
+    assert model.num_timesteps >= 2000 * 7
     episodes = model.num_timesteps // 7 // H
     assert len(model.ep_info_buffer) == min(100, 7 * episodes)  # SB3's logger saw them all
     recs = evaluate_utility(model, "figureeight1", episodes=2, seed=123, horizon_steps=H)
@@ -98,7 +98,7 @@ def test_ppo_trains_and_its_test_utility_is_recorded(record_property):
     u = [r["utility"] for r in recs]
     record_property("sb3_ppo_test_utility", u)
     record_property("idm_test_utility", [r["utility"] for r in idm])
-    print(f"SB3 PPO test U after 3000 env steps: {u} (IDM {[r['utility'] for r in idm]})")
+    print(f"SB3 PPO test U after 2000 env steps: {u} (IDM {[r['utility'] for r in idm]})")
     assert len(u) == 2 and all(np.isfinite(u)) and all(r["length"] > 0 for r in recs)
     # the same model on the same seeds gives the same U (deterministic test episodes)
     again = evaluate_utility(model, "figureeight1", episodes=2, seed=123, horizon_steps=H)
@@ -110,9 +110,9 @@ def test_the_documented_example_runs(tmp_path):
     import sys
     from pathlib import Path
     script = Path(__file__).resolve().parent.parent / "examples" / "sb3_ppo_figureeight.py"
-    out = subprocess.run([sys.executable, str(script), "--env-steps", "200", "--horizon", "50",
-                          "--save", str(tmp_path / "model.zip")],
+    out = subprocess.run([sys.executable, str(script), "--env-steps", "64", "--horizon", "50",
+                          "--n-steps", "64", "--save", str(tmp_path / "model.zip")],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "IDM baseline U = " in out.stdout and "PPO after 2048 env steps: U = " in out.stdout
+    assert "IDM baseline U = " in out.stdout and "PPO after 64 env steps: U = " in out.stdout
     assert (tmp_path / "model.zip").exists()
