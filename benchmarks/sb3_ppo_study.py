@@ -219,15 +219,18 @@ def summarise(out: Path) -> None:
                              else "–")
             agg.append(f"| {sc} | {path} | " + " | ".join(cells) + f" | {idm:.4f} |")
         ax.axhline(idm, color="k", lw=1, ls=":", label="IDM baseline")
-        ax.set_ylim(min(0.0, min(lows)) - 0.02, max(lows) + 0.05)
+        ax.set_ylim(min(lows) - 0.03, max(lows) + 0.03)  # step 0 (merge1: U = -13.8) left out
         ax.set_title(f"{sc}: SB3 PPO, test U (5 episodes)", fontsize=10)
         ax.set_xlabel("env steps")
         ax.set_ylabel("U")
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "curves.png", dpi=90)
-    note = ("", "The y axis starts at 0: the untrained policy's U on merge1 (-13.8, from the "
-            "headway penalty of its bunched traffic) is off the plot.")
+    cmds = sorted({r["provenance"]["command"] for r in runs})
+    note = ("", "The y axis leaves out the untrained policy's U on merge1 (-13.8, from the "
+            "headway penalty of its bunched traffic) is off the plot.", "",
+            "Commands (each under `nice -n 10 env OMP_NUM_THREADS=1`, several at once on the "
+            "shared 2-core machine):", "", "```", *cmds, "```")
     (out / "summary.md").write_text("\n".join(lines + agg + list(note)) +
                                     "\n\n![curves](curves.png)\n")
     print("\n".join(lines + agg))
