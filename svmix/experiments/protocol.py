@@ -238,7 +238,21 @@ def train(
     torch.manual_seed(pc.seed)
     np.random.seed(pc.seed % 2**32)
     env = build_env(pc, pc.num_envs, seed=pc.seed)
-    eval_env = build_env(pc, pc.test_episodes, seed=None)
+    eval_env = None
+    try:
+        eval_env = build_env(pc, pc.test_episodes, seed=None)
+        return _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resume,
+                            overwrite, progress, tensorboard, checkpoint_every, argv)
+    finally:  # SUMO kernels hold worker processes
+        env.close()
+        if eval_env is not None:
+            eval_env.close()
+
+
+def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resume, overwrite,
+                 progress, tensorboard, checkpoint_every, argv) -> dict:
+    """train() once its inputs are checked and its envs built: the policy, the folder, the
+    loop."""
     policy = build_policy(pc, lc, env)
     cfg = resolved_config(pc, lc, env, policy)
     if resume:
