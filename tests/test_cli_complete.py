@@ -54,6 +54,9 @@ def test_render_trained_policy(run_dir, tmp_path, capsys):
     r = json.loads(capsys.readouterr().out)
     assert r["policy"].startswith("trained (svmix") and r["scenario"] == "figureeight1"
     assert r["steps"] == 15  # the run's own horizon
+    from svmix import get_scenario
+    dt = get_scenario("figureeight1").dt_s
+    assert r["final_time_s"] == pytest.approx(15 * dt)  # the episode's end, not a reset
     with Image.open(out) as im:
         assert im.format == "GIF" and im.n_frames == r["frames"] > 1
 

@@ -54,7 +54,8 @@ def run(args) -> int:
 
         from ..experiments import protocol
         torch.set_num_threads(1)
-        pc, env, learner, _ = protocol.load_run(args.run, args.checkpoint, 1, args.backend)
+        pc, env, learner, _ = protocol.load_run(args.run, args.checkpoint, 1, args.backend,
+                                                auto_reset=False)  # draw the end, not a reset
         scenario = pc.scenario
         seed = protocol.eval_seed(pc.seed, 10_000) if seed is None else seed
 

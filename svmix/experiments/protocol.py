@@ -71,9 +71,9 @@ class ProtocolConfig:
         return {} if self.horizon is None else {"horizon_steps": int(self.horizon)}
 
 
-def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None):
+def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None, **kw: Any):
     return make_vec_env(pc.scenario, num_envs=num_envs, seed=seed, backend=pc.backend,
-                        **pc.overrides())
+                        **pc.overrides(), **kw)
 
 
 def build_policy(pc: ProtocolConfig, lc: VDPPOConfig, env):
@@ -406,9 +406,10 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
 
 
 def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
-             backend: str | None = None):
+             backend: str | None = None, **env_kw: Any):
     """(pc, env, policy, checkpoint dict) of a run folder: its config, a fresh ``num_envs``
-    env (on ``backend`` if given, else the run's), the policy with the checkpoint loaded."""
+    env (on ``backend`` if given, else the run's; ``env_kw`` to make_vec_env), the policy
+    with the checkpoint loaded."""
     path = Path(run)
     cfg_path = path / "config.yaml"
     if not cfg_path.is_file():
@@ -424,7 +425,7 @@ def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
         raise ValueError(f"--run {path}: config.yaml is not a run config ({exc})") from None
     if backend is not None:
         pc = dataclasses.replace(pc, backend=backend)
-    env = build_env(pc, num_envs, seed=None)
+    env = build_env(pc, num_envs, seed=None, **env_kw)
     policy = build_policy(pc, lc, env)
     ck = _load_checkpoint(ck_path)
     policy.load_checkpoint_state(ck["policy"])
