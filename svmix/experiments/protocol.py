@@ -71,9 +71,9 @@ class ProtocolConfig:
         return {} if self.horizon is None else {"horizon_steps": int(self.horizon)}
 
 
-def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None):
+def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None, **kw: Any):
     return make_vec_env(pc.scenario, num_envs=num_envs, seed=seed, backend=pc.backend,
-                        **pc.overrides())
+                        **pc.overrides(), **kw)
 
 
 def build_policy(pc: ProtocolConfig, lc: VDPPOConfig, env):
@@ -238,7 +238,21 @@ def train(
     torch.manual_seed(pc.seed)
     np.random.seed(pc.seed % 2**32)
     env = build_env(pc, pc.num_envs, seed=pc.seed)
-    eval_env = build_env(pc, pc.test_episodes, seed=None)
+    eval_env = None
+    try:
+        eval_env = build_env(pc, pc.test_episodes, seed=None)
+        return _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resume,
+                            overwrite, progress, tensorboard, checkpoint_every, argv)
+    finally:  # SUMO kernels hold worker processes
+        env.close()
+        if eval_env is not None:
+            eval_env.close()
+
+
+def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resume, overwrite,
+                 progress, tensorboard, checkpoint_every, argv) -> dict:
+    """train() once its inputs are checked and its envs built: the policy, the folder, the
+    loop."""
     policy = build_policy(pc, lc, env)
     cfg = resolved_config(pc, lc, env, policy)
     if resume:
@@ -392,9 +406,10 @@ def train(
 
 
 def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
-             backend: str | None = None):
+             backend: str | None = None, **env_kw: Any):
     """(pc, env, policy, checkpoint dict) of a run folder: its config, a fresh ``num_envs``
-    env (on ``backend`` if given, else the run's), the policy with the checkpoint loaded."""
+    env (on ``backend`` if given, else the run's; ``env_kw`` to make_vec_env), the policy
+    with the checkpoint loaded."""
     path = Path(run)
     cfg_path = path / "config.yaml"
     if not cfg_path.is_file():
@@ -410,7 +425,7 @@ def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
         raise ValueError(f"--run {path}: config.yaml is not a run config ({exc})") from None
     if backend is not None:
         pc = dataclasses.replace(pc, backend=backend)
-    env = build_env(pc, num_envs, seed=None)
+    env = build_env(pc, num_envs, seed=None, **env_kw)
     policy = build_policy(pc, lc, env)
     ck = _load_checkpoint(ck_path)
     policy.load_checkpoint_state(ck["policy"])
