@@ -228,8 +228,9 @@ def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
     are its own). steps defaults to the horizon L; every defaults to what keeps a GIF near
     150 frames. The episode stops early at a collision (the collision frame is drawn).
     """
-    import svmix
     from PIL import Image
+
+    from .envs.vec import make_vec_env
 
     out = check_out(out)
     suffix = out.suffix.lower()
@@ -240,7 +241,7 @@ def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
     if every is not None and every <= 0:
         raise ValueError(f"every={every!r} is invalid: must be >= 1")
     if env is None:
-        env = svmix.make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False,
+        env = make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False,
                                  backend=backend, **overrides)
     act = policy if callable(policy) else _policy(policy, env, np.random.default_rng(seed))
     policy_name = getattr(policy, "__name__", "trained") if callable(policy) else policy
