@@ -39,6 +39,9 @@ class IDMParams:
 FLOW_IDM = IDMParams()
 #: SUMO's own IDM defaults, used by the merge benchmark's human drivers (SPEC 1.2).
 SUMO_IDM = IDMParams(accel_mps2=2.6, decel_mps2=4.5, min_gap_m=2.5)
+#: SUMO's IDM with the figure eight's vType (Flow's defaults, decel 1.5): it drives the humans
+#: on the crossing's internal lanes, where Flow's controller returns no action (SPEC 1.1).
+FLOW_JUNCTION_IDM = IDMParams(accel_mps2=2.6, decel_mps2=1.5, min_gap_m=2.5)
 
 
 @dataclass(frozen=True)
@@ -57,7 +60,6 @@ class Scenario:
     human_noise_std: float = 0.0  #: std of the IDM acceleration noise, scaled by sqrt(dt)
     emergency_decel_mps2: float = 9.0  #: failsafe braking limit (SUMO's emergency decel)
     gap_acceptance_s: float = 1.0  #: extra time margin a yielding driver demands
-    rl_yields: bool = False  #: make RL vehicles respect the right of way (evaluation option)
     desired_speed_mps: float = 20.0  #: v_d in eq. (2)
     penalty_coef: float = 0.0  #: alpha in eq. (2)
     desired_gap_m: float = 10.0  #: C2 of the distance penalty (front to front)
@@ -112,8 +114,19 @@ class FigureEight(Scenario):
     """Flow's figure eight: a closed loop of two 3/4 rings joined by two roads that cross.
 
     Route order (Flow edge names): bottom (0,-r) -> centre -> top (0,r) -> upper_ring ->
-    right (r,0) -> centre -> left (-r,0) -> lower_ring -> bottom. The bottom->top road is the
-    major approach of the crossing; right->left is minor.
+    right (r,0) -> centre -> left (-r,0) -> lower_ring -> bottom. With crossing="priority"
+    the bottom->top road is the major approach; right->left is minor.
+
+    The crossing (SPEC 1.1, 1.3), as Flow ran it on SUMO (speed mode 1), by default
+    (crossing="fcfs"): first come, first served. A vehicle enters the junction
+    `junction_entry_m` before the conflict point; one that entered after a foe still inside
+    brakes (without a deceleration limit) to wait before the conflict zone until that foe has
+    left it. Humans and RL alike (`rl_protected`: the RL command is capped by that safe
+    speed). Vehicles entering in the same simulation step do not see each other: they
+    collide. crossing="priority" is the project's earlier model (SUMO's default right of way:
+    the major road goes, minor-road drivers accept gaps); there `rl_protected=True` makes RL
+    vehicles yield too. The earlier model in full: crossing="priority", rl_protected=False,
+    junction_length_m=0, joint_length_m=0.
     """
 
     name: str = "figureeight"
@@ -121,10 +134,33 @@ class FigureEight(Scenario):
     num_vehicles: int = 14
     num_rl: int = 7
     human_noise_std: float = 0.2
+    crossing: str = "fcfs"  #: "fcfs" (Flow's SUMO, speed mode 1) or "priority" (earlier model)
+    rl_protected: bool = True  #: RL commands are capped at the junction like human drivers
+    #: length of each crossing's internal lane in Flow's SUMO network (adds to the loop)
+    junction_length_m: float = 9.4
+    #: the short internal lanes where a straight meets a ring (4 of them; Flow's loop: 421.9 m)
+    joint_length_m: float = 0.1
+    #: where first come, first served starts: this far before the conflict point (fcfs only)
+    junction_entry_m: float = 9.4
+    #: the human driver while its front is on a crossing's internal lane (fcfs only; no noise)
+    junction_human: IDMParams = FLOW_JUNCTION_IDM
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _require(self.radius_m > 0, "radius_m", "> 0", self.radius_m)
+        _require(self.crossing in ("fcfs", "priority"), "crossing",
+                 "one of 'fcfs', 'priority'", self.crossing)
+        _require(isinstance(self.rl_protected, bool), "rl_protected", "a bool",
+                 self.rl_protected)
+        for name in ("junction_length_m", "joint_length_m"):
+            _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
+        if not isinstance(self.junction_human, IDMParams):
+            raise ValueError(f"junction_human={self.junction_human!r} is invalid: must be an "
+                             "IDMParams")
+        _require(0.5 * self.lane_width_m + self.human.min_gap_m <= self.junction_entry_m
+                 <= self.radius_m + 0.5 * self.junction_length_m, "junction_entry_m",
+                 "between half a lane plus the jam gap and the straight's half length",
+                 self.junction_entry_m)
         _require(isinstance(self.num_vehicles, int) and self.num_vehicles >= 1,
                  "num_vehicles", "an integer >= 1", self.num_vehicles)
         _require(isinstance(self.num_rl, int) and 0 <= self.num_rl <= self.num_vehicles,
@@ -140,8 +176,18 @@ class FigureEight(Scenario):
         return 1.5 * math.pi * self.radius_m
 
     @property
+    def straight_length_m(self) -> float:
+        """One straight road through the crossing, its internal lane included."""
+        return 2 * self.radius_m + self.junction_length_m
+
+    @property
+    def ring_edge_length_m(self) -> float:
+        """One 3/4 ring with the joints at both of its ends."""
+        return self.ring_length_m + 2 * self.joint_length_m
+
+    @property
     def loop_length_m(self) -> float:
-        return 2 * (2 * self.radius_m) + 2 * self.ring_length_m
+        return 2 * self.straight_length_m + 2 * self.ring_edge_length_m
 
     @property
     def num_agents(self) -> int:
@@ -162,6 +208,9 @@ class FigureEight(Scenario):
 class Merge(Scenario):
     """Flow's on-ramp merge: a single-lane main road with one on-ramp joining at 45 degrees.
 
+    The earlier model (main road's right of way, identical drivers): right_of_way="main",
+    speed_dev=0.
+
     Main road: inflow edge + pre-merge stretch up to the merge point + post-merge stretch;
     vehicles leave at its end. On-ramp: inflow edge + ramp, joining at the merge point.
     """
@@ -181,6 +230,12 @@ class Merge(Scenario):
     agents: int = 13  #: N, controlled RL slots (first in, first out)
     vehicle_slots: int = 96  #: M, simulator slots; a vehicle with no free slot waits
     merge_patience_s: float = 5.0  #: wait after which a ramp driver forces its way in
+    #: who has the right of way at the merge: "ramp" (Flow's network as netconvert builds
+    #: it, SPEC 1.2: main-road drivers yield) or "main" (the project's earlier model)
+    right_of_way: str = "main"
+    #: SUMO's speedDev: each vehicle's desired speed is the limit times a factor drawn from
+    #: N(1, speed_dev) clipped to [0.2, 2] (capped at the limit); 0: every vehicle the same
+    speed_dev: float = 0.0
     dt_s: float = 1.0
     sim_substeps: int = 2
     horizon_steps: int = 750
@@ -198,6 +253,9 @@ class Merge(Scenario):
         _require(0 < self.merge_angle_deg < 90, "merge_angle_deg", "in (0, 90)",
                  self.merge_angle_deg)
         _require(self.merge_patience_s >= 0, "merge_patience_s", ">= 0", self.merge_patience_s)
+        _require(self.right_of_way in ("ramp", "main"), "right_of_way", "one of 'ramp', 'main'",
+                 self.right_of_way)
+        _require(0 <= self.speed_dev <= 0.5, "speed_dev", "in [0, 0.5]", self.speed_dev)
         _require(0.0 <= self.rl_fraction <= 1.0, "rl_fraction", "in [0, 1]", self.rl_fraction)
         _require(self.main_inflow_vph >= 0, "main_inflow_vph", ">= 0", self.main_inflow_vph)
         _require(self.ramp_inflow_vph >= 0, "ramp_inflow_vph", ">= 0", self.ramp_inflow_vph)
@@ -279,6 +337,8 @@ def get_scenario(scenario: str | Scenario, **overrides: Any) -> Scenario:
     if unknown:
         raise ValueError(f"unknown {type(base).__name__} field(s) {', '.join(unknown)}: "
                          f"valid fields are {', '.join(sorted(names))}")
-    if isinstance(overrides.get("human"), dict):
-        overrides = {**overrides, "human": dataclasses.replace(base.human, **overrides["human"])}
+    for name in ("human", "junction_human"):
+        if isinstance(overrides.get(name), dict):
+            overrides = {**overrides,
+                         name: dataclasses.replace(getattr(base, name), **overrides[name])}
     return dataclasses.replace(base, **overrides)

@@ -4,7 +4,8 @@ and formulas.py, and deliberately sharing no code with them, so that the compile
 be checked against it (tests/test_reference.py).
 
 State: lists x (loop position of the front bumper), v (speed), committed (a yielding driver
-has accepted a gap). Vehicle i's leader is vehicle i+1 (mod M): nobody overtakes.
+has accepted a gap; crossing="priority"), t_in (time since entering a junction region, 0
+outside; crossing="fcfs"). Vehicle i's leader is vehicle i+1 (mod M): nobody overtakes.
 """
 
 from __future__ import annotations
@@ -13,19 +14,25 @@ import math
 
 
 class ReferenceFigureEight:
-    def __init__(self, sc, x, v, committed=None):
+    def __init__(self, sc, x, v, committed=None, t_in=None):
         self.sc = sc
         r = sc.radius_m
         self.r = r
-        self.L = 4 * r + 2 * 1.5 * math.pi * r
+        straight = 2 * r + sc.junction_length_m  # each straight holds an internal lane
+        ring = 1.5 * math.pi * r + 2 * sc.joint_length_m
+        self.L = 2 * straight + 2 * ring
         self.M = sc.num_vehicles
         self.len = sc.vehicle_length_m
         hw = sc.lane_width_m / 2
         # conflict zones: the centre +- half a lane on each approach; a vehicle is inside
         # from the moment its front enters until its rear leaves
         self.zone_len = 2 * hw + self.len
-        self.maj_start = r - hw  # bottom->top crosses the centre at s = r
-        self.min_start = 3 * r + 1.5 * math.pi * r - hw  # right->left at s = 3r + ring
+        self.maj_start = straight / 2 - hw  # bottom->top crosses the centre half-way
+        self.min_start = straight + ring + straight / 2 - hw  # right->left likewise
+        # fcfs: a junction region starts junction_entry_m before the centre and ends with
+        # the conflict zone; the internal lane is junction_length_m long, centred on it
+        self.pre = sc.junction_entry_m - hw
+        self.t_in = [0.0] * self.M if t_in is None else [float(t) for t in t_in]
         rl = set(sc.rl_indices())
         self.is_rl = [i in rl for i in range(self.M)]
         self.rl_order = sorted(rl)  # agent j drives vehicle rl_order[j]
@@ -80,6 +87,16 @@ class ReferenceFigureEight:
         inside = 0.0 <= rel < self.zone_len
         return inside, (0.0 if inside else self.L - rel)
 
+    def region(self, x, zone_start):
+        """Progress of the front into the fcfs junction region of a zone, or None outside."""
+        rel = (x - (zone_start - self.pre)) % self.L
+        return rel if rel < self.pre + self.zone_len else None
+
+    def on_internal_lane(self, x, zone_start):
+        centre = zone_start + self.sc.lane_width_m / 2
+        return (x - (centre - self.sc.junction_length_m / 2)) % self.L \
+            < self.sc.junction_length_m
+
     # -- the step -----------------------------------------------------------------------------
     def step(self, rl_accel, noise=None):
         """One MDP step. rl_accel: list of N commands (agent order) or None (all human);
@@ -96,6 +113,95 @@ class ReferenceFigureEight:
         return rear, conflict
 
     def substep(self, cmd, noise=None):
+        if self.sc.crossing == "fcfs":
+            return self.substep_fcfs(cmd, noise)
+        return self.substep_priority(cmd, noise)
+
+    def substep_fcfs(self, cmd, noise=None):
+        """First come, first served (Flow's speed mode 1): a vehicle approaching a conflict
+        zone (within its brake look-ahead, or inside the region already) brakes, with no
+        deceleration limit, to stop before the zone while a foe that entered its region
+        earlier would still be in the zone on arrival. Humans on an internal lane drive
+        sc.junction_human's IDM, without noise. RL commands are capped the same way when
+        rl_protected (or when every vehicle is human-driven)."""
+        sc, p, M, L = self.sc, self.sc.human, self.M, self.L
+        q = sc.junction_human
+        dt = sc.dt_s / sc.sim_substeps
+        be = sc.emergency_decel_mps2
+        x, v = self.x, self.v
+        a_max = [sc.rl_accel_max_mps2 if self.is_rl[i] else p.accel_mps2 for i in range(M)]
+        reg, clear, d_next, foe_of = [], [], [], []
+        reg_len = self.pre + self.zone_len
+        for i in range(M):
+            rj = self.region(x[i], self.maj_start)
+            rn = self.region(x[i], self.min_start)
+            if rj is not None:
+                reg.append(0); clear.append((reg_len - rj) / max(v[i], 0.5))
+            elif rn is not None:
+                reg.append(1); clear.append((reg_len - rn) / max(v[i], 0.5))
+            else:
+                reg.append(-1); clear.append(0.0)
+            dj = self.zone(x[i], self.maj_start)[1]
+            dn = self.zone(x[i], self.min_start)[1]
+            d_next.append(min(dj, dn))
+            foe_of.append(1 if dj <= dn else 0)
+        v_new = []
+        for i in range(M):
+            d = d_next[i]
+            look = v[i] ** 2 / (2 * p.decel_mps2) + v[i] * dt + p.min_gap_m + 5.0
+            earlier = [clear[f] for f in range(M)
+                       if reg[f] == foe_of[i] and self.t_in[f] > self.t_in[i]]
+            stop = False
+            if d != 0.0 and (d < look or d <= self.pre) and earlier:
+                tc = max(earlier)
+                stop = d < v[i] * tc + 0.5 * a_max[i] * tc ** 2 + p.min_gap_m
+            self.n_foe_brake += stop
+            internal = self.on_internal_lane(x[i], self.maj_start) or \
+                self.on_internal_lane(x[i], self.min_start)
+            drv = q if internal else p
+            sq = 2 * math.sqrt(drv.accel_mps2 * drv.decel_mps2)
+
+            def inter(vv, vl, g):
+                s_star = drv.min_gap_m + max(0.0, vv * drv.time_headway_s + vv * (vv - vl) / sq)
+                return (s_star / max(g, 1e-3)) ** 2
+            j = (i + 1) % M
+            gap = math.inf if M == 1 else (x[j] - x[i]) % L - self.len
+            ratio = 0.0 if M == 1 else inter(v[i], v[j], gap)
+            if stop:
+                ratio = max(ratio, inter(v[i], 0.0, d))
+            acc = drv.accel_mps2 * (self.idm_free(v[i]) - ratio)
+            if noise is not None and not internal:
+                acc += math.sqrt(dt) * sc.human_noise_std * noise[i]
+            if cmd is not None and self.is_rl[i]:
+                acc = cmd[self.rl_order.index(i)]
+            w = min(v[i] + acc * dt, sc.speed_limit_mps)
+            if M > 1:
+                w = min(w, self.safe_speed(gap, v[j], be, dt))
+            w = max(w, v[i] - be * dt, 0.0)
+            capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
+            if stop and capped:  # no deceleration limit for a foe inside the junction
+                w = min(w, self.safe_speed(d, 0.0, be, dt))
+            v_new.append(w)
+        self.v = v_new
+        self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]
+        for i in range(M):
+            inside = self.region(self.x[i], self.maj_start) is not None or \
+                self.region(self.x[i], self.min_start) is not None
+            self.t_in[i] = self.t_in[i] + dt if inside else 0.0
+        return self.collisions()
+
+    def collisions(self):
+        M, L = self.M, self.L
+        rear = False
+        if M > 1:
+            for i in range(M):
+                if (self.x[(i + 1) % M] - self.x[i]) % L - self.len < -1e-6:
+                    rear = True
+        any_maj = any(self.zone(xi, self.maj_start)[0] for xi in self.x)
+        any_min = any(self.zone(xi, self.min_start)[0] for xi in self.x)
+        return rear, any_maj and any_min
+
+    def substep_priority(self, cmd, noise=None):
         sc, p, M, L = self.sc, self.sc.human, self.M, self.L
         dt = sc.dt_s / sc.sim_substeps
         be = sc.emergency_decel_mps2
@@ -152,7 +258,7 @@ class ReferenceFigureEight:
             cannot_stop = self.safe_speed(d_min[i], 0.0, be, dt) < v[i] - be * dt
             committed = self.committed[i] or (near and (accept or cannot_stop))
             must_stop = near and not committed
-            yields = (not self.is_rl[i]) or sc.rl_yields or cmd is None
+            yields = (not self.is_rl[i]) or sc.rl_protected or cmd is None
             must_stop = must_stop and yields and not in_min[i]
             new_committed.append(committed and (in_min[i] or near))
             self.n_foe_brake += stop_maj or stop_min
@@ -186,12 +292,4 @@ class ReferenceFigureEight:
 
         self.v = v_new
         self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]
-
-        rear = False
-        if M > 1:
-            for i in range(M):
-                if (self.x[(i + 1) % M] - self.x[i]) % L - self.len < -1e-6:
-                    rear = True
-        any_maj = any(self.zone(xi, self.maj_start)[0] for xi in self.x)
-        any_min = any(self.zone(xi, self.min_start)[0] for xi in self.x)
-        return rear, any_maj and any_min
+        return self.collisions()

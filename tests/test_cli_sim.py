@@ -27,8 +27,12 @@ def test_baseline_json(capsys, scenario, horizon):
     assert r["episodes"] == 3 and len(r["utility"]) == 3
     assert all(0.0 <= u <= 1.0 for u in r["utility"])
     assert 0.0 <= r["utility_mean"] <= 1.0 and r["utility_std"] >= 0.0
-    assert r["collisions"] == 0 and r["collision_rate"] == 0.0  # IDM never collides
-    assert r["episode_length_mean"] == horizon
+    if scenario.startswith("merge"):
+        assert r["collisions"] == 0 and r["collision_rate"] == 0.0  # IDM never collides
+        assert r["episode_length_mean"] == horizon
+    else:  # Flow's crossing: humans entering together collide (SPEC 1.1), nothing else
+        assert r["collision_rate"] == pytest.approx(r["collisions"] / 3)
+        assert (r["episode_length_mean"] == horizon) == (r["collisions"] == 0)
     assert 0.0 < r["mean_speed_mps"] < 30.0
     if scenario.startswith("merge"):
         # 2100 veh/h over 40 s is ~23 vehicles due; the first leave after ~30 s at most.

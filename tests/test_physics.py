@@ -96,7 +96,8 @@ def _ode_speed(t_end, v0=0.0, p=FLOW, h=1e-2):
 
 def _lone_vehicle(v0):
     human = svmix.IDMParams(v0_mps=v0)
-    sc = svmix.FigureEight(num_vehicles=1, num_rl=0, human_noise_std=0.0, human=human)
+    sc = svmix.FigureEight(num_vehicles=1, num_rl=0, human_noise_std=0.0, human=human,
+                           junction_human=human)  # the same driver on internal lanes
     k = make_kernel(sc, 2, seed=0)
     ode = _ode_speed(200.0, p=human)
     v_euler, x_euler = 0.0, k.x[0, 0]
@@ -245,16 +246,28 @@ def test_one_vehicle_through_crossing_is_not_a_collision(move):
     assert (k.x[0, move[0]] - x0) % sc.loop_length_m > 30.0  # it did go through
 
 
-def test_human_only_figure_eight_no_collision():
-    """10 episodes of 1500 steps, batched as 10 envs (each with its own noise stream)."""
+def test_human_only_figure_eight_collides_only_at_simultaneous_entry():
+    """10 episodes of 1500 steps, batched as 10 envs (each with its own noise stream). Under
+    Flow's first come, first served crossing, humans never rear-end, and collide only when
+    two of them entered the junction in the same step (SPEC 1.1: 8/20 replica episodes on
+    SUMO 1.28 crash that way); the priority option never collides."""
     sc = svmix.get_scenario("figureeight1")
     assert sc.horizon_steps == 1500 and sc.human_noise_std == 0.2
     k = make_kernel(sc, 10, seed=0)
+    crashed = np.zeros(10, bool)
     for _ in range(1500):
         ev = k.step(None)
-        assert not ev.collided.any()
-        assert not ev.rear_end.any() and not ev.conflict.any()
-    speeds = k.v.mean(axis=1)
+        assert not ev.rear_end.any()
+        for b in np.flatnonzero(ev.conflict & ~crashed):
+            t_in = k.time_in_junction[b][k.time_in_junction[b] > 0]
+            # the two in the conflict zones entered together (equal times inside)
+            assert np.any(np.isclose(t_in[:, None], t_in[None, :]) & ~np.eye(len(t_in), dtype=bool))
+        crashed |= ev.conflict
+    assert 0 < crashed.sum() < 10
+    old = make_kernel(svmix.get_scenario("figureeight1", crossing="priority"), 10, seed=0)
+    for _ in range(1500):
+        assert not old.step(None).collided.any()
+    speeds = old.v.mean(axis=1)
     assert len(set(speeds.tolist())) == 10  # the envs' noise differs
     assert np.all(speeds > 0.5)  # traffic still flows
 

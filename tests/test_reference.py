@@ -12,11 +12,15 @@ from svmix.sim.kernel import make_kernel
 from conftest import place_crossing_pair
 from reference_sim import ReferenceFigureEight
 
+#: the project's earlier figure-eight model (before issue 10), kept as scenario options
+OLD = dict(crossing="priority", rl_protected=False, junction_length_m=0.0, joint_length_m=0.0)
+
 
 def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
     """Step kernel and one reference per env side by side; assert the trajectories agree."""
     B = k.num_envs
-    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], k.committed[b]) for b in range(B)]
+    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], k.committed[b], k.time_in_junction[b])
+            for b in range(B)]
     lo, hi = sc.rl_accel_min_mps2 * scale + bias, sc.rl_accel_max_mps2 * scale + bias
     events = {"conflict": 0, "committed": 0, "stopped": 0}
     for t in range(steps):
@@ -33,6 +37,7 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
             assert bool(ev.conflict[b]) == conflict, (b, t)
             assert bool(ev.collided[b]) == (rear or conflict), (b, t)
             assert k.committed[b].tolist() == ref.committed, (b, t)
+            np.testing.assert_allclose(k.time_in_junction[b], ref.t_in, rtol=0, atol=1e-9)
             events["conflict"] += conflict
         events["committed"] += int(k.committed.sum())
         events["stopped"] += int((k.v < 0.1).sum())
@@ -42,8 +47,39 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-def test_kernel_matches_reference_from_reset(name):
+def test_kernel_matches_reference_from_reset_fcfs(name):
+    """Flow's first come, first served crossing (the default): the same trajectories, and
+    the braking for a foe inside the junction was exercised."""
     sc = svmix.get_scenario(name, human_noise_std=0.0)
+    k = make_kernel(sc, 3, seed=0)
+    ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
+    assert ev["foe_brake"] > 0
+
+
+def test_kernel_matches_reference_fcfs_unprotected_and_noise():
+    """rl_protected=False (RL commands not capped at the junction), random starts, noise."""
+    sc = svmix.get_scenario("figureeight1", rl_protected=False)
+    B, M = 2, sc.num_vehicles
+    k = make_kernel(sc, B, seed=3)
+    twin = np.random.default_rng(3)
+    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b]) for b in range(B)]
+    rng = np.random.default_rng(4)
+    braked = 0
+    for t in range(400):
+        human = t % 3 == 0
+        a = rng.uniform(-2.0, 3.5, (B, sc.num_agents))
+        z = twin.standard_normal((B, M))
+        k.step(None if human else a)
+        for b, ref in enumerate(refs):
+            ref.step(None if human else a[b].tolist(), noise=[z[b].tolist()])
+            np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
+            np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
+    assert sum(r.n_foe_brake for r in refs) > 0
+
+
+@pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
+def test_kernel_matches_reference_from_reset(name):
+    sc = svmix.get_scenario(name, human_noise_std=0.0, **OLD)
     k = make_kernel(sc, 3, seed=0)
     # commands biased towards accelerating (and beyond the bounds: clipping) so that the
     # vehicles reach the crossing at speed
@@ -58,7 +94,7 @@ def test_kernel_matches_reference_from_reset(name):
 def test_kernel_matches_reference_random_start():
     """Random (ordered) positions and speeds, some steps human-driven (gap acceptance and
     commitment of yielding drivers), some RL."""
-    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0)
+    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, **OLD)
     B = 3
     k = make_kernel(sc, B, seed=0)
     rng = np.random.default_rng(5)
@@ -74,8 +110,10 @@ def test_kernel_matches_reference_random_start():
     assert ev["committed"] > 0 and ev["yield"] > 0 and ev["foe_brake"] > 0
 
 
-def test_kernel_matches_reference_crossing_collision():
-    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0)
+@pytest.mark.parametrize("crossing", ["priority", "fcfs"])
+def test_kernel_matches_reference_crossing_collision(crossing):
+    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0, crossing=crossing,
+                            rl_protected=False)
     k = make_kernel(sc, 2, seed=0)
     place_crossing_pair(k)
     # zero commands: the two coast into the crossing together; everyone else stays put
@@ -83,7 +121,8 @@ def test_kernel_matches_reference_crossing_collision():
     assert ev["conflict"] > 0
     k2 = make_kernel(sc, 2, seed=0)
     place_crossing_pair(k2)
-    refs = [ReferenceFigureEight(sc, k2.x[b], k2.v[b]) for b in range(2)]
+    refs = [ReferenceFigureEight(sc, k2.x[b], k2.v[b], None, k2.time_in_junction[b])
+            for b in range(2)]
     a = np.full((2, 14), -3.0)
     a[:, [0, 7]] = 3.0
     hit = [False, False]
@@ -97,9 +136,10 @@ def test_kernel_matches_reference_crossing_collision():
     assert all(hit)
 
 
-def test_reference_rl_yields_option():
-    """With rl_yields=True the RL vehicles stop for the crossing like humans: compare too."""
-    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0, rl_yields=True)
+def test_reference_rl_protected_priority_option():
+    """crossing="priority" with rl_protected=True: the RL vehicles yield like humans."""
+    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0, crossing="priority",
+                            rl_protected=True)
     k = make_kernel(sc, 2, seed=0)
     ev = _compare(sc, k, 200, np.random.default_rng(9), bias=1.0)
     assert ev["yield"] > 0

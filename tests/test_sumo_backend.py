@@ -83,10 +83,10 @@ def test_human_only_episode_has_no_collision(name, steps):
         k.close()
 
 
-def _crossing_duel(rl_yields: bool) -> bool:
+def _crossing_duel(rl_protected: bool) -> bool:
     """A human on the major approach and an RL vehicle on the minor one, both 15 m/s and
     equally far from the crossing; the RL vehicle keeps accelerating. Collided?"""
-    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100, rl_yields=rl_yields)
+    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100, rl_protected=rl_protected)
     k = make_kernel(sc, 1, 0, "sumo")
     try:
         sim = k._local
@@ -111,11 +111,11 @@ def _crossing_duel(rl_yields: bool) -> bool:
 
 
 def test_rl_through_crossing_beside_major_car_collides():
-    assert _crossing_duel(rl_yields=False)
+    assert _crossing_duel(rl_protected=False)
 
 
 def test_rl_that_respects_right_of_way_does_not_collide():
-    assert not _crossing_duel(rl_yields=True)
+    assert not _crossing_duel(rl_protected=True)
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "merge1"])

@@ -35,4 +35,4 @@ def test_merge1_exited_within_10_percent(merge1):
 def test_figureeight1_last50s_speed_within_10_percent(figureeight1):
     native, sumo = figureeight1
     assert not native["collided"] and not sumo["collided"]
-    assert native["mean_speed_last50s"] == pytest.approx(sumo["mean_speed_last50s"], rel=TOL)
+    assert native["mean_speed_50_150s"] == pytest.approx(sumo["mean_speed_50_150s"], rel=TOL)

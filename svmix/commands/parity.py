@@ -1,9 +1,19 @@
-"""`svmix parity`: the same episode on the native simulator and on SUMO, side by side.
+"""`svmix parity`: the native simulator against SUMO, as numbers over seeds and policies.
 
-Human-only by default (every vehicle on IDM, `step(None)`); `--policy zero` instead holds every
-agent's acceleration at 0 (a fixed policy). Reports mean speed (whole episode and the last
-50 s), mean speed by road section, stops, collisions, and for Merge the vehicles inserted,
-exited and waiting, plus env-steps/s of each backend.
+For each backend, seed and scripted policy (`idm`: every vehicle on IDM, the human-only
+episode; `const`: every agent commands +1 m/s^2; `random`: uniform commands over the action
+range, seeded) one episode runs, and the figures the issue (10) names are measured:
+
+- Figure Eight: mean speed over 50-150 s and over the episode, U, crossing alternation (share
+  of consecutive crossings of the centre that switch approach), mean crossing speed per
+  approach, collisions;
+- Merge: main-road mean speed before and after the merge (time averages over the episode),
+  the speed std at a point 100 m before the merge (the wave measure: speeds of the vehicles
+  passing it), vehicles inserted (main road, ramp) and exited, waiting at the end, U,
+  collisions.
+
+Means and stds over seeds per backend and policy, and the ratios native / SUMO, are printed
+(`--json`: one object with every per-episode figure too).
 """
 
 from __future__ import annotations
@@ -13,133 +23,289 @@ from typing import Any
 
 import numpy as np
 
-_STOP_MPS = 0.1  # a vehicle below this speed is stopped
+POLICIES = ("idm", "const", "random")
+#: figures of each scenario kind, in table order
+FIGURE_EIGHT_KEYS = ("mean_speed_50_150s", "mean_speed", "utility", "alternation",
+                     "crossing_speed_major", "crossing_speed_minor", "collided")
+MERGE_KEYS = ("utility", "mean_speed", "pre_merge_speed", "post_merge_speed",
+              "point_speed_std_100m", "inserted_main", "inserted_ramp", "exited", "waiting",
+              "collided")
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
-        "parity", help="one episode on the native simulator and on SUMO, compared",
-        description="Run the same episode (human-only, or a fixed zero-acceleration policy) "
-                    "on both backends and compare speeds, stops, collisions and flows.")
+        "parity", help="native simulator vs SUMO over seeds and scripted policies",
+        description="Run the same episodes (human-only, constant +1 m/s^2, uniform random "
+                    "commands) on each backend over several seeds and compare the figures "
+                    "of issue 10: speeds, U, crossing alternation and speeds (Figure Eight), "
+                    "speeds before/after the merge, the wave measure, flows (Merge).")
     p.add_argument("--scenario", default="figureeight1",
                    help="preset name (figureeight1, merge1, ...); default figureeight1")
-    p.add_argument("--policy", choices=("idm", "zero"), default="idm",
-                   help="idm: every vehicle on IDM (default); zero: agents command 0 m/s^2")
+    p.add_argument("--policies", default="idm",
+                   help="comma-separated from idm, const, random (default idm)")
+    p.add_argument("--policy", choices=POLICIES, default=None,
+                   help="a single policy (same as --policies POLICY)")
+    p.add_argument("--seeds", default="0",
+                   help="seeds: a number, a range 0-9 or a list 0,3,5 (default 0)")
+    p.add_argument("--seed", type=int, default=None, help="a single seed (same as --seeds)")
     p.add_argument("--horizon", type=int, default=None,
                    help="MDP steps (default: the scenario's L)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--backends", default="native,sumo",
                    help="comma-separated backends to run (default native,sumo)")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override a scenario field, e.g. --set crossing=priority (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
-def _sections(k) -> list[tuple[str, np.ndarray]]:
-    """(name, (B, M) membership) of each road section."""
-    road = k.road
-    x, alive = k.x, k.alive
-    if hasattr(road, "edge_names"):  # figure eight
-        e = road.edge_of(x)
-        return [(n, alive & (e == i)) for i, n in enumerate(road.edge_names)]
-    ramp = k.xy[..., 1] < -1e-6
-    out = []
-    for name, lo, hi in road.sections:
-        on = ramp if name.startswith("ramp") else ~ramp
-        out.append((name, alive & on & (x >= lo) & (x < hi)))
+def parse_seeds(text: str) -> list[int]:
+    """'3' -> [3]; '0-9' -> [0..9]; '0,2,5' -> [0, 2, 5]."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part:
+                lo, hi = part.split("-")
+                out.extend(range(int(lo), int(hi) + 1))
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise ValueError(f"--seeds {text!r} is invalid: give a number, a range like 0-9 or "
+                         "a list like 0,3,5") from None
+    if not out:
+        raise ValueError(f"--seeds {text!r} is invalid: no seed given")
     return out
 
 
-def run_episode(scenario: str, backend: str, policy: str = "idm", horizon: int | None = None,
-                seed: int | None = 0) -> dict[str, Any]:
-    import svmix
+def _actions(policy: str, env, rng) -> np.ndarray | None:
+    sc = env.scenario
+    n = env.num_agents
+    if policy == "idm":
+        return None
+    if policy == "const":
+        return np.ones((1, n))
+    if policy == "random":
+        return rng.uniform(sc.rl_accel_min_mps2, sc.rl_accel_max_mps2, (1, n))
+    raise ValueError(f"policy={policy!r} is unknown: must be one of {', '.join(POLICIES)}")
 
-    overrides = {} if horizon is None else {"horizon_steps": int(horizon)}
-    env = svmix.make_vec_env(scenario, backend=backend, seed=seed, auto_reset=False,
-                             **overrides)
+
+def _env(sc, backend: str, seed: int):
+    import svmix
+    env = svmix.make_vec_env(sc, backend=backend, seed=seed, auto_reset=False)
+    env.reset(seed)
+    return env
+
+
+def figure_eight_episode(sc, seed: int = 0, policy: str = "idm",
+                         backend: str = "native") -> dict[str, Any]:
+    """One Figure Eight episode; the figures of FIGURE_EIGHT_KEYS and more."""
+    env = _env(sc, backend, seed)
     try:
-        env.reset(seed)
-        k, sc = env.kernel, env.scenario
-        L = sc.horizon_steps
-        last_n = max(1, int(round(50.0 / sc.dt_s)))
-        speeds = np.zeros(L)
-        sec_sum: dict[str, float] = {}
-        sec_n: dict[str, int] = {}
-        inserted = int(k.alive.sum())
-        exited = stops = 0
-        collided_at = None
-        stopped_prev = k.alive[0] & (k.v[0] < _STOP_MPS)
-        action = None if policy == "idm" else np.zeros((1, env.num_agents))
+        k = env.kernel
+        L = k.road.length
+        conflicts = (k.road.major_conflict, k.road.minor_conflict)
+        rng = np.random.default_rng(10_000 + seed)
+        speeds, crossings = [], []  # crossings: (step, approach, speed)
+        utility, collided_at = float("nan"), None
         t0 = time.perf_counter()
-        steps = 0
-        for t in range(L):
-            _, _, _, term, trunc, info = env.step(action)
-            steps += 1
-            speeds[t] = info["mean_speed"][0]
-            inserted += int(info["inserted"][0])
-            exited += int(info["exited"][0])
-            stopped = k.alive[0] & (k.v[0] < _STOP_MPS)
-            stops += int((stopped & ~stopped_prev).sum())
-            stopped_prev = stopped
-            for name, m in _sections(k):
-                sec_sum[name] = sec_sum.get(name, 0.0) + float(k.v[0][m[0]].sum())
-                sec_n[name] = sec_n.get(name, 0) + int(m[0].sum())
-            if term[0]:
-                collided_at = t + 1
+        for t in range(sc.horizon_steps):
+            x0 = k.x[0].copy()
+            _, _, _, term, trunc, info = env.step(_actions(policy, env, rng))
+            speeds.append(float(info["mean_speed"][0]))
+            for ap, c in enumerate(conflicts):
+                before = np.mod(c - x0, L)
+                after = np.mod(c - k.x[0], L)
+                for m in np.flatnonzero(after > before + 1e-9):  # the distance wrapped
+                    crossings.append((t, ap, float(k.v[0, m])))
+            if term[0] or trunc[0]:
+                utility = float(info["episode_utility"][0])
+                collided_at = t + 1 if term[0] else None
                 break
         wall = time.perf_counter() - t0
-        speeds = speeds[:steps]
-        res = {"backend": backend, "scenario": sc.name, "policy": policy, "steps": steps,
-               "time_s": float(k.time_s[0]),
-               "mean_speed": float(speeds.mean()),
-               "mean_speed_last50s": float(speeds[-last_n:].mean()),
-               "final_speed": float(speeds[-1]),
-               "speed_by_section": {n: (sec_sum[n] / sec_n[n] if sec_n[n] else None)
-                                    for n in sec_sum},
-               "stops": stops, "collided": collided_at is not None,
-               "collision_step": collided_at,
-               "env_steps_per_s": steps / wall if wall > 0 else float("inf")}
-        if sc.to_dict()["kind"] == "Merge":
-            res.update(inserted=inserted, exited=exited, waiting=int(info["waiting"][0]),
-                       in_network=int(k.alive.sum()))
-        return res
     finally:
         env.close()
+    sp = np.array(speeds)
+    lo, hi = int(round(50.0 / sc.dt_s)), int(round(150.0 / sc.dt_s))
+    window = sp[lo:hi]
+    order = [c[1] for c in crossings]
+    per = [[c[2] for c in crossings if c[1] == ap] for ap in (0, 1)]
+    return {"mean_speed_50_150s": float(window.mean()) if len(window) else None,
+            "mean_speed": float(sp.mean()), "utility": utility,
+            "alternation": float(np.mean([a != b for a, b in zip(order, order[1:])]))
+            if len(order) > 1 else None,
+            "crossing_speed_major": float(np.mean(per[0])) if per[0] else None,
+            "crossing_speed_minor": float(np.mean(per[1])) if per[1] else None,
+            "crossings": len(crossings), "collided": collided_at is not None,
+            "collision_step": collided_at, "steps": len(sp),
+            "env_steps_per_s": len(sp) / wall if wall > 0 else None}
+
+
+def merge_episode(sc, seed: int = 0, policy: str = "idm",
+                  backend: str = "native") -> dict[str, Any]:
+    """One Merge episode; the figures of MERGE_KEYS and more."""
+    env = _env(sc, backend, seed)
+    try:
+        k = env.kernel
+        mx = sc.merge_x_m
+        point = mx - 100.0
+        rng = np.random.default_rng(10_000 + seed)
+        pre, post, at_point = [], [], []
+        on_ramp_prev = k.alive[0] & (k.xy[0, :, 1] < -1e-6)
+        ins_main = int((k.alive[0] & ~on_ramp_prev).sum())
+        ins_ramp = int(on_ramp_prev.sum())
+        exited = 0
+        utility, collided_at, waiting = float("nan"), None, 0
+        speeds = []
+        t0 = time.perf_counter()
+        for t in range(sc.horizon_steps):
+            x0, alive0 = k.x[0].copy(), k.alive[0].copy()
+            _, _, _, term, trunc, info = env.step(_actions(policy, env, rng))
+            x, v, alive = k.x[0], k.v[0], k.alive[0]
+            ramp = k.xy[0, :, 1] < -1e-6
+            new = alive & (~alive0 | (x < x0 - 1e-9))  # a fresh slot, or one reused
+            ins_main += int((new & ~ramp).sum())
+            ins_ramp += int((new & ramp).sum())
+            exited += int(info["exited"][0])
+            waiting = int(info["waiting"][0])
+            speeds.append(float(info["mean_speed"][0]))
+            main = alive & ~ramp
+            sec = main & (x >= sc.main_inflow_edge_m) & (x < mx)
+            if sec.any():
+                pre.append(float(v[sec].mean()))
+            sec = main & (x >= mx)
+            if sec.any():
+                post.append(float(v[sec].mean()))
+            passed = main & alive0 & ~new & (x0 < point) & (x >= point)
+            at_point.extend(v[passed].tolist())
+            if term[0] or trunc[0]:
+                utility = float(info["episode_utility"][0])
+                collided_at = t + 1 if term[0] else None
+                break
+        wall = time.perf_counter() - t0
+    finally:
+        env.close()
+    return {"utility": utility, "mean_speed": float(np.mean(speeds)),
+            "pre_merge_speed": float(np.mean(pre)) if pre else None,
+            "post_merge_speed": float(np.mean(post)) if post else None,
+            "point_speed_std_100m": float(np.std(at_point)) if len(at_point) > 1 else None,
+            "point_passes": len(at_point),
+            "inserted_main": ins_main, "inserted_ramp": ins_ramp, "exited": exited,
+            "waiting": waiting, "collided": collided_at is not None,
+            "collision_step": collided_at, "steps": len(speeds),
+            "env_steps_per_s": len(speeds) / wall if wall > 0 else None}
+
+
+def episode(sc, seed: int, policy: str, backend: str) -> dict[str, Any]:
+    from ..scenarios import FigureEight
+    fn = figure_eight_episode if isinstance(sc, FigureEight) else merge_episode
+    return fn(sc, seed, policy, backend)
+
+
+def summarise(rows: list[dict[str, Any]], keys) -> dict[str, Any]:
+    """Mean and std over episodes of each figure (None values left out)."""
+    out = {}
+    for key in keys:
+        vals = [float(r[key]) for r in rows if r.get(key) is not None
+                and not (isinstance(r[key], float) and np.isnan(r[key]))]
+        out[key] = {"mean": float(np.mean(vals)) if vals else None,
+                    "std": float(np.std(vals)) if vals else None, "n": len(vals)}
+    return out
+
+
+def parity(sc, seeds: list[int], policies: list[str], backends: list[str]) -> dict[str, Any]:
+    """Every episode, the summaries per backend and policy, and the ratios native / other."""
+    from ..scenarios import FigureEight
+    keys = FIGURE_EIGHT_KEYS if isinstance(sc, FigureEight) else MERGE_KEYS
+    out: dict[str, Any] = {"scenario": sc.name, "seeds": seeds, "policies": policies,
+                           "backends": backends, "scenario_config": sc.to_dict(),
+                           "episodes": {}, "summary": {}, "ratio_native_over": {}}
+    try:
+        from importlib.metadata import version
+        out["sumo_version"] = version("eclipse-sumo")
+    except Exception:
+        out["sumo_version"] = None
+    for b in backends:
+        out["episodes"][b], out["summary"][b] = {}, {}
+        for pol in policies:
+            rows = [episode(sc, s, pol, b) for s in seeds]
+            out["episodes"][b][pol] = rows
+            out["summary"][b][pol] = summarise(rows, keys)
+    if "native" in backends:
+        for b in backends:
+            if b == "native":
+                continue
+            out["ratio_native_over"][b] = {
+                pol: {key: (n["mean"] / o["mean"] if n["mean"] is not None and o["mean"]
+                            else None)
+                      for key, n, o in ((key, out["summary"]["native"][pol][key],
+                                         out["summary"][b][pol][key]) for key in keys)}
+                for pol in policies}
+    return out
+
+
+def _table(res: dict[str, Any]) -> str:
+    lines = [f"parity {res['scenario']}: seeds {res['seeds'][0]}-{res['seeds'][-1]} "
+             f"({len(res['seeds'])}), SUMO {res['sumo_version']}"]
+    backends = res["backends"]
+    for pol in res["policies"]:
+        lines.append(f"\npolicy {pol}")
+        head = f"{'':24s}" + "".join(f"{b:>18s}" for b in backends)
+        others = [b for b in backends if b != "native"] if "native" in backends else []
+        head += "".join(f"{'native/' + b:>14s}" for b in others)
+        lines.append(head)
+        keys = list(res["summary"][backends[0]][pol])
+        for key in keys:
+            row = f"{key:24s}"
+            for b in backends:
+                s = res["summary"][b][pol][key]
+                row += f"{'-':>18s}" if s["mean"] is None else \
+                    f"{s['mean']:11.3f} ± {s['std']:<5.3f}"[:18].rjust(18)
+            for b in others:
+                r = res["ratio_native_over"][b][pol][key]
+                row += f"{'-':>14s}" if r is None else f"{r:14.3f}"
+            lines.append(row)
+    return "\n".join(lines)
+
+
+def _overrides(items: list[str]) -> dict[str, Any]:
+    import json
+    out = {}
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"--set {item!r} is invalid: expected FIELD=VALUE")
+        key, val = item.split("=", 1)
+        try:
+            out[key] = json.loads(val)
+        except json.JSONDecodeError:
+            out[key] = val
+    return out
 
 
 def run(args) -> int:
+    import svmix
     from ..cli import emit
 
+    seeds = [args.seed] if args.seed is not None else parse_seeds(args.seeds)
+    policies = [args.policy] if args.policy else \
+        [p.strip() for p in args.policies.split(",") if p.strip()]
+    bad = [p for p in policies if p not in POLICIES]
+    if bad:
+        raise ValueError(f"--policies {','.join(bad)} is invalid: must be from "
+                         f"{', '.join(POLICIES)}")
     backends = [b.strip() for b in args.backends.split(",") if b.strip()]
-    results = {b: run_episode(args.scenario, b, args.policy, args.horizon, args.seed)
-               for b in backends}
-    out: dict[str, Any] = {"scenario": args.scenario, "policy": args.policy, "seed": args.seed,
-                           "backends": results}
-    if "native" in results and "sumo" in results:
-        n, s = results["native"], results["sumo"]
-        rel = {"mean_speed_last50s": n["mean_speed_last50s"] / s["mean_speed_last50s"] - 1
-               if s["mean_speed_last50s"] else None}
-        if "exited" in s:
-            rel["exited"] = n["exited"] / s["exited"] - 1 if s["exited"] else None
-        out["native_vs_sumo_relative"] = rel
-        out["speed_ratio_native_over_sumo"] = n["env_steps_per_s"] / s["env_steps_per_s"]
-    lines = [f"parity {args.scenario} ({args.policy}), seed {args.seed}"]
-    keys = ["time_s", "mean_speed", "mean_speed_last50s", "final_speed", "stops", "collided",
-            "inserted", "exited", "waiting", "in_network", "env_steps_per_s"]
-    lines.append(f"{'':22s}" + "".join(f"{b:>12s}" for b in results))
-    for key in keys:
-        if not any(key in r for r in results.values()):
-            continue
-        vals = [r.get(key) for r in results.values()]
-        lines.append(f"{key:22s}" + "".join(
-            f"{v:12.2f}" if isinstance(v, float) else f"{str(v):>12s}" for v in vals))
-    names = list(next(iter(results.values()))["speed_by_section"])
-    for name in names:
-        vals = [r["speed_by_section"].get(name) for r in results.values()]
-        lines.append(f"  v[{name}]".ljust(22) + "".join(
-            f"{v:12.2f}" if v is not None else f"{'-':>12s}" for v in vals))
-    if "native_vs_sumo_relative" in out:
-        for key, v in out["native_vs_sumo_relative"].items():
-            if v is not None:
-                lines.append(f"native vs sumo {key}: {100 * v:+.1f} %")
-    emit(out, args.json, "\n".join(lines))
+    overrides = _overrides(args.set)
+    if args.horizon is not None:
+        overrides["horizon_steps"] = int(args.horizon)
+    sc = svmix.get_scenario(args.scenario, **overrides)
+    res = parity(sc, seeds, policies, backends)
+    emit(res, args.json, _table(res))
     return 0
+
+
+def run_episode(scenario: str, backend: str, policy: str = "idm", horizon: int | None = None,
+                seed: int = 0, **overrides: Any) -> dict[str, Any]:
+    """One episode of a preset (scenario fields overridden) on one backend."""
+    import svmix
+    if horizon is not None:
+        overrides["horizon_steps"] = int(horizon)
+    return episode(svmix.get_scenario(scenario, **overrides), seed, policy, backend)

@@ -42,7 +42,9 @@ class FigureEightKernel(Kernel):
         self._lead_cols = (order + 1) % M
         self.agent_vehicle = np.broadcast_to(self._rl_cols, (B, N)).copy()
         self._accel_max = np.where(rl, sc.rl_accel_max_mps2, sc.human.accel_mps2)
-        self._yields = np.ones(M, bool) if sc.rl_yields else self._human.copy()
+        # who is held back at the crossing while the agents command: humans, and RL vehicles
+        # when protected (fcfs: the RL command is capped; priority: RL vehicles yield too)
+        self._yields = np.ones(M, bool) if sc.rl_protected else self._human.copy()
 
         hw = 0.5 * sc.lane_width_m
         self._zone_len = 2 * hw + sc.vehicle_length_m
@@ -54,10 +56,11 @@ class FigureEightKernel(Kernel):
         self.x = np.zeros((B, M))
         self.v = np.zeros((B, M))
         self.committed = np.zeros((B, M), dtype=bool)  # a yielding driver accepted a gap
+        self.time_in_junction = np.zeros((B, M))  # fcfs: time since entering (0 outside)
         self.gap = np.zeros((B, M))
         self.xy = np.zeros((B, M, 2))
         self.time_s = np.zeros(B)
-        self._scratch = [np.zeros((B, M)) for _ in range(4)]
+        self._scratch = [np.zeros((B, M)) for _ in range(6)]
         self._rear = np.zeros(B, dtype=bool)
         self._conflict = np.zeros(B, dtype=bool)
         self._no_cmd = np.zeros((B, N))
@@ -87,23 +90,32 @@ class FigureEightKernel(Kernel):
         P[jit.P_CMD_MIN], P[jit.P_CMD_MAX] = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
         P[jit.P_R] = road.r
         P[jit.P_E1], P[jit.P_E2], P[jit.P_E3] = road.edges[1], road.edges[2], road.edges[3]
+        P[jit.P_KS], P[jit.P_KR] = road.straight_scale, road.ring_scale
+        P[jit.P_FCFS] = 1.0 if sc.crossing == "fcfs" else 0.0
+        P[jit.P_PRE] = sc.junction_entry_m - 0.5 * sc.lane_width_m
+        P[jit.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
+        P[jit.P_ILEN] = sc.junction_length_m
+        q = sc.junction_human
+        P[jit.P_JA], P[jit.P_JS0], P[jit.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s
+        P[jit.P_JSQ] = 2.0 * np.sqrt(q.accel_mps2 * q.decel_mps2)
         return P
 
     # -- setup ---------------------------------------------------------------------------
     def _start_positions(self) -> np.ndarray:
         """Evenly spaced along the loop (Flow's 'uniform' start), shifted so that no vehicle
-        starts inside or right at the crossing."""
+        starts inside or right at the crossing (fcfs: inside a junction region)."""
         sc, L = self.scenario, self.road.length
         M = sc.num_vehicles
         spacing = L / M
+        pre = sc.junction_entry_m - 0.5 * sc.lane_width_m if sc.crossing == "fcfs" else 0.0
         best, best_clear = 0.0, -np.inf
         for offset in np.linspace(0.0, spacing, 64, endpoint=False):
             s = offset + spacing * np.arange(M)
             clear = np.inf
-            for start in (self._maj_start, self._min_start):
+            for start in (self._maj_start - pre, self._min_start - pre):
                 # distance of each body [s-len, s] from the zone [start, start+2hw]
                 rel = np.mod(s - start, L)
-                outside_after = rel - self._zone_len  # rear past the zone end
+                outside_after = rel - self._zone_len - pre  # rear past the zone end
                 outside_before = L - rel  # front before the zone entry
                 clear = min(clear, np.min(np.maximum(np.minimum(outside_after,
                                                                 outside_before), -1.0)))
@@ -118,11 +130,26 @@ class FigureEightKernel(Kernel):
         self.v[idx] = 0.0
         self.time_s[idx] = 0.0
         self.committed[idx] = False
+        self.time_in_junction[idx] = 0.0
         self._refresh()
 
+    def in_junction(self) -> np.ndarray:
+        """(B, M) bool: the front is past a junction entry and the rear not yet out of the
+        conflict zone (the fcfs regions)."""
+        pre, L = self._params[jit.P_PRE], self.road.length
+        span = pre + self._zone_len
+        rel_maj = np.mod(self.x - (self._maj_start - pre), L)
+        rel_min = np.mod(self.x - (self._min_start - pre), L)
+        return (rel_maj < span) | (rel_min < span)
+
     def _refresh(self) -> None:
-        """Recompute everything derived from x: gaps and positions."""
+        """Recompute everything derived from x: gaps and positions; a vehicle written into a
+        junction region counts as having entered it one step ago (unless it was inside)."""
         self.x %= self.road.length  # positions written from outside may be unwrapped
+        inside = self.in_junction()
+        self.time_in_junction[:] = np.where(
+            inside, np.where(self.time_in_junction > 0, self.time_in_junction,
+                             self.scenario.sim_dt_s), 0.0)
         jit.geometry(self.x, self._lead_cols, self.gap, self.xy, self._rear, self._conflict,
                      self._params)
 
@@ -140,10 +167,11 @@ class FigureEightKernel(Kernel):
             if use_noise else self._no_noise
         rear = np.empty(self.num_envs, dtype=bool)
         conflict = np.empty(self.num_envs, dtype=bool)
-        d_maj, d_min, acc, lim = self._scratch
-        args = (self.x, self.v, self.committed, cmd, use_cmd, noise, use_noise,
-                sc.sim_substeps, self._params, self._lead_cols, self._rl_cols, self._accel_max,
-                self._yields, d_maj, d_min, acc, lim, self.gap, self.xy, rear, conflict)
+        d_maj, d_min, acc, lim, reg, clr = self._scratch
+        args = (self.x, self.v, self.committed, self.time_in_junction, cmd, use_cmd, noise,
+                use_noise, sc.sim_substeps, self._params, self._lead_cols, self._rl_cols,
+                self._accel_max, self._yields, d_maj, d_min, acc, lim, reg, clr, self.gap,
+                self.xy, rear, conflict)
         if self._split:
             threads.run_split(jit.step_envs, self.num_envs, *args)
         else:

@@ -2,8 +2,10 @@
 
 NumPy spends 2–3 µs per array call however small the array, and a figure-eight step is a
 few hundred such calls: at B = 1 that, not the arithmetic, was the whole cost. Compiled with
-numba, the rules (formulas.py: IDM, the exact discrete failsafe; here: conflict zones,
-braking for a foe inside the crossing, gap acceptance and commitment) run as scalar code.
+numba, the rules (formulas.py: IDM, the exact discrete failsafe; here: conflict zones and
+either first come, first served at the crossing (the default, Flow's SUMO) or the priority
+model: braking for a foe inside the crossing, gap acceptance and commitment) run as scalar
+code.
 No fastmath: every operation is the IEEE operation the per-vehicle reference
 (tests/reference_sim.py) performs, so trajectories agree with it to rounding.
 
@@ -25,8 +27,8 @@ from .formulas import idm_free, idm_inter, safe_speed, time_to_cover
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
- P_E2, P_E3) = range(24)
-NUM_PARAMS = 24
+ P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ) = range(34)
+NUM_PARAMS = 34
 
 
 @njit(cache=True, inline="always")
@@ -73,16 +75,16 @@ def _env_geometry(b, x, lead, gap, xy, P):
         # lower ring; the straights cross at the origin, the rings are centred at (+-r, +-r)
         if s < e1:
             xy[b, m, 0] = 0.0
-            xy[b, m, 1] = s - r
+            xy[b, m, 1] = s * P[P_KS] - r
         elif s >= e2 and s < e3:
-            xy[b, m, 0] = r - (s - e2)
+            xy[b, m, 0] = r - (s - e2) * P[P_KS]
             xy[b, m, 1] = 0.0
         elif s >= e2:
-            th = 0.5 * math.pi + (s - e3) / r
+            th = 0.5 * math.pi + (s - e3) * P[P_KR] / r
             xy[b, m, 0] = -r + r * math.cos(th)
             xy[b, m, 1] = -r + r * math.sin(th)
         else:
-            th = math.pi - (s - e1) / r
+            th = math.pi - (s - e1) * P[P_KR] / r
             xy[b, m, 0] = r + r * math.cos(th)
             xy[b, m, 1] = r + r * math.sin(th)
     return rear, in_maj and in_min
@@ -185,15 +187,139 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
         v[b, m] = w
 
 
+@njit(cache=True, inline="always")
+def _region(x, start, P):
+    """Progress of a front bumper into a junction region that starts P_PRE before the
+    conflict zone and ends when the rear has left the zone; -1 outside."""
+    rel = x - (start - P[P_PRE])
+    if rel < 0.0:
+        rel += P[P_L]
+    return rel if rel < P[P_PRE] + P[P_ZONE] else -1.0
+
+
+@njit(cache=True, inline="always")
+def _on_internal_lane(x, start, P):
+    """The front is on the crossing's internal lane (P_ILEN long, centred on the conflict
+    point; its start is P_ILO after the conflict zone's start)."""
+    rel = x - (start + P[P_ILO])
+    if rel < 0.0:
+        rel += P[P_L]
+    return rel < P[P_ILEN]
+
+
 @njit(cache=True)
-def _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-              yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
+def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols, amax,
+                      protect, d_maj, d_min, acc, lim, reg, clr):
+    """One simulation step of env b under first come, first served (Flow's speed mode 1; the
+    rules of tests/reference_sim.py's substep_fcfs, in its order). tin (B, M): time since the
+    vehicle entered the junction region it is in (0 outside; the same value for vehicles that
+    entered in the same step, which therefore ignore each other). d_maj, d_min, acc, lim,
+    reg, clr: (B, M) scratch rows."""
+    M = x.shape[1]
+    dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
+    be = P[P_BE]
+    reg_len = P[P_PRE] + P[P_ZONE]
+    # who is inside which region (0 major, 1 minor, -1 none) and when its rear leaves the
+    # conflict zone (at 0.5 m/s at least, as _clearing_time)
+    for m in range(M):
+        w = v[b, m]
+        d_maj[b, m] = _to_zone(x[b, m], P[P_MAJ], P)
+        d_min[b, m] = _to_zone(x[b, m], P[P_MIN], P)
+        rj = _region(x[b, m], P[P_MAJ], P)
+        rn = _region(x[b, m], P[P_MIN], P)
+        if rj >= 0.0:
+            reg[b, m] = 0.0
+            clr[b, m] = (reg_len - rj) / max(w, 0.5)
+        elif rn >= 0.0:
+            reg[b, m] = 1.0
+            clr[b, m] = (reg_len - rn) / max(w, 0.5)
+        else:
+            reg[b, m] = -1.0
+            clr[b, m] = 0.0
+
+    for m in range(M):
+        w = v[b, m]
+        am = amax[m]
+        dj, dn = d_maj[b, m], d_min[b, m]
+        # the conflict zone reached next, and the foes' region
+        d = dj if dj <= dn else dn
+        foe = 1.0 if dj <= dn else 0.0
+        look = w * w / P[P_TWO_B] + w * dt + s0 + 5.0  # junction.brake_lookahead
+        # wait before the zone for the foes that entered their region earlier and would
+        # still be in the zone on arrival
+        tc = -1.0
+        if d != 0.0 and (d < look or d <= P[P_PRE]):
+            t_own = tin[b, m]
+            for f in range(M):
+                if reg[b, f] == foe and tin[b, f] > t_own:
+                    tc = max(tc, clr[b, f])
+        stop = tc >= 0.0 and d < w * tc + 0.5 * am * (tc * tc) + s0
+        # on an internal lane SUMO's own IDM drives (Flow's controller gives no action there)
+        internal = _on_internal_lane(x[b, m], P[P_MAJ], P) or \
+            _on_internal_lane(x[b, m], P[P_MIN], P)
+        if internal:
+            ia, is0, ith, isq = P[P_JA], P[P_JS0], P[P_JT], P[P_JSQ]
+        else:
+            ia, is0, ith, isq = P[P_A], s0, P[P_T], P[P_SQRT_AB2]
+        if M > 1:
+            lm = lead[m]
+            gap = x[b, lm] - x[b, m]
+            if gap < 0.0:
+                gap += L
+            ratio = idm_inter(w, v[b, lm], gap - P[P_LEN], is0, ith, isq)
+        else:
+            ratio = 0.0
+        lim[b, m] = math.inf
+        if stop:
+            ratio = max(ratio, idm_inter(w, 0.0, d, is0, ith, isq))
+            if protect[m] or not use_cmd:
+                lim[b, m] = safe_speed(d, 0.0, be, dt)
+        a = ia * (idm_free(w, P[P_V0], P[P_DELTA]) - ratio)
+        if use_noise and not internal:
+            a += P[P_NOISE] * z[b, m]
+        acc[b, m] = a
+    if use_cmd:
+        for n in range(rl_cols.shape[0]):
+            acc[b, rl_cols[n]] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
+    # failsafe behind the leader (at most the emergency deceleration), then the junction's
+    # safe speed, which SUMO applies without a deceleration limit
+    for m in range(M):
+        w = v[b, m]
+        u_new = min(w + acc[b, m] * dt, P[P_VMAX])
+        if M > 1:
+            lm = lead[m]
+            gap = x[b, lm] - x[b, m]
+            if gap < 0.0:
+                gap += L
+            gap -= P[P_LEN]
+            u_new = min(u_new, safe_speed(gap, v[b, lm], be, dt))
+        u_new = max(u_new, max(w - P[P_BE_DT], 0.0))
+        acc[b, m] = min(u_new, lim[b, m])
+    for m in range(M):
+        w = acc[b, m]
+        s = x[b, m] + w * dt
+        if s >= L:
+            s -= L
+        x[b, m] = s
+        v[b, m] = w
+        inside = _region(s, P[P_MAJ], P) >= 0.0 or _region(s, P[P_MIN], P) >= 0.0
+        tin[b, m] = tin[b, m] + dt if inside else 0.0
+
+
+@njit(cache=True)
+def _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
+              yields, d_maj, d_min, acc, lim, reg, clr, gap, xy, rear, conflict):
     """One MDP step (nsub simulation steps) of env b; collisions of any substep count."""
     rr = False
     cc = False
     for s in range(nsub):
-        _env_substep(b, x, v, com, cmd, use_cmd, noise[s if use_noise else 0], use_noise, P,
-                     lead, rl_cols, amax, yields, d_maj, d_min, acc, lim)
+        if P[P_FCFS] != 0.0:
+            _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, noise[s if use_noise else 0],
+                              use_noise, P, lead, rl_cols, amax, yields, d_maj, d_min, acc,
+                              lim, reg, clr)
+        else:
+            _env_substep(b, x, v, com, cmd, use_cmd, noise[s if use_noise else 0], use_noise,
+                         P, lead, rl_cols, amax, yields, d_maj, d_min, acc, lim)
         r, c = _env_geometry(b, x, lead, gap, xy, P)
         rr |= r
         cc |= c
@@ -202,14 +328,14 @@ def _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_co
 
 
 @njit(cache=True, nogil=True)
-def step_envs(lo, hi, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-              yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
-    """Step envs lo..hi-1. Arrays (B, M) unless noted: x, v, com (bool) are updated in
+def step_envs(lo, hi, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
+              amax, yields, d_maj, d_min, acc, lim, reg, clr, gap, xy, rear, conflict):
+    """Step envs lo..hi-1. Arrays (B, M) unless noted: x, v, com (bool), tin are updated in
     place; cmd (B, N); noise (nsub, B, M) standard normals; gap and xy (B, M, 2) and rear,
     conflict (B,) are outputs; the rest are scratch. Without the GIL: see threads.py."""
     for b in range(lo, hi):
-        _env_step(b, x, v, com, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-                  yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict)
+        _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
+                  amax, yields, d_maj, d_min, acc, lim, reg, clr, gap, xy, rear, conflict)
 
 
 @njit(cache=True)

@@ -74,6 +74,12 @@ class MergeKernel(Kernel):
         self._no_cmd = np.zeros((1, 1))
         self._no_noise = np.zeros((1, 1, 1))
         self.agent_vehicle = np.full((B, N), -1, np.int64)
+        # SUMO's speedFactor: each vehicle's desired speed, drawn at reset for every vehicle
+        # an episode can insert (in order of entry), so that a step draws nothing
+        self._V0 = np.full((B, M + 1), sc.speed_limit_mps)
+        horizon_s = sc.horizon_steps * sc.dt_s
+        n_max = int(sum(np.floor(horizon_s / p + 1e-9) + 1 for p in self.inflow.period)) + 1
+        self._SF = np.ones((B, n_max if sc.speed_dev > 0 else 1))
         self.time_s = np.zeros(B)
         self.entered = np.zeros(B, np.int64)
         self._split = threads.should_split(B, M)
@@ -92,6 +98,11 @@ class MergeKernel(Kernel):
     agent_of = _view("_I", J.AGENT)
 
     @property
+    def desired_speed(self) -> np.ndarray:
+        """(B, M) each vehicle's desired speed and speed cap (speed factor x limit)."""
+        return self._V0[:, :self.num_slots]
+
+    @property
     def leader(self) -> np.ndarray:
         lead = self._I[:, J.LEAD, :self.num_slots]
         return np.where(lead >= self.num_slots, -1, lead)
@@ -107,7 +118,8 @@ class MergeKernel(Kernel):
 
     def _state(self) -> tuple:
         return (self._F, self._I, self._Z, self._xy, self._P, self.time_s, self.entered,
-                self.agent_vehicle, self.inflow.inserted, self._streams, self._prm)
+                self.agent_vehicle, self.inflow.inserted, self._streams, self._prm, self._V0,
+                self._SF)
 
     # -- Kernel API ----------------------------------------------------------------------
     def reset(self, envs: np.ndarray | None = None) -> None:
@@ -115,6 +127,10 @@ class MergeKernel(Kernel):
         if e.shape != (self.num_envs,):  # the compiled code does not check its bounds
             raise ValueError(f"envs has shape {e.shape}: expected (num_envs,) = "
                              f"({self.num_envs},) booleans")
+        dev = self.scenario.speed_dev
+        if dev > 0 and e.any():  # SUMO's default speed-factor distribution: normc(1, dev, 0.2, 2)
+            f = self.rng.normal(1.0, dev, (int(e.sum()), self._SF.shape[1]))
+            self._SF[e] = np.clip(f, 0.2, 2.0)
         J.reset_envs(np.ascontiguousarray(e), *self._state())
 
     def step(self, rl_accel: np.ndarray | None) -> StepEvents:

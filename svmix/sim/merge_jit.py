@@ -15,6 +15,9 @@ State layout (env-major, so that one env's data is contiguous for its thread):
   F (B, 4, M + 1) float64: X, V, WAIT, GAP     I (B, 8, M + 1) int32: view links, ENTRY, AGENT
   Z (B, 4, M + 1) bool: ALIVE, RAMP, RL, COMM  XY (B, M + 1, 2) float64
   P (B, 4) int64: TAIL_M, TAIL_R, NEXT, KB (1 + highest slot that may hold a vehicle)
+  V0 (B, M + 1) float64: each vehicle's desired speed (its speed factor times the limit, at
+  most the IDM v0; SUMO's speedFactor), also its speed cap
+  SF (B, K) float64: the speed factors of the episode's vehicles, in order of entry
 Column M is the sentinel "no vehicle" (x = inf, v = 0, gap = inf, links M, xy = 0); it is
 never written, so that gathers through a missing link read zeros / inf.
 """
@@ -26,9 +29,10 @@ from numba import njit
 
 from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, idm_inter, jit,
                        safe_speed, stopping_distance, time_to_cover)
-from .merge_params import (AMAX, AMIN, BE, COS, DT, END, IA, IB, IDELTA, IS0, ISQ, IT, IV0,
-                           LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, SIN, SUBSTEPS, VMAX, ZS,
-                           S_DEP, S_PERIOD, S_RAMP, S_RL)
+from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
+                           IV0,
+                           LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, SIN, SUBSTEPS, VMAX,
+                           ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -39,7 +43,7 @@ FAR = 1e6  # x of empty slots (as the NumPy kernel)
 
 # -- one env, one simulation step (the NumPy kernel's _move, _exit, _insert, _update) ---------
 @jit
-def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
+def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
     """IDM + failsafe against the leaders and gaps of the last `update` (all from the
     speeds before this step: new speeds go to a buffer first); ramp drivers that have not
     committed stop at the zone entry; then ramp vehicles whose front passed the merge point
@@ -48,8 +52,9 @@ def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
     committed: cannot happen while committing is sticky); some vehicle passed the end."""
     M = F.shape[2] - 1
     K = P[b, KB]
-    dt, be, zs, a, vmax = prm[DT], prm[BE], prm[ZS], prm[IA], prm[VMAX]
-    s0, th, sq, v0, delta = prm[IS0], prm[IT], prm[ISQ], prm[IV0], prm[IDELTA]
+    dt, be, zs, a = prm[DT], prm[BE], prm[ZS], prm[IA]
+    s0, th, sq, delta = prm[IS0], prm[IT], prm[ISQ], prm[IDELTA]
+    vdes = V0[b]
     u = be * dt
     x, v, wait, gap = F[b, X], F[b, V], F[b, WAIT], F[b, GAP]
     alive, ramp, com = Z[b, ALIVE], Z[b, RAMP], Z[b, COMM]
@@ -67,15 +72,26 @@ def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
             vm = v[m]
             it = idm_inter(vm, vl[m], gap[m], s0, th, sq)
             inter[m] = it
-            q = vm / v0
+            q = vm / vdes[m]
             q = q * q
-            v_new[m] = _min(vm + a * ((1.0 - q * q) - it) * dt, vmax)
+            v_new[m] = _min(vm + a * ((1.0 - q * q) - it) * dt, vdes[m])
     else:
         for m in range(K):
             vm = v[m]
             it = idm_inter(vm, vl[m], gap[m], s0, th, sq)
             inter[m] = it
-            v_new[m] = _min(vm + a * (idm_free(vm, v0, delta) - it) * dt, vmax)
+            v_new[m] = _min(vm + a * (idm_free(vm, vdes[m], delta) - it) * dt, vdes[m])
+    # the ramp's right of way: the ramp vehicle nearest the merge, and when it could arrive
+    ramp_prio = prm[RAMP_PRIO] != 0.0
+    c = M
+    if ramp_prio:
+        x_c = -np.inf
+        for m in range(K):
+            if alive[m] and ramp[m] and x[m] > x_c:
+                x_c, c = x[m], m
+    t_c = np.inf
+    if c < M:
+        t_c = time_to_cover(prm[MX] - x[c], v[c], a, vdes[c])
     for m in range(K):
         if not alive[m]:
             continue
@@ -89,18 +105,27 @@ def move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise):
         if ramp[m] and not com[m]:
             d_r = _max(zs - x[m], 0.0)
             stop = x[m] < zs and d_r < brake_lookahead(vm, prm[IB], prm[DT], prm[IS0])
+        elif c < M and not ramp[m] and x[m] < zs and x[m] < x[c]:
+            # a main-road driver yields (stops at the zone entry) to the ramp vehicle ahead
+            # of it on the axis that could reach the merge point before it has cleared it
+            # plus the gap time (SUMO's minor link), unless it can no longer stop comfortably
+            d_r = zs - x[m]
+            if d_r < brake_lookahead(vm, prm[IB], prm[DT], prm[IS0]):
+                t_m = time_to_cover(prm[MX] - x[m] + prm[LV], vm, a, vdes[m])
+                stop = t_c < t_m + prm[GAP_ACC] and \
+                    safe_speed(d_r, 0.0, prm[IB], dt) >= vm - prm[IB] * dt
         is_agent = has_cmd and agent[m] >= 0
         vn = v_new[m]
         if stop or has_noise or is_agent:  # another acceleration than plain IDM
-            acc = a * (idm_free(vm, v0, delta) - inter[m])
+            acc = a * (idm_free(vm, vdes[m], delta) - inter[m])
             if stop:  # IDM against a standing obstacle at the zone entry too
-                acc = a * (idm_free(vm, v0, delta)
+                acc = a * (idm_free(vm, vdes[m], delta)
                            - _max(inter[m], idm_inter(vm, 0.0, d_r, s0, th, sq)))
             if has_noise:
                 acc += prm[NOISE] * noise[sub, b, m]
             if is_agent:  # np.clip(command, lo, hi)
                 acc = _min(_max(cmd[b, agent[m]], prm[AMIN]), prm[AMAX])
-            vn = _min(vm + acc * dt, vmax)
+            vn = _min(vm + acc * dt, vdes[m])
         if not failsafe_slack(vn, g, vl[m], dt, u, lb_fac):
             vn = _min(vn, safe_speed(g, vl[m], be, dt))
         if stop:
@@ -170,7 +195,7 @@ def _due(t, period):  # InflowSchedule.due for one stream
 
 
 @jit
-def insert(b, F, I, Z, P, T, E, INS, ST, prm):
+def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
     """InflowSchedule.next_on_road + insertion_clear + the lowest free slot, main entry
     then ramp entry: the newcomer is the back of its view."""
     M = F.shape[2] - 1
@@ -215,6 +240,8 @@ def insert(b, F, I, Z, P, T, E, INS, ST, prm):
         P[b, tp] = m
         x[m] = entry_x
         v[m] = v_dep
+        f = SF[b, E[b]] if E[b] < SF.shape[1] else 1.0
+        V0[b, m] = _min(prm[IV0], prm[VMAX] * f) if f < 1.0 else _min(prm[IV0], prm[VMAX])
         alive[m] = True
         Z[b, RAMP, m] = on_ramp
         Z[b, RL, m] = ST[s, S_RL] != 0.0
@@ -255,7 +282,11 @@ def decide(b, F, I, Z, P, prm):
                     x_f, f = x[m], m
             elif x[m] < x_l:
                 x_l, ld = x[m], m
-    decel = be if F[b, WAIT, c] >= prm[PATIENCE] else prm[IB]
+    # with the ramp's right of way (Flow's network) only a main-road vehicle that can no
+    # longer stop, even braking at the emergency deceleration, keeps the ramp driver back;
+    # with the main road's, the ramp driver needs a comfortable gap until its patience ends
+    forced = prm[RAMP_PRIO] != 0.0 or F[b, WAIT, c] >= prm[PATIENCE]
+    decel = be if forced else prm[IB]
     ok = True
     if f < M:
         v_f = v[f]
@@ -403,17 +434,18 @@ def assign(b, Z, I, AV, P):
 
 # -- whole envs ---------------------------------------------------------------------------------
 @jit
-def env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise, evb, evi):
+def env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise, has_noise,
+             evb, evi):
     """One MDP step of env b; evb[:, b] = (rear-end, conflict, collided),
     evi[:, b] = (inserted, exited, waiting)."""
     rear = conflict = False
     n_in = n_out = 0
     for sub in range(int(prm[SUBSTEPS])):
-        stale, leaving = move(b, F, I, Z, P, prm, cmd, has_cmd, noise, sub, has_noise)
+        stale, leaving = move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise)
         T[b] = T[b] + prm[DT]
         if leaving:
             n_out += exit_main(b, F, I, Z, XY, P, AV, prm)
-        n_in += insert(b, F, I, Z, P, T, E, INS, ST, prm)
+        n_in += insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF)
         if stale:
             rebuild(b, F, I, Z, P)
         r, c = update(b, F, I, Z, P, prm, True)
@@ -429,18 +461,18 @@ def env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def step_envs(lo, hi, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise,
-              evb, evi):
+def step_envs(lo, hi, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise,
+              has_noise, evb, evi):
     """One MDP step of envs lo..hi-1. Without the GIL: merge.py runs disjoint ranges on
     Python threads for large batches (the envs share nothing, so any split gives the same
     results), which needs no second, parallel=True compilation (~10 s) of the step."""
     for b in range(lo, hi):
-        env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, cmd, has_cmd, noise, has_noise,
-                 evb, evi)
+        env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise,
+                 has_noise, evb, evi)
 
 
 @jit
-def reset_envs(envs, F, I, Z, XY, P, T, E, AV, INS, ST, prm):
+def reset_envs(envs, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF):
     """Empty the envs where `envs` is True, then insert the vehicles due at t = 0."""
     M = F.shape[2] - 1
     for b in range(F.shape[0]):
@@ -461,7 +493,8 @@ def reset_envs(envs, F, I, Z, XY, P, T, E, AV, INS, ST, prm):
         T[b] = 0.0
         E[b] = 0
         INS[b] = 0
-        insert(b, F, I, Z, P, T, E, INS, ST, prm)
+        V0[b] = prm[VMAX]
+        insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF)
         update(b, F, I, Z, P, prm, True)
         publish(b, F, I, Z, XY, P, prm)
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 (DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, NOISE, PATIENCE,
- IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC) = range(23)
-NPARAM = 23
+ IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC, RAMP_PRIO, GAP_ACC) = range(25)
+NPARAM = 25
 # inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
 S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
 
@@ -27,4 +27,6 @@ def params(sc, road, zone_start: float) -> np.ndarray:
     out[[COS, SIN, SUBSTEPS]] = road.cos, road.sin, sc.sim_substeps
     # 1 / (2 b_e), rounded down a little: only used in a conservative bound (failsafe_slack)
     out[LBFAC] = (1.0 - 1e-12) / (2.0 * sc.emergency_decel_mps2)
+    out[RAMP_PRIO] = 1.0 if sc.right_of_way == "ramp" else 0.0
+    out[GAP_ACC] = sc.gap_acceptance_s
     return out

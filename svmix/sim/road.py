@@ -27,32 +27,39 @@ class FigureEightRoad:
         self.r = r
         self.ring = sc.ring_length_m
         self.length = sc.loop_length_m
-        # Starts of the four edges: bottom->top, upper ring, right->left, lower ring.
-        self.edges = np.array([0.0, 2 * r, 2 * r + self.ring, 4 * r + self.ring])
+        straight, ring_edge = sc.straight_length_m, sc.ring_edge_length_m
+        # Starts of the four edges: bottom->top, upper ring, right->left, lower ring. Each
+        # straight holds the crossing's internal lane and each ring the joints at its ends
+        # (Flow's SUMO lengths); (x, y) spreads that extra length evenly over the edge.
+        self.edges = np.array([0.0, straight, straight + ring_edge,
+                               2 * straight + ring_edge])
         self.edge_names = ("bottom_top", "upper_ring", "right_left", "lower_ring")
-        self.major_conflict = r  # centre crossed northbound
-        self.minor_conflict = 3 * r + self.ring  # centre crossed westbound
+        self.straight_scale = 2 * r / straight  # loop metres -> metres of the drawn edge
+        self.ring_scale = self.ring / ring_edge
+        self.major_conflict = 0.5 * straight  # centre crossed northbound
+        self.minor_conflict = self.edges[2] + 0.5 * straight  # centre crossed westbound
         self.half_extent = 2 * r  # |x|, |y| <= 2r
 
     def xy(self, s: np.ndarray) -> np.ndarray:
         """(...,) loop coordinate -> (..., 2) position."""
-        r, ring = self.r, self.ring
+        r = self.r
+        ks, kr = self.straight_scale, self.ring_scale
         s = np.mod(s, self.length)
         x = np.empty_like(s)
         y = np.empty_like(s)
         e1, e2, e3 = self.edges[1], self.edges[2], self.edges[3]
         a = s < e1
         x[a] = 0.0
-        y[a] = s[a] - r
+        y[a] = s[a] * ks - r
         b = (s >= e1) & (s < e2)
-        th = math.pi - (s[b] - e1) / r
+        th = math.pi - (s[b] - e1) * kr / r
         x[b] = r + r * np.cos(th)
         y[b] = r + r * np.sin(th)
         c = (s >= e2) & (s < e3)
-        x[c] = r - (s[c] - e2)
+        x[c] = r - (s[c] - e2) * ks
         y[c] = 0.0
         d = s >= e3
-        th = 0.5 * math.pi + (s[d] - e3) / r
+        th = 0.5 * math.pi + (s[d] - e3) * kr / r
         x[d] = -r + r * np.cos(th)
         y[d] = -r + r * np.sin(th)
         return np.stack([x, y], axis=-1)

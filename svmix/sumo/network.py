@@ -49,7 +49,8 @@ def _network_params(sc: Scenario) -> dict:
             "rl_accel": (sc.rl_accel_min_mps2, sc.rl_accel_max_mps2),
             "horizon_s": sc.horizon_steps * sc.dt_s, "format": 3}
     if isinstance(sc, FigureEight):
-        keep.update(radius_m=sc.radius_m, num_vehicles=sc.num_vehicles)
+        keep.update(radius_m=sc.radius_m, num_vehicles=sc.num_vehicles,
+                    flow_lengths=sc.junction_length_m > 0)
     else:
         d = sc.to_dict()
         for k in ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_inflow_edge_m",
@@ -162,20 +163,36 @@ def _ring(cx: float, cy: float, r: float, th0: float, th1: float, n: int = 72) -
 
 
 def _figure_eight_plain(sc: FigureEight, d: Path) -> None:
+    """Flow's figure-eight network (flow/networks/figure_eight.py, as facts): the centre node
+    has a radius of (2.9 + 3.3 lanes) / 2 = 3.1 m, which makes its internal lanes 9.4 m;
+    every edge has an explicit length (r for the straights, 3 pi r / 2 for the rings, drawn
+    with 40 points); edge priorities 78 (bottom, top) against 46 (right, left), so
+    bottom->top is the major road of the priority junction. With junction_length_m = 0 the
+    project's earlier network (default junction radius, edges as long as drawn)."""
     r = sc.radius_m
-    nodes = [("center", 0, 0, "priority"), ("bottom", 0, -r, "priority"),
-             ("top", 0, r, "priority"), ("right", r, 0, "priority"),
-             ("left", -r, 0, "priority")]
+    flow = sc.junction_length_m > 0
+    radius = f' radius="{0.5 * (sc.junction_length_m - sc.lane_width_m):.4f}"' if flow else ""
+    nodes = [("center", 0, 0, "priority", radius), ("bottom", 0, -r, "priority", ""),
+             ("top", 0, r, "priority", ""), ("right", r, 0, "priority", ""),
+             ("left", -r, 0, "priority", "")]
     _write(d / "net.nod.xml", "nodes",
-           [f'<node id="{n}" x="{x}" y="{y}" type="{t}"/>' for n, x, y, t in nodes])
-    # bottom->top is the major approach of the crossing: higher edge priority (SPEC 1.1).
-    up = _ring(r, r, r, math.pi, -0.5 * math.pi)  # (0, r) clockwise round (r, r) to (r, 0)
-    lo = _ring(-r, -r, r, 0.5 * math.pi, 2.0 * math.pi)  # (-r, 0) ccw round (-r,-r) to (0,-r)
-    edges = [("bottom", "bottom", "center", 3, None), ("top", "center", "top", 3, None),
-             ("upper_ring", "top", "right", 2, up), ("right", "right", "center", 1, None),
-             ("left", "center", "left", 1, None), ("lower_ring", "left", "bottom", 2, lo)]
+           [f'<node id="{n}" x="{x}" y="{y}" type="{t}"{extra}/>'
+            for n, x, y, t, extra in nodes])
+    n_pts = 39 if flow else 72
+    up = _ring(r, r, r, math.pi, -0.5 * math.pi, n_pts)  # (0, r) clockwise round (r, r) to (r, 0)
+    lo = _ring(-r, -r, r, 0.5 * math.pi, 2.0 * math.pi, n_pts)  # (-r, 0) ccw to (0, -r)
+    hi_p, lo_p, ring_p = (78, 46, None) if flow else (3, 1, 2)
+    edges = [("bottom", "bottom", "center", hi_p, None), ("top", "center", "top", hi_p, None),
+             ("upper_ring", "top", "right", ring_p, up), ("right", "right", "center", lo_p, None),
+             ("left", "center", "left", lo_p, None),
+             ("lower_ring", "left", "bottom", ring_p, lo)]
+    lengths = {"bottom": r, "top": r, "right": r, "left": r,
+               "upper_ring": sc.ring_length_m, "lower_ring": sc.ring_length_m}
     _write(d / "net.edg.xml", "edges", [
-        f'<edge id="{e}" from="{a}" to="{b}" type="road" priority="{pr}" spreadType="center"'
+        f'<edge id="{e}" from="{a}" to="{b}" type="road"'
+        + (f' priority="{pr}"' if pr is not None else "")
+        + ("" if flow else ' spreadType="center"')
+        + (f' length="{lengths[e]:.4f}"' if flow else "")
         + (f' shape="{shape}"' if shape else "") + "/>" for e, a, b, pr, shape in edges])
     cons = [("bottom", "top"), ("top", "upper_ring"), ("upper_ring", "right"),
             ("right", "left"), ("left", "lower_ring"), ("lower_ring", "bottom")]

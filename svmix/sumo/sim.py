@@ -25,7 +25,7 @@ _SUBSCRIBED = (_SPEED, _LANE, _POS)
 
 SPEED_MODE_DEFAULT = 31
 SPEED_MODE_RL_FREE = 1 | 16  # safe-speed failsafe, no right of way at the crossing
-SPEED_MODE_RL_YIELD = 1 | 8 | 16  # ... and respecting it (Merge, or rl_yields)
+SPEED_MODE_RL_YIELD = 1 | 8 | 16  # ... and respecting it (Merge, or rl_protected)
 
 
 def _sumo_args(net: str, routes: str, sc: Scenario, seed: int) -> list[str]:
@@ -107,7 +107,7 @@ class SumoSim:
         order = np.arange(self.M)
         self.leader = (order + 1) % self.M if self.M > 1 else np.full(self.M, -1)
         self.follower = (order - 1) % self.M if self.M > 1 else np.full(self.M, -1)
-        self.yields = sc.rl_yields
+        self.yields = sc.rl_protected
 
     def _setup_merge(self, sc: Merge) -> None:
         self.road = MergeRoad(sc)

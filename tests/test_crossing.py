@@ -1,0 +1,128 @@
+"""The figure-eight crossing as Flow ran it on SUMO (speed mode 1): first come, first served,
+humans and RL alike; and the earlier models kept as named scenario options (issue 10)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import svmix
+from svmix.scenarios import FigureEight
+from svmix.sim.kernel import make_kernel
+
+#: the project's model before issue 10, in full
+OLD = dict(crossing="priority", rl_protected=False, junction_length_m=0.0, joint_length_m=0.0)
+
+
+def _duel(sc, lead_s: float, v0: float = 5.0, steps: int = 200, rl_accel=None):
+    """Two vehicles (slot 0 heading for the major conflict zone, slot 1 for the minor one),
+    both at v0; slot 1 arrives `lead_s` seconds after slot 0 at constant speed. Returns
+    (kernel, per-step events, per-step speeds (steps, 2), per-step positions)."""
+    k = make_kernel(sc, 1, seed=0)
+    hw = 0.5 * sc.lane_width_m
+    d0 = sc.junction_entry_m - hw + 2.0  # 2 m before the junction entry
+    k.x[0, 0] = k.road.major_conflict - hw - d0
+    k.x[0, 1] = k.road.minor_conflict - hw - d0 - v0 * lead_s
+    k.v[0] = v0
+    k._refresh()
+    evs, vs, xs = [], [], []
+    for _ in range(steps):
+        evs.append(k.step(rl_accel))
+        vs.append(k.v[0].copy())
+        xs.append(k.x[0].copy())
+    return k, evs, np.array(vs), np.array(xs)
+
+
+def _passed(k, xs, slot, conflict):
+    """The slot's front went past the conflict point during the run."""
+    d = np.mod(conflict - xs[:, slot], k.road.length)
+    return bool(np.any(np.diff(d) > 1.0))  # the distance wrapped: it passed
+
+
+def test_defaults_are_flows_crossing_and_loop():
+    sc = svmix.get_scenario("figureeight1")
+    assert sc.crossing == "fcfs" and sc.rl_protected is True
+    assert sc.loop_length_m == pytest.approx(421.9, abs=0.05)  # SPEC 1.1, Flow's SUMO net
+    old = svmix.get_scenario("figureeight1", **OLD)
+    assert old.loop_length_m == pytest.approx(402.74, abs=0.01)
+    assert "crossing" in sc.to_dict() and "rl_protected" in sc.to_dict()  # in run configs
+
+
+def test_bad_crossing_option_is_a_clear_error():
+    with pytest.raises(ValueError, match="crossing='yield' is invalid"):
+        FigureEight(crossing="yield")
+    with pytest.raises(ValueError, match="junction_entry_m"):
+        FigureEight(junction_entry_m=0.5)
+
+
+def test_first_come_first_served_second_car_waits_without_collision():
+    """Two human cars arriving a second apart at 5 m/s (without braking the second would
+    enter the conflict zone 0.6 s before the first has left it): the second brakes and waits
+    until the first has left, and neither collides."""
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0)
+    k, evs, vs, xs = _duel(sc, lead_s=1.0)
+    assert not any(e.collided[0] for e in evs)
+    assert vs[:, 1].min() < 4.0  # the second one braked
+    assert np.all(np.diff(vs[:40, 0]) > 0)  # the first one never did
+    assert _passed(k, xs, 0, k.road.major_conflict)
+    assert _passed(k, xs, 1, k.road.minor_conflict)  # and the second went through later
+    # the order of the crossings is the order of arrival
+    t0 = np.argmax(np.diff(np.mod(k.road.major_conflict - xs[:, 0], k.road.length)) > 1)
+    t1 = np.argmax(np.diff(np.mod(k.road.minor_conflict - xs[:, 1], k.road.length)) > 1)
+    assert t0 < t1
+
+
+def test_simultaneous_entry_is_a_collision():
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0)
+    _, evs, _, _ = _duel(sc, lead_s=0.0)
+    assert any(e.conflict[0] for e in evs)
+    assert all(bool(e.collided[0]) == bool(e.conflict[0] or e.rear_end[0]) for e in evs)
+
+
+@pytest.mark.parametrize("protected", [True, False])
+def test_rl_full_throttle_into_an_occupied_junction(protected):
+    """An RL car commanding +3 m/s^2 towards a junction a human is crossing: with
+    rl_protected (the default, Flow's speed mode 1) the command is capped by the junction's
+    safe speed and nothing collides; without it (the harder task) the RL car drives in."""
+    sc = FigureEight(num_vehicles=2, num_rl=1, human_noise_std=0.0, rl_protected=protected)
+    assert sc.rl_indices() == [1]
+    k, evs, vs, _ = _duel(sc, lead_s=1.0, rl_accel=np.full((1, 1), 3.0), steps=60)
+    crashed = any(e.conflict[0] for e in evs)
+    if protected:
+        assert not crashed
+        assert vs[:, 1].min() < 1.0  # it was held back ...
+        assert vs[-1, 1] > vs[:, 1].min() + 2.0  # ... and went on accelerating afterwards
+    else:
+        assert crashed
+
+
+def test_human_only_alternates_at_flows_crossing_speed():
+    """figureeight1 human-only: both approaches queue and cross one car at a time in strict
+    alternation, at about 5 m/s (SPEC 1.1); the priority option gives the earlier model (the
+    major road crosses at ~16 m/s, alternation ~0.15)."""
+    from svmix.commands.parity import figure_eight_episode
+
+    new = figure_eight_episode(svmix.get_scenario("figureeight1"), seed=0, policy="idm")
+    assert new["collided"] is False
+    assert new["alternation"] > 0.95
+    assert 3.5 < new["crossing_speed_major"] < 7.0 and 3.5 < new["crossing_speed_minor"] < 7.0
+    old = figure_eight_episode(svmix.get_scenario("figureeight1", **OLD), seed=0, policy="idm")
+    assert old["alternation"] < 0.3
+    assert old["crossing_speed_major"] > 12.0 > old["crossing_speed_minor"]
+
+
+def test_old_options_reproduce_the_earlier_kernel_exactly():
+    """With crossing="priority", rl_protected=False and no internal lanes the kernel gives
+    the trajectories of the kernel before issue 10 (sums computed with main at 6502e58 by the
+    same script: 400 steps, seed 7, random commands, every 4th step human-driven)."""
+    golden = {"figureeight1": (4462.776928015863, 62.22011859365581),
+              "figureeight2": (4476.829971979148, 59.26924543694968)}
+    for name, (xs, vs) in golden.items():
+        sc = svmix.get_scenario(name, **OLD)
+        k = make_kernel(sc, 2, seed=7)
+        rng = np.random.default_rng(1)
+        for t in range(400):
+            a = rng.uniform(-3, 3.5, (2, sc.num_agents))
+            k.step(None if t % 4 == 0 else a)
+        assert float(k.x.sum()) == pytest.approx(xs, rel=1e-12)
+        assert float(k.v.sum()) == pytest.approx(vs, rel=1e-12)
