@@ -65,6 +65,9 @@ class Scenario:
     desired_gap_m: float = 10.0  #: C2 of the distance penalty (front to front)
     comm_range_m: float = 100.0  #: V2V range for the graph G_t
     obs_mode: str = "paper"  #: "paper" (v, x, y of ahead/self/behind) or "relative" (Flow)
+    #: the SUMO backend's model: "flow" (Flow's network, vTypes, start and controllers, as
+    #: Flow's TraCI kernel builds them; SPEC 1.1-1.3) or "earlier" (the project's first one)
+    sumo_mode: str = "flow"
 
     # -- validation ----------------------------------------------------------------------
     def __post_init__(self) -> None:
@@ -86,6 +89,8 @@ class Scenario:
         _require(self.penalty_coef >= 0, "penalty_coef", ">= 0", self.penalty_coef)
         _require(self.obs_mode in ("paper", "relative"), "obs_mode",
                  "one of 'paper', 'relative'", self.obs_mode)
+        _require(self.sumo_mode in ("flow", "earlier"), "sumo_mode", "one of 'flow', 'earlier'",
+                 self.sumo_mode)
         if not isinstance(self.human, IDMParams):
             raise ValueError(f"human={self.human!r} is invalid: must be an IDMParams")
 
@@ -232,10 +237,15 @@ class Merge(Scenario):
     merge_patience_s: float = 5.0  #: wait after which a ramp driver forces its way in
     #: who has the right of way at the merge: "ramp" (Flow's network as netconvert builds
     #: it, SPEC 1.2: main-road drivers yield) or "main" (the project's earlier model)
-    right_of_way: str = "main"
+    right_of_way: str = "ramp"
     #: SUMO's speedDev: each vehicle's desired speed is the limit times a factor drawn from
     #: N(1, speed_dev) clipped to [0.2, 2] (capped at the limit); 0: every vehicle the same
-    speed_dev: float = 0.0
+    speed_dev: float = 0.1
+    #: right_of_way="ramp": a main-road driver near the merge stops for the ramp vehicle
+    #: nearest the merge when that one could arrive before the driver has cleared the merge
+    #: point plus this time. SUMO's merging-link logic yields that early: 6 s reproduces the
+    #: Flow-faithful SUMO 1.28 replica of merge1 (U, speeds, flows; `svmix parity`)
+    main_yield_gap_s: float = 6.0
     dt_s: float = 1.0
     sim_substeps: int = 2
     horizon_steps: int = 750
@@ -256,6 +266,7 @@ class Merge(Scenario):
         _require(self.right_of_way in ("ramp", "main"), "right_of_way", "one of 'ramp', 'main'",
                  self.right_of_way)
         _require(0 <= self.speed_dev <= 0.5, "speed_dev", "in [0, 0.5]", self.speed_dev)
+        _require(self.main_yield_gap_s >= 0, "main_yield_gap_s", ">= 0", self.main_yield_gap_s)
         _require(0.0 <= self.rl_fraction <= 1.0, "rl_fraction", "in [0, 1]", self.rl_fraction)
         _require(self.main_inflow_vph >= 0, "main_inflow_vph", ">= 0", self.main_inflow_vph)
         _require(self.ramp_inflow_vph >= 0, "ramp_inflow_vph", ">= 0", self.ramp_inflow_vph)

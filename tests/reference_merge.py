@@ -21,6 +21,16 @@ insertions (main entry, then ramp entry, at most one each), the merge decision o
 front-most uncommitted ramp vehicle, then collisions (each vehicle against its leader).
 After the substeps of an MDP step, free agent slots take waiting RL vehicles first in, first
 out.
+
+Each vehicle drives towards its own desired speed (SUMO's speedFactor: the limit times its
+factor, at most the IDM v0, and never faster); the factors of an episode's vehicles are
+given in order of entry. With right_of_way="ramp" (Flow's network) a ramp driver commits
+unless a main-road vehicle can no longer stop for it braking at the emergency deceleration,
+and a main-road driver within its brake look-ahead of the zone stops at the zone entry for
+the ramp vehicle nearest the merge when that one is ahead of it on the axis and could reach
+the merge point before the main-road driver has cleared it plus main_yield_gap_s, unless it
+can no longer stop comfortably (its front stays behind mx - L). The ramp driver is then
+linked into the main view ahead of the main-road driver it passes.
 """
 
 from __future__ import annotations
@@ -29,12 +39,14 @@ import math
 
 
 class Vehicle:
-    __slots__ = ("slot", "x", "v", "ramp", "rl", "c", "wait", "entry", "agent")
+    __slots__ = ("slot", "x", "v", "ramp", "rl", "c", "wait", "entry", "agent", "vdes")
 
-    def __init__(self, slot, x, v, ramp, rl, c=False, wait=0.0, entry=0, agent=-1):
+    def __init__(self, slot, x, v, ramp, rl, c=False, wait=0.0, entry=0, agent=-1,
+                 vdes=30.0):
         self.slot, self.x, self.v = int(slot), float(x), float(v)
         self.ramp, self.rl, self.c = bool(ramp), bool(rl), bool(c)
         self.wait, self.entry, self.agent = float(wait), int(entry), int(agent)
+        self.vdes = float(vdes)
 
     def __repr__(self):
         return (f"Vehicle(slot={self.slot}, x={self.x:.3f}, v={self.v:.3f}, ramp={self.ramp}, "
@@ -42,10 +54,15 @@ class Vehicle:
 
 
 class ReferenceMerge:
-    def __init__(self, sc, vehicles, agent_vehicle, inserted, time_s, entered):
+    def __init__(self, sc, vehicles, agent_vehicle, inserted, time_s, entered,
+                 speed_factors=()):
         """vehicles: list of Vehicle; agent_vehicle: N slots (-1 free); inserted: per inflow
-        stream, vehicles inserted so far; time_s, entered: as the kernel's."""
+        stream, vehicles inserted so far; time_s, entered: as the kernel's; speed_factors:
+        the factor of the k-th vehicle to enter (1 beyond the list)."""
         self.sc = sc
+        self.factors = [float(f) for f in speed_factors]
+        self.ramp_prio = sc.right_of_way == "ramp"
+        self.n_main_yield = 0  # main-road drivers stopping for a ramp vehicle
         self.p = sc.human
         self.dt = sc.dt_s / sc.sim_substeps
         self.L = sc.vehicle_length_m
@@ -86,9 +103,10 @@ class ReferenceMerge:
             if k.alive[b, m]:
                 vehicles.append(Vehicle(m, k.x[b, m], k.v[b, m], k.on_ramp[b, m], k.is_rl[b, m],
                                         k.committed[b, m], k.wait_s[b, m], k.entry[b, m],
-                                        k.agent_of[b, m]))
+                                        k.agent_of[b, m], k.desired_speed[b, m]))
         return cls(k.scenario, vehicles, k.agent_vehicle[b].tolist(), k.inflow.inserted[b].tolist(),
-                   k.time_s[b], k.entered[b])
+                   k.time_s[b], k.entered[b],
+                   k._SF[b].tolist() if k.scenario.speed_dev > 0 else ())
 
     # -- scalar building blocks ---------------------------------------------------------------
     def idm_inter(self, v, v_lead, gap):
@@ -99,8 +117,12 @@ class ReferenceMerge:
         ratio = s_star / max(gap, 1e-3)
         return ratio * ratio
 
-    def idm_free(self, v):
-        return 1.0 - (v / self.p.v0_mps) ** self.p.delta
+    def idm_free(self, v, vdes):
+        q = v / vdes
+        if self.p.delta == 4.0:  # squared twice, as the kernel (so that rounding agrees)
+            q = q * q
+            return 1.0 - q * q
+        return 1.0 - q ** self.p.delta
 
     @staticmethod
     def stop_dist(v, decel, dt):
@@ -171,6 +193,14 @@ class ReferenceMerge:
     def move(self, cmd, noise):
         sc, p, dt, be = self.sc, self.p, self.dt, self.sc.emergency_decel_mps2
         new_v = {}
+        # the ramp vehicle nearest the merge (ramp's right of way) and its earliest arrival
+        front = None
+        if self.ramp_prio:
+            for veh in self.vehicles.values():
+                if veh.ramp and (front is None or veh.x > front.x):
+                    front = veh
+        t_front = math.inf if front is None else self.time_to_cover(
+            self.merge_x - front.x, front.v, p.accel_mps2, front.vdes)
         for veh in self.vehicles.values():
             lead = self.leader(veh)
             gap = self.gap_to(veh, lead)
@@ -178,20 +208,30 @@ class ReferenceMerge:
             v = veh.v
             inter = self.idm_inter(v, v_lead, gap)
             # an uncommitted ramp driver close to the zone entry stops there (a standing
-            # obstacle at the entry)
+            # obstacle at the entry); with the ramp's right of way a main-road driver may
+            # have to stop there instead
             stop = False
             if veh.ramp and not veh.c and veh.x < self.zone_start:
                 d_r = max(self.zone_start - veh.x, 0.0)
                 stop = d_r < self.lookahead(v)
                 if stop:
-                    inter = max(inter, self.idm_inter(v, 0.0, d_r))
                     self.n_ramp_stop += 1
-            acc = p.accel_mps2 * (self.idm_free(v) - inter)
+            elif front is not None and not veh.ramp and veh.x < self.merge_x - self.L:
+                d_r = self.merge_x - self.L - veh.x  # its front stays behind mx - L
+                if d_r < self.lookahead(v):
+                    t_own = self.time_to_cover(self.merge_x - veh.x + self.L, v, p.accel_mps2,
+                                               veh.vdes)
+                    can_stop = self.safe_speed(d_r, 0.0, p.decel_mps2, dt) >= v - p.decel_mps2 * dt
+                    stop = t_front < t_own + sc.main_yield_gap_s and can_stop
+                    self.n_main_yield += stop
+            if stop:
+                inter = max(inter, self.idm_inter(v, 0.0, d_r))
+            acc = p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter)
             if noise is not None and sc.human_noise_std > 0:
                 acc += math.sqrt(dt) * sc.human_noise_std * noise[veh.slot]
             if cmd is not None and veh.agent >= 0:
                 acc = cmd[veh.agent]
-            w = min(v + acc * dt, sc.speed_limit_mps)
+            w = min(v + acc * dt, veh.vdes)
             w = min(w, self.safe_speed(gap, v_lead, be, dt))
             if stop:
                 w = min(w, self.safe_speed(d_r, 0.0, be, dt))
@@ -245,7 +285,10 @@ class ReferenceMerge:
             free = [m for m in range(self.M) if m not in self.vehicles]
             if not free:
                 continue
-            veh = Vehicle(free[0], entry_x, v_dep, on_ramp, rl, entry=self.entered)
+            f = self.factors[self.entered] if self.entered < len(self.factors) else 1.0
+            vmax, v0 = sc.speed_limit_mps, p.v0_mps
+            vdes = min(v0, vmax * f) if f < 1.0 else min(v0, vmax)
+            veh = Vehicle(free[0], entry_x, v_dep, on_ramp, rl, entry=self.entered, vdes=vdes)
             self.entered += 1
             self.inserted[best] += 1
             self.vehicles[veh.slot] = veh
@@ -279,6 +322,8 @@ class ReferenceMerge:
                 f = veh
             if veh.x > x_c and (ldr is None or veh.x < ldr.x):
                 ldr = veh
+        if self.ramp_prio:
+            return self.decide_ramp_priority(cand)
         forced = cand.wait >= sc.merge_patience_s
         decel = be if forced else p.decel_mps2
         L, mx = self.L, self.merge_x
@@ -312,6 +357,44 @@ class ReferenceMerge:
         else:
             assert f is None or (self.main and self.main[-1] is f), "f not the front"
             self.main.append(cand)
+
+    def decide_ramp_priority(self, cand):
+        """The ramp's right of way: `cand` (within its look-ahead) commits unless the
+        main-road driver it would pass (the front-most one behind mx - L) can no longer stop
+        there at the emergency deceleration, or it cannot keep the failsafe behind (and land
+        behind) the main-view vehicle it would follow; it goes if it cannot stop. It is
+        linked in ahead of that main-road driver."""
+        sc, p, dt, be = self.sc, self.p, self.dt, self.sc.emergency_decel_mps2
+        x_c, v_c = cand.x, cand.v
+        d_r = max(self.zone_start - x_c, 0.0)
+        L, mx = self.L, self.merge_x
+        line = mx - L
+        f = None
+        for m in sorted(self.vehicles):
+            veh = self.vehicles[m]
+            if not veh.ramp and veh.x < line and (f is None or veh.x > f.x):
+                f = veh
+        if f is not None:
+            i = self.main.index(f)
+            ldr = self.main[i + 1] if i + 1 < len(self.main) else None
+        else:
+            ldr = self.main[0] if self.main else None  # behind everybody
+        ok = f is None or self.safe_speed(line - f.x, 0.0, be, dt) >= f.v - be * dt
+        if ldr is not None:
+            t_reach = self.time_to_cover(mx - x_c, v_c, p.accel_mps2, sc.speed_limit_mps)
+            land = ldr.x + ldr.v * t_reach - L - mx
+            lead_ok = self.safe_speed(ldr.x - L - x_c, ldr.v, be, dt) >= v_c - be * dt
+            ok = ok and land >= p.min_gap_m and lead_ok
+        cannot_stop = self.safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
+        if not (ok or cannot_stop):
+            return
+        cand.c = True
+        self.n_commit += 1
+        self.n_cannot_stop += cannot_stop and not ok
+        if f is not None:
+            self.main.insert(self.main.index(f) + 1, cand)
+        else:
+            self.main.insert(0, cand)
 
     def collisions(self):
         """Each vehicle against its leader: overlap on one road is a rear-end collision;

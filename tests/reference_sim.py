@@ -32,6 +32,8 @@ class ReferenceFigureEight:
         # fcfs: a junction region starts junction_entry_m before the centre and ends with
         # the conflict zone; the internal lane is junction_length_m long, centred on it
         self.pre = sc.junction_entry_m - hw
+        # ... and ends when the rear has left the internal lane (or the zone, if later)
+        self.reg_len = sc.junction_entry_m + max(sc.junction_length_m / 2, hw) + self.len
         self.t_in = [0.0] * self.M if t_in is None else [float(t) for t in t_in]
         rl = set(sc.rl_indices())
         self.is_rl = [i in rl for i in range(self.M)]
@@ -90,7 +92,7 @@ class ReferenceFigureEight:
     def region(self, x, zone_start):
         """Progress of the front into the fcfs junction region of a zone, or None outside."""
         rel = (x - (zone_start - self.pre)) % self.L
-        return rel if rel < self.pre + self.zone_len else None
+        return rel if rel < self.reg_len else None
 
     def on_internal_lane(self, x, zone_start):
         centre = zone_start + self.sc.lane_width_m / 2
@@ -131,7 +133,7 @@ class ReferenceFigureEight:
         x, v = self.x, self.v
         a_max = [sc.rl_accel_max_mps2 if self.is_rl[i] else p.accel_mps2 for i in range(M)]
         reg, clear, d_next, foe_of = [], [], [], []
-        reg_len = self.pre + self.zone_len
+        reg_len = self.reg_len
         for i in range(M):
             rj = self.region(x[i], self.maj_start)
             rn = self.region(x[i], self.min_start)

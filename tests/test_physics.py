@@ -274,7 +274,10 @@ def test_human_only_figure_eight_collides_only_at_simultaneous_entry():
 
 # -- merge inflow --------------------------------------------------------------------------------
 def test_merge_insertions_match_inflow():
-    sc = svmix.get_scenario("merge1")
+    """With the main road's right of way (no queue reaches the entry) every scheduled
+    vehicle enters on time; with Flow's (the default) the queue blocks the entry, and every
+    scheduled vehicle is either inserted or counted as waiting."""
+    sc = svmix.get_scenario("merge1", right_of_way="main", speed_dev=0.0)
     k = make_kernel(sc, 2, seed=0)
     inserted = np.zeros(2, np.int64)
     for _ in range(750):
@@ -288,6 +291,15 @@ def test_merge_insertions_match_inflow():
         want = vph * 750.0 / 3600.0
         assert np.all(np.abs(k.inflow.inserted[:, s] - want) <= max(0.05 * want, 1.0)), s
     assert np.all(ev.waiting <= 3)
+
+    flow = make_kernel(svmix.get_scenario("merge1"), 2, seed=0)
+    inserted = np.zeros(2, np.int64) + flow.alive.sum(axis=1)  # those due at t = 0
+    for _ in range(750):
+        ev = flow.step(None)
+        inserted += ev.inserted
+    due = flow.inflow.due(flow.time_s).sum(axis=1)
+    assert np.array_equal(inserted + ev.waiting, due)
+    assert np.all(ev.waiting > 20)  # SPEC 1.2: ~70 main-road vehicles never inserted
 
 
 # -- determinism ---------------------------------------------------------------------------------

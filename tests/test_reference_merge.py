@@ -16,6 +16,8 @@ from svmix.sim.kernel import make_kernel
 from reference_merge import ReferenceMerge
 
 TOL = 1e-9
+#: the project's merge before issue 10 (main road's right of way, identical drivers)
+OLD = dict(right_of_way="main", speed_dev=0.0)
 
 
 def _check(k, refs, ev, outs, t):
@@ -64,13 +66,26 @@ def _run(sc, k, steps, rng, human_every=0, all_human=False, noise_rng=None, lo=-
             tot[key] += sum(int(o[key]) for o in outs)
         tot["agents"] += int((k.agent_vehicle >= 0).sum())
     for key in ("n_commit", "n_forced", "n_cannot_stop", "n_joined", "n_ramp_stop",
-                "n_lead_refused"):
+                "n_lead_refused", "n_main_yield"):
         tot[key] = sum(getattr(r, key) for r in refs)
     return tot
 
 
-def test_merge_matches_reference_random_rl():
+@pytest.mark.parametrize("human_every", [0, 3])
+def test_merge_matches_reference_flow_right_of_way(human_every):
+    """The default (Flow's network): the ramp's right of way, main-road drivers yielding at
+    the merge, each vehicle its own desired speed."""
     sc = svmix.get_scenario("merge1")
+    assert sc.right_of_way == "ramp" and sc.speed_dev == 0.1
+    k = make_kernel(sc, 3, seed=0)
+    assert len(set(np.round(k._SF[0, :20], 6))) == 20  # factors differ by vehicle
+    tot = _run(sc, k, 400, np.random.default_rng(11), human_every=human_every)
+    refs_yield = tot["n_main_yield"]
+    assert tot["n_joined"] > 0 and refs_yield > 0 and tot["exited"] > 50
+
+
+def test_merge_matches_reference_random_rl():
+    sc = svmix.get_scenario("merge1", **OLD)
     assert sc.human_noise_std == 0.0
     k = make_kernel(sc, 3, seed=0)
     tot = _run(sc, k, 300, np.random.default_rng(1))
@@ -79,7 +94,7 @@ def test_merge_matches_reference_random_rl():
 
 
 def test_merge_matches_reference_all_human():
-    sc = svmix.get_scenario("merge1")
+    sc = svmix.get_scenario("merge1", **OLD)
     k = make_kernel(sc, 3, seed=0)
     tot = _run(sc, k, 300, np.random.default_rng(2), all_human=True)
     assert tot["exited"] > 50 and tot["n_joined"] > 0
@@ -88,7 +103,7 @@ def test_merge_matches_reference_all_human():
 def test_merge_matches_reference_under_pressure():
     """Impatient ramp drivers, a busy ramp: ramp drivers stop at the zone entry, wait, and
     force their way in with emergency deceleration in the checks."""
-    sc = svmix.get_scenario("merge1", merge_patience_s=1.0, ramp_inflow_vph=600.0)
+    sc = svmix.get_scenario("merge1", merge_patience_s=1.0, ramp_inflow_vph=600.0, **OLD)
     k = make_kernel(sc, 3, seed=0)
     # commands beyond the bounds: clipped alike
     tot = _run(sc, k, 300, np.random.default_rng(3), human_every=4, lo=-2.5, hi=2.5)
@@ -102,7 +117,7 @@ def test_merge_matches_reference_dense_main_road():
     main entry, ramp drivers that wait; a mid-episode snapshot (committed vehicles, agents
     assigned) taken as the reference's start."""
     sc = svmix.get_scenario("merge1", main_inflow_vph=3000.0, ramp_inflow_vph=400.0,
-                            merge_patience_s=2.0)
+                            merge_patience_s=2.0, **OLD)
     k = make_kernel(sc, 3, seed=0)
     rng = np.random.default_rng(4)
     for _ in range(60):
@@ -114,7 +129,7 @@ def test_merge_matches_reference_dense_main_road():
 def test_merge_matches_reference_with_noise():
     """Human noise on: the reference gets the same standard normals as the kernel (one (B, M)
     draw per simulation step from a generator seeded alike)."""
-    sc = svmix.get_scenario("merge1", human_noise_std=0.2, ramp_inflow_vph=300.0)
+    sc = svmix.get_scenario("merge1", human_noise_std=0.2, ramp_inflow_vph=300.0, **OLD)
     k = make_kernel(sc, 2, seed=7)
     twin = np.random.default_rng(7)
     tot = _run(sc, k, 150, np.random.default_rng(5), human_every=2, noise_rng=twin)
@@ -143,7 +158,7 @@ def test_merge_matches_reference_collisions():
     stopped one (rear-end) and a ramp vehicle beside a main-road one just before the zone
     that can no longer stop (it commits and overlaps: a merge conflict); env 1 a ramp vehicle
     slightly ahead of a main-road one, both too fast to stop. Flags must agree every step."""
-    sc = svmix.get_scenario("merge1")
+    sc = svmix.get_scenario("merge1", **OLD)
     k = make_kernel(sc, 2, seed=0)
     zs = sc.merge_x_m - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
     _place(k, 0, [(300, 10, False), (zs - 0.5, 14, False), (660, 14, False), (zs - 0.5, 14, True),
@@ -159,7 +174,7 @@ def test_merge_decision_matches_reference_on_random_states():
     driver near the zone, main-road vehicles behind and ahead at random, some drivers out of
     patience): the kernel's `_decide_merge` against the reference's `decide`, then the views
     (leaders) after linking the committed driver in."""
-    sc = svmix.get_scenario("merge1")
+    sc = svmix.get_scenario("merge1", **OLD)
     B = 400
     k = make_kernel(sc, B, seed=0)
     zs = sc.merge_x_m - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))

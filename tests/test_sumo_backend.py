@@ -23,7 +23,9 @@ def _cache(tmp_path_factory, monkeypatch):
 
 
 def test_figure_eight_geometry_matches_native():
-    sc = PRESETS["figureeight1"]
+    """Flow's network (the default) and the native loop have the same edges and crossing
+    points; in sumo_mode="earlier" the SUMO kernel also starts where the native one does."""
+    sc = dataclasses.replace(PRESETS["figureeight1"], sumo_mode="earlier")
     road = FigureEightRoad(sc)
     d = network.network_dir(sc)
     chain = network.lane_chain(d / "net.net.xml", network.FIGURE_EIGHT_EDGES + ("bottom",))[:-1]
@@ -86,7 +88,8 @@ def test_human_only_episode_has_no_collision(name, steps):
 def _crossing_duel(rl_protected: bool) -> bool:
     """A human on the major approach and an RL vehicle on the minor one, both 15 m/s and
     equally far from the crossing; the RL vehicle keeps accelerating. Collided?"""
-    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100, rl_protected=rl_protected)
+    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100, rl_protected=rl_protected,
+                     crossing="priority", sumo_mode="earlier")
     k = make_kernel(sc, 1, 0, "sumo")
     try:
         sim = k._local
@@ -152,8 +155,8 @@ def test_worker_pool_matches_in_process():
     try:
         for _ in range(30):
             two.step(np.ones((2, sc.num_agents)))
-        np.testing.assert_allclose(two.x[0], x1[0], atol=1e-9)
-        np.testing.assert_allclose(two.x[1], x1[0], atol=1e-9)
+        np.testing.assert_allclose(two.x[0], x1[0], atol=1e-9)  # the same first seed
+        assert not np.allclose(two.x[1], x1[0])  # another seed: other human noise
     finally:
         two.close()
 

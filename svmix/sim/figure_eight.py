@@ -50,8 +50,8 @@ class FigureEightKernel(Kernel):
         self._zone_len = 2 * hw + sc.vehicle_length_m
         self._maj_start = self.road.major_conflict - hw
         self._min_start = self.road.minor_conflict - hw
-        self._start = self._start_positions()
         self._params = self._constants()
+        self._start = self._start_positions()
 
         self.x = np.zeros((B, M))
         self.v = np.zeros((B, M))
@@ -93,6 +93,8 @@ class FigureEightKernel(Kernel):
         P[jit.P_KS], P[jit.P_KR] = road.straight_scale, road.ring_scale
         P[jit.P_FCFS] = 1.0 if sc.crossing == "fcfs" else 0.0
         P[jit.P_PRE] = sc.junction_entry_m - 0.5 * sc.lane_width_m
+        P[jit.P_RLEN] = sc.junction_entry_m + max(0.5 * sc.junction_length_m,
+                                                  0.5 * sc.lane_width_m) + sc.vehicle_length_m
         P[jit.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
         P[jit.P_ILEN] = sc.junction_length_m
         q = sc.junction_human
@@ -107,7 +109,9 @@ class FigureEightKernel(Kernel):
         sc, L = self.scenario, self.road.length
         M = sc.num_vehicles
         spacing = L / M
-        pre = sc.junction_entry_m - 0.5 * sc.lane_width_m if sc.crossing == "fcfs" else 0.0
+        fcfs = sc.crossing == "fcfs"
+        pre = sc.junction_entry_m - 0.5 * sc.lane_width_m if fcfs else 0.0
+        span = self._params[jit.P_RLEN] if fcfs else self._zone_len
         best, best_clear = 0.0, -np.inf
         for offset in np.linspace(0.0, spacing, 64, endpoint=False):
             s = offset + spacing * np.arange(M)
@@ -115,7 +119,7 @@ class FigureEightKernel(Kernel):
             for start in (self._maj_start - pre, self._min_start - pre):
                 # distance of each body [s-len, s] from the zone [start, start+2hw]
                 rel = np.mod(s - start, L)
-                outside_after = rel - self._zone_len - pre  # rear past the zone end
+                outside_after = rel - span  # rear past the zone (fcfs: region) end
                 outside_before = L - rel  # front before the zone entry
                 clear = min(clear, np.min(np.maximum(np.minimum(outside_after,
                                                                 outside_before), -1.0)))
@@ -137,7 +141,7 @@ class FigureEightKernel(Kernel):
         """(B, M) bool: the front is past a junction entry and the rear not yet out of the
         conflict zone (the fcfs regions)."""
         pre, L = self._params[jit.P_PRE], self.road.length
-        span = pre + self._zone_len
+        span = self._params[jit.P_RLEN]
         rel_maj = np.mod(self.x - (self._maj_start - pre), L)
         rel_min = np.mod(self.x - (self._min_start - pre), L)
         return (rel_maj < span) | (rel_min < span)

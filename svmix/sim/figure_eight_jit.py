@@ -27,8 +27,9 @@ from .formulas import idm_free, idm_inter, safe_speed, time_to_cover
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
- P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ) = range(34)
-NUM_PARAMS = 34
+ P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ,
+ P_RLEN) = range(35)
+NUM_PARAMS = 35
 
 
 @njit(cache=True, inline="always")
@@ -190,11 +191,12 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
 @njit(cache=True, inline="always")
 def _region(x, start, P):
     """Progress of a front bumper into a junction region that starts P_PRE before the
-    conflict zone and ends when the rear has left the zone; -1 outside."""
+    conflict zone and ends (P_RLEN later) when the rear has left the internal lane (or the
+    conflict zone, if that ends later); -1 outside."""
     rel = x - (start - P[P_PRE])
     if rel < 0.0:
         rel += P[P_L]
-    return rel if rel < P[P_PRE] + P[P_ZONE] else -1.0
+    return rel if rel < P[P_RLEN] else -1.0
 
 
 @njit(cache=True, inline="always")
@@ -218,9 +220,9 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
     be = P[P_BE]
-    reg_len = P[P_PRE] + P[P_ZONE]
-    # who is inside which region (0 major, 1 minor, -1 none) and when its rear leaves the
-    # conflict zone (at 0.5 m/s at least, as _clearing_time)
+    reg_len = P[P_RLEN]
+    # who is inside which region (0 major, 1 minor, -1 none) and when it leaves it (at
+    # 0.5 m/s at least, as _clearing_time)
     for m in range(M):
         w = v[b, m]
         d_maj[b, m] = _to_zone(x[b, m], P[P_MAJ], P)

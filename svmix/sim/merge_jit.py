@@ -92,6 +92,7 @@ def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
     t_c = np.inf
     if c < M:
         t_c = time_to_cover(prm[MX] - x[c], v[c], a, vdes[c])
+    line = prm[MX] - prm[LV]  # a yielding main-road driver's front stays behind this
     for m in range(K):
         if not alive[m]:
             continue
@@ -105,11 +106,11 @@ def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
         if ramp[m] and not com[m]:
             d_r = _max(zs - x[m], 0.0)
             stop = x[m] < zs and d_r < brake_lookahead(vm, prm[IB], prm[DT], prm[IS0])
-        elif c < M and not ramp[m] and x[m] < zs and x[m] < x[c]:
-            # a main-road driver yields (stops at the zone entry) to the ramp vehicle ahead
-            # of it on the axis that could reach the merge point before it has cleared it
-            # plus the gap time (SUMO's minor link), unless it can no longer stop comfortably
-            d_r = zs - x[m]
+        elif c < M and not ramp[m] and x[m] < line:
+            # a main-road driver yields (stops at its line) to the ramp vehicle nearest the
+            # merge when that one could reach the merge point before it has cleared it plus
+            # the gap time (SUMO's minor link), unless it can no longer stop comfortably
+            d_r = line - x[m]
             if d_r < brake_lookahead(vm, prm[IB], prm[DT], prm[IS0]):
                 t_m = time_to_cover(prm[MX] - x[m] + prm[LV], vm, a, vdes[m])
                 stop = t_c < t_m + prm[GAP_ACC] and \
@@ -257,11 +258,65 @@ def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
 
 
 @jit
+def decide_ramp_priority(b, F, I, Z, P, prm):
+    """The ramp's right of way (Flow's network): the front-most uncommitted ramp driver,
+    once within its brake lookahead of the zone, commits unless the main-road driver it
+    would pass (the front-most one still behind its line, mx - L) can no longer stop there
+    even at the emergency deceleration, or unless it cannot keep the failsafe behind the
+    main-view vehicle it would follow (and land behind it); one that can no longer stop
+    goes anyway. It is linked into the main view ahead of that main-road driver, who waits
+    behind its line until the ramp vehicle's rear has passed."""
+    M = F.shape[2] - 1
+    c = P[b, NEXT]
+    if c == M:
+        return
+    x, v = F[b, X], F[b, V]
+    alive, ramp = Z[b, ALIVE], Z[b, RAMP]
+    dt, be, L, mx, s0 = prm[DT], prm[BE], prm[LV], prm[MX], prm[IS0]
+    x_c, v_c = x[c], v[c]
+    d_r = _max(prm[ZS] - x_c, 0.0)
+    if not d_r < brake_lookahead(v_c, prm[IB], prm[DT], prm[IS0]):
+        return
+    line = mx - L
+    f = M
+    x_f = -np.inf
+    for m in range(P[b, KB]):  # argmax: the lowest slot on ties
+        if alive[m] and not ramp[m] and x[m] < line and x[m] > x_f:
+            x_f, f = x[m], m
+    ld = I[b, MLEAD, f] if f < M else P[b, TAIL_M]
+    ok = True
+    if f < M:
+        ok = safe_speed(line - x_f, 0.0, be, dt) >= v[f] - be * dt
+    if ld < M:
+        v_l = v[ld]
+        t_reach = time_to_cover(mx - x_c, v_c, prm[IA], prm[VMAX])
+        land = x[ld] + v_l * t_reach - L - mx
+        lead_ok = safe_speed(x[ld] - L - x_c, v_l, be, dt) >= v_c - be * dt
+        ok = ok and land >= s0 and lead_ok
+    cannot_stop = safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
+    if not (ok or cannot_stop):
+        return
+    Z[b, COMM, c] = True
+    I[b, MLEAD, c] = ld
+    I[b, MFOL, c] = f
+    if ld < M:
+        I[b, MFOL, ld] = c
+    if f < M:
+        I[b, MLEAD, f] = c
+    else:
+        P[b, TAIL_M] = c
+    P[b, NEXT] = I[b, RFOL, c]
+
+
+@jit
 def decide(b, F, I, Z, P, prm):
     """MergeKernel._decide_merge for one env (see its docstring): the front-most ramp driver
     that has not committed, once within its brake lookahead of the zone, commits if the
     main-view vehicles around it (nearest behind or beside, nearest ahead) let it; then it is
     linked into the main view between them."""
+    if prm[RAMP_PRIO] != 0.0:
+        decide_ramp_priority(b, F, I, Z, P, prm)
+        return
     M = F.shape[2] - 1
     c = P[b, NEXT]
     if c == M:
@@ -282,10 +337,8 @@ def decide(b, F, I, Z, P, prm):
                     x_f, f = x[m], m
             elif x[m] < x_l:
                 x_l, ld = x[m], m
-    # with the ramp's right of way (Flow's network) only a main-road vehicle that can no
-    # longer stop, even braking at the emergency deceleration, keeps the ramp driver back;
-    # with the main road's, the ramp driver needs a comfortable gap until its patience ends
-    forced = prm[RAMP_PRIO] != 0.0 or F[b, WAIT, c] >= prm[PATIENCE]
+    # the ramp driver needs a comfortable gap until its patience ends
+    forced = F[b, WAIT, c] >= prm[PATIENCE]
     decel = be if forced else prm[IB]
     ok = True
     if f < M:

@@ -28,5 +28,5 @@ def params(sc, road, zone_start: float) -> np.ndarray:
     # 1 / (2 b_e), rounded down a little: only used in a conservative bound (failsafe_slack)
     out[LBFAC] = (1.0 - 1e-12) / (2.0 * sc.emergency_decel_mps2)
     out[RAMP_PRIO] = 1.0 if sc.right_of_way == "ramp" else 0.0
-    out[GAP_ACC] = sc.gap_acceptance_s
+    out[GAP_ACC] = sc.main_yield_gap_s
     return out

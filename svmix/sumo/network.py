@@ -47,15 +47,17 @@ def _network_params(sc: Scenario) -> dict:
             "speed_limit_mps": sc.speed_limit_mps, "vehicle_length_m": sc.vehicle_length_m,
             "human": sc.to_dict()["human"], "emergency_decel_mps2": sc.emergency_decel_mps2,
             "rl_accel": (sc.rl_accel_min_mps2, sc.rl_accel_max_mps2),
-            "horizon_s": sc.horizon_steps * sc.dt_s, "format": 3}
+            "horizon_s": sc.horizon_steps * sc.dt_s, "format": 4, "sumo_mode": sc.sumo_mode}
     if isinstance(sc, FigureEight):
         keep.update(radius_m=sc.radius_m, num_vehicles=sc.num_vehicles,
-                    flow_lengths=sc.junction_length_m > 0)
+                    flow_lengths=sc.junction_length_m > 0,
+                    junction_human=sc.to_dict()["junction_human"])
     else:
         d = sc.to_dict()
         for k in ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_inflow_edge_m",
                   "ramp_m", "merge_angle_deg", "main_inflow_vph", "rl_fraction",
-                  "ramp_inflow_vph", "main_depart_speed_mps", "ramp_depart_speed_mps"):
+                  "ramp_inflow_vph", "main_depart_speed_mps", "ramp_depart_speed_mps",
+                  "speed_dev"):
             keep[k] = d[k]
     return keep
 
@@ -82,7 +84,7 @@ def network_dir(sc: Scenario, start_positions=None) -> Path:
         _merge_plain(sc, tmp)
     else:  # pragma: no cover
         raise ValueError(f"no SUMO network for scenario type {type(sc).__name__}")
-    _netconvert(tmp)
+    _netconvert(tmp, flow=sc.sumo_mode == "flow")
     (tmp / "params.json").write_text(json.dumps(params, indent=1, sort_keys=True))
     try:
         os.replace(tmp, out)
@@ -114,15 +116,21 @@ def lane_chain(net_file: Path, edges: list[str] | tuple[str, ...]) -> list[tuple
     return out
 
 
-def _netconvert(d: Path) -> None:
+def _netconvert(d: Path, flow: bool = False) -> None:
+    """Flow calls netconvert with its node, edge, type (and connection) files, internal
+    links on and turnarounds off, nothing else; the earlier network also switched off the
+    turn-speed limits."""
     cmd = [sumo_binary("netconvert"),
            "--node-files", str(d / "net.nod.xml"), "--edge-files", str(d / "net.edg.xml"),
-           "--connection-files", str(d / "net.con.xml"), "--type-files", str(d / "net.typ.xml"),
+           "--type-files", str(d / "net.typ.xml"),
            "--output-file", str(d / "net.net.xml"),
-           "--no-turnarounds", "true",
-           # the loop's ring/straight joins are tangential: no turn-speed limits anywhere
-           "--junctions.limit-turn-speed", "-1",
+           "--no-internal-links", "false", "--no-turnarounds", "true",
            "--no-warnings", "true"]
+    if (d / "net.con.xml").exists():
+        cmd += ["--connection-files", str(d / "net.con.xml")]
+    if not flow:
+        # the loop's ring/straight joins are tangential: no turn-speed limits anywhere
+        cmd += ["--junctions.limit-turn-speed", "-1"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(f"netconvert failed ({res.returncode}): {res.stderr.strip()}")
@@ -141,12 +149,17 @@ def _types(sc: Scenario, d: Path) -> None:
 def _vtypes(sc: Scenario) -> list[str]:
     """Human and RL vehicle types: SUMO's IDM with the SPEC parameters. The RL type only
     differs in its acceleration bounds (used when the RL vehicle is driven by an agent; its
-    speed mode then ignores them anyway)."""
-    p = sc.human
+    speed mode then ignores them anyway). sumo_mode="flow": Flow's SumoCarFollowingParams
+    defaults (speedDev 0.1, impatience 0.5, sigma 0.5), with the figure eight's vType
+    (accel 2.6, decel 1.5: what drives on its internal lanes) or the merge's SUMO IDM."""
+    flow = sc.sumo_mode == "flow"
+    p = sc.junction_human if flow and isinstance(sc, FigureEight) else sc.human
+    dev = (sc.speed_dev if isinstance(sc, Merge) else 0.1) if flow else 0.0
+    extra = ' impatience="0.5" sigma="0.5"' if flow else ""
     common = (f'length="{sc.vehicle_length_m}" minGap="{p.min_gap_m}" '
-              f'maxSpeed="{sc.speed_limit_mps}" speedFactor="1" speedDev="0" '
+              f'maxSpeed="{sc.speed_limit_mps}" speedFactor="1" speedDev="{dev}" '
               f'carFollowModel="IDM" tau="{p.time_headway_s}" delta="{p.delta}" '
-              f'emergencyDecel="{sc.emergency_decel_mps2}" collisionMinGapFactor="0"')
+              f'emergencyDecel="{sc.emergency_decel_mps2}" collisionMinGapFactor="0"{extra}')
     return [f'<vType id="human" accel="{p.accel_mps2}" decel="{p.decel_mps2}" {common} '
             f'color="white"/>',
             f'<vType id="rl" accel="{p.accel_mps2}" decel="{p.decel_mps2}" {common} '
@@ -221,7 +234,63 @@ def figure_eight_routes(sc: FigureEight, path: Path, starts: list[tuple[str, flo
 
 
 # -- merge ----------------------------------------------------------------------------------
+def _merge_flow(sc: Merge, d: Path) -> None:
+    """Flow's merge network (flow/networks/merge.py, as facts): the centre node has a 10 m
+    radius (its internal lanes are ~22.6 m), every edge an explicit length, and no edge
+    priorities, so that netconvert picks the major road (the ramp, SPEC 1.2)."""
+    mx = sc.merge_x_m
+    c, s = math.cos(math.radians(sc.merge_angle_deg)), math.sin(math.radians(sc.merge_angle_deg))
+    ramp_len = sc.ramp_length_m
+    nodes = [("inflow_highway", 0.0, 0.0, ""), ("left", sc.main_inflow_edge_m, 0.0, ""),
+             ("center", mx, 0.0, ' radius="10"'), ("right", sc.main_length_m, 0.0, ""),
+             ("inflow_merge", mx - ramp_len * c, -ramp_len * s, ""),
+             ("bottom", mx - sc.ramp_m * c, -sc.ramp_m * s, "")]
+    _write(d / "net.nod.xml", "nodes",
+           [f'<node id="{n}" x="{x:.4f}" y="{y:.4f}"{extra}/>' for n, x, y, extra in nodes])
+    edges = [("inflow_highway", "inflow_highway", "left", sc.main_inflow_edge_m),
+             ("left", "left", "center", sc.pre_merge_m),
+             ("center", "center", "right", sc.post_merge_m),
+             ("inflow_merge", "inflow_merge", "bottom", sc.ramp_inflow_edge_m),
+             ("bottom", "bottom", "center", sc.ramp_m)]
+    _write(d / "net.edg.xml", "edges", [
+        f'<edge id="{e}" from="{a}" to="{b}" type="road" length="{length:.4f}"/>'
+        for e, a, b, length in edges])
+    _write(d / "net.typ.xml", "types", [
+        f'<type id="road" numLanes="1" speed="{sc.speed_limit_mps}" '
+        f'width="{sc.lane_width_m}"/>'])
+
+
+def _merge_routes(sc: Merge, d: Path) -> None:
+    """Flows as Flow writes them: each stream equally spaced in time (vehsPerHour), a
+    blocked entry delays the departure (the SPEC's "waits until the entry is clear");
+    sumo_mode="flow" adds Flow's 5 initial humans (at rest, evenly spaced on the main road
+    before the merge)."""
+    end = sc.horizon_steps * sc.dt_s + 3600.0
+    lines = _vtypes(sc)
+    lines.append(f'<route id="main" edges="{" ".join(MERGE_MAIN_EDGES)}"/>')
+    lines.append(f'<route id="ramp" edges="{" ".join(MERGE_RAMP_EDGES)}"/>')
+    if sc.sumo_mode == "flow":
+        for i in range(5):
+            x = (i + 1) * sc.merge_x_m / 6
+            edge, pos = ("inflow_highway", x) if x < sc.main_inflow_edge_m else \
+                ("left", x - sc.main_inflow_edge_m)
+            lines.append(f'<vehicle id="init_{i}" type="human" depart="0" departLane="0" '
+                         f'departPos="{pos:.3f}" departSpeed="0">')
+            lines.append(f'    <route edges="{" ".join(MERGE_MAIN_EDGES[MERGE_MAIN_EDGES.index(edge):])}"/>')
+            lines.append('</vehicle>')
+    for k, (road, vph, is_rl, speed) in enumerate(sc.inflow_streams()):
+        fid = f"{road}_{'rl' if is_rl else 'human'}"
+        lines.append(f'<flow id={quoteattr(fid)} type="{"rl" if is_rl else "human"}" '
+                     f'route="{road}" begin="0" end="{end}" vehsPerHour="{vph}" '
+                     f'departLane="0" departPos="base" departSpeed="{speed}"/>')
+    _write(d / "routes.rou.xml", "routes", lines)
+
+
 def _merge_plain(sc: Merge, d: Path) -> None:
+    if sc.sumo_mode == "flow":
+        _merge_flow(sc, d)
+        _merge_routes(sc, d)
+        return
     mx = sc.merge_x_m
     c, s = math.cos(math.radians(sc.merge_angle_deg)), math.sin(math.radians(sc.merge_angle_deg))
     ramp_len = sc.ramp_length_m
@@ -242,15 +311,4 @@ def _merge_plain(sc: Merge, d: Path) -> None:
     _write(d / "net.con.xml", "connections", [
         f'<connection from="{a}" to="{b}" fromLane="0" toLane="0"/>' for a, b in cons])
     _types(sc, d)
-    # Flows: each stream equally spaced in time (vehsPerHour); a blocked entry delays the
-    # departure (SUMO's default), which is the SPEC's "waits until the entry is clear".
-    end = sc.horizon_steps * sc.dt_s + 3600.0
-    lines = _vtypes(sc)
-    lines.append(f'<route id="main" edges="{" ".join(MERGE_MAIN_EDGES)}"/>')
-    lines.append(f'<route id="ramp" edges="{" ".join(MERGE_RAMP_EDGES)}"/>')
-    for k, (road, vph, is_rl, speed) in enumerate(sc.inflow_streams()):
-        fid = f"{road}_{'rl' if is_rl else 'human'}"
-        lines.append(f'<flow id={quoteattr(fid)} type="{"rl" if is_rl else "human"}" '
-                     f'route="{road}" begin="0" end="{end}" vehsPerHour="{vph}" '
-                     f'departLane="0" departPos="base" departSpeed="{speed}"/>')
-    _write(d / "routes.rou.xml", "routes", lines)
+    _merge_routes(sc, d)

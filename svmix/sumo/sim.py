@@ -26,6 +26,11 @@ _SUBSCRIBED = (_SPEED, _LANE, _POS)
 SPEED_MODE_DEFAULT = 31
 SPEED_MODE_RL_FREE = 1 | 16  # safe-speed failsafe, no right of way at the crossing
 SPEED_MODE_RL_YIELD = 1 | 8 | 16  # ... and respecting it (Merge, or rl_protected)
+# sumo_mode="flow": Flow's "obey_safe_speed" everywhere on the figure eight (humans and RL),
+# safe speed + right of way on the merge (SPEC 1.1, 1.2)
+SPEED_MODE_FLOW_FIGURE_EIGHT = 1
+SPEED_MODE_FLOW_MERGE = 1 | 8
+_FLOW_COMMAND_S = 1e-3  # Flow applies every acceleration as slowDown(id, v + a dt, 1 ms)
 
 
 def _sumo_args(net: str, routes: str, sc: Scenario, seed: int) -> list[str]:
@@ -52,6 +57,9 @@ class SumoSim:
         self.N = sc.num_agents
         self._started = False
         self.fig = isinstance(sc, FigureEight)
+        self.flow = sc.sumo_mode == "flow"
+        self.flow_mode = SPEED_MODE_FLOW_FIGURE_EIGHT if self.fig else SPEED_MODE_FLOW_MERGE
+        self.noise_rng = np.random.default_rng(0)
         if self.fig:
             self._setup_figure_eight(sc)
         elif isinstance(sc, Merge):
@@ -74,9 +82,13 @@ class SumoSim:
         for lane, length in chain:
             self.offset[lane] = acc
             acc += length
-        # Same start as the native kernel (evenly spaced, clear of the crossing), mapped
-        # onto SUMO's edges; a start inside a junction moves to the next edge's start.
-        starts_native = FigureEightKernel(sc, 1, 0)._start
+        # sumo_mode="flow": Flow's "uniform" start, k L / M from the start of the bottom edge;
+        # otherwise the native kernel's (evenly spaced, clear of the crossing). A start
+        # inside a junction moves to the next edge's start (as Flow does).
+        if self.flow:
+            starts_native = np.arange(self.M) * (self.sumo_length / self.M) * self.scale
+        else:
+            starts_native = FigureEightKernel(sc, 1, 0)._start
         starts = []
         for s in starts_native:
             s_sumo = s / self.scale
@@ -138,6 +150,7 @@ class SumoSim:
     def reset(self, seed: int) -> dict:
         import libsumo as ls
         args = _sumo_args(self.net, self.routes, self.sc, seed)
+        self.noise_rng = np.random.default_rng(seed)
         if not self._started:
             ls.start([network.sumo_binary("sumo")] + args)
             self._started = True
@@ -198,6 +211,9 @@ class SumoSim:
             self.entered += 1
             self.mode[m] = SPEED_MODE_DEFAULT
             self.commanded[m] = False
+            if self.flow:
+                ls.vehicle.setSpeedMode(vid, self.flow_mode)
+                self.mode[m] = self.flow_mode
             ls.vehicle.subscribe(vid, _SUBSCRIBED)
         if self.fig and departed:
             self.agent_vehicle[:] = self.rl_cols
@@ -268,8 +284,48 @@ class SumoSim:
                 "time_s": ls.simulation.getTime() - self.t0}
 
     # -- step -----------------------------------------------------------------------------
+    def _flow_idm(self, vid: str, v: float, dt: float) -> float:
+        """Flow's IDMController: SPEC 1.1's parameters, headway = SUMO's leader distance
+        plus the 2.5 m minGap, no interaction term without a leader, noise sqrt(dt) N(0,
+        std^2)."""
+        import libsumo as ls
+        p = self.sc.human
+        lead = ls.vehicle.getLeader(vid, 2000.0)
+        acc = p.accel_mps2 * (1.0 - (v / p.v0_mps) ** p.delta)
+        if lead and lead[0]:
+            h = max(lead[1] + self.sc.junction_human.min_gap_m, 1e-3)
+            v_l = ls.vehicle.getSpeed(lead[0])
+            s_star = p.min_gap_m + max(0.0, v * p.time_headway_s + v * (v - v_l)
+                                       / (2.0 * math.sqrt(p.accel_mps2 * p.decel_mps2)))
+            acc -= p.accel_mps2 * (s_star / h) ** 2
+        if self.sc.human_noise_std > 0:
+            acc += math.sqrt(dt) * self.noise_rng.normal(0.0, self.sc.human_noise_std)
+        return acc
+
+    def _command_flow(self, accel: np.ndarray | None, dt: float) -> None:
+        """Flow's controllers: RL commands and (figure eight) the Python IDM of the humans,
+        each as slowDown(v + a dt, 1 ms); humans on internal lanes get no action (SUMO's own
+        IDM drives them there), the merge's humans are SUMO's IDM throughout."""
+        import libsumo as ls
+        res = ls.vehicle.getAllSubscriptionResults()
+        for m in range(self.M):
+            vid = self.id_of[m]
+            if vid is None:
+                continue
+            v = res[vid][_SPEED]
+            j = self.agent_of[m]
+            if accel is not None and j >= 0 and np.isfinite(accel[j]):
+                a = float(accel[j])
+            elif self.fig and not res[vid][_LANE].startswith(":"):
+                a = self._flow_idm(vid, v, dt)
+            else:
+                continue
+            ls.vehicle.slowDown(vid, max(v + a * dt, 0.0), _FLOW_COMMAND_S)
+
     def _command(self, accel: np.ndarray | None, dt: float) -> None:
         import libsumo as ls
+        if self.flow:
+            return self._command_flow(accel, dt)
         want_mode = SPEED_MODE_RL_YIELD if self.yields else SPEED_MODE_RL_FREE
         res = ls.vehicle.getAllSubscriptionResults() if accel is not None else None
         for m in range(self.M):
@@ -308,6 +364,8 @@ class SumoSim:
                     conflict = True
                 else:
                     rear = True
+            if ls.simulation.getStartingTeleportNumber() > 0:  # Flow: a collision
+                conflict = True
             i, o = self._bookkeep(ls.simulation.getDepartedIDList(),
                                   ls.simulation.getArrivedIDList())
             n_in += i
