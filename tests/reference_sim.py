@@ -32,8 +32,7 @@ class ReferenceFigureEight:
         # fcfs: a junction region starts junction_entry_m before the centre and ends with
         # the conflict zone; the internal lane is junction_length_m long, centred on it
         self.pre = sc.junction_entry_m - hw
-        # ... and ends when the rear has left the internal lane (or the zone, if later)
-        self.reg_len = sc.junction_entry_m + max(sc.junction_length_m / 2, hw) + self.len
+        self.reg_len = self.pre + self.zone_len  # ... and ends when the rear leaves the zone
         self.t_in = [0.0] * self.M if t_in is None else [float(t) for t in t_in]
         rl = set(sc.rl_indices())
         self.is_rl = [i in rl for i in range(self.M)]
@@ -123,7 +122,7 @@ class ReferenceFigureEight:
         """First come, first served (Flow's speed mode 1): a vehicle approaching a conflict
         zone (within its brake look-ahead, or inside the region already) brakes, with no
         deceleration limit, to stop before the zone while a foe that entered its region
-        earlier would still be in the zone on arrival. Humans on an internal lane drive
+        earlier has not left the zone. Humans on an internal lane drive
         sc.junction_human's IDM, without noise. RL commands are capped the same way when
         rl_protected (or when every vehicle is human-driven)."""
         sc, p, M, L = self.sc, self.sc.human, self.M, self.L
@@ -131,18 +130,14 @@ class ReferenceFigureEight:
         dt = sc.dt_s / sc.sim_substeps
         be = sc.emergency_decel_mps2
         x, v = self.x, self.v
-        a_max = [sc.rl_accel_max_mps2 if self.is_rl[i] else p.accel_mps2 for i in range(M)]
-        reg, clear, d_next, foe_of = [], [], [], []
-        reg_len = self.reg_len
+        reg, d_next, foe_of = [], [], []
         for i in range(M):
-            rj = self.region(x[i], self.maj_start)
-            rn = self.region(x[i], self.min_start)
-            if rj is not None:
-                reg.append(0); clear.append((reg_len - rj) / max(v[i], 0.5))
-            elif rn is not None:
-                reg.append(1); clear.append((reg_len - rn) / max(v[i], 0.5))
+            if self.region(x[i], self.maj_start) is not None:
+                reg.append(0)
+            elif self.region(x[i], self.min_start) is not None:
+                reg.append(1)
             else:
-                reg.append(-1); clear.append(0.0)
+                reg.append(-1)
             dj = self.zone(x[i], self.maj_start)[1]
             dn = self.zone(x[i], self.min_start)[1]
             d_next.append(min(dj, dn))
@@ -151,12 +146,8 @@ class ReferenceFigureEight:
         for i in range(M):
             d = d_next[i]
             look = v[i] ** 2 / (2 * p.decel_mps2) + v[i] * dt + p.min_gap_m + 5.0
-            earlier = [clear[f] for f in range(M)
-                       if reg[f] == foe_of[i] and self.t_in[f] > self.t_in[i]]
-            stop = False
-            if d != 0.0 and (d < look or d <= self.pre) and earlier:
-                tc = max(earlier)
-                stop = d < v[i] * tc + 0.5 * a_max[i] * tc ** 2 + p.min_gap_m
+            earlier = any(reg[f] == foe_of[i] and self.t_in[f] > self.t_in[i] for f in range(M))
+            stop = d != 0.0 and (d < look or d <= self.pre) and earlier
             self.n_foe_brake += stop
             internal = self.on_internal_lane(x[i], self.maj_start) or \
                 self.on_internal_lane(x[i], self.min_start)

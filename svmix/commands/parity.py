@@ -7,7 +7,9 @@ range, seeded) one episode runs, and the figures the issue (10) names are measur
 - Figure Eight: mean speed over 50-150 s and over the episode, U, crossing alternation (share
   of consecutive crossings of the centre that switch approach), mean crossing speed per
   approach, collisions;
-- Merge: main-road mean speed before and after the merge (time averages over the episode),
+- Merge: U, also without its headway penalty (`utility_speed_term`: the speed term alone,
+  what a human-only Flow episode is scored by, as Flow's own merge reward penalises only RL
+  headways), main-road mean speed before and after the merge (time averages over the episode),
   the speed std at a point 100 m before the merge (the wave measure: speeds of the vehicles
   passing it), vehicles inserted (main road, ramp) and exited, waiting at the end, U,
   collisions.
@@ -27,7 +29,8 @@ POLICIES = ("idm", "const", "random")
 #: figures of each scenario kind, in table order
 FIGURE_EIGHT_KEYS = ("mean_speed_50_150s", "mean_speed", "utility", "alternation",
                      "crossing_speed_major", "crossing_speed_minor", "collided")
-MERGE_KEYS = ("utility", "mean_speed", "pre_merge_speed", "post_merge_speed",
+MERGE_KEYS = ("utility", "utility_speed_term", "mean_speed", "pre_merge_speed",
+              "post_merge_speed",
               "point_speed_std_100m", "inserted_main", "inserted_ramp", "exited", "waiting",
               "collided")
 
@@ -155,7 +158,7 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
         ins_ramp = int(on_ramp_prev.sum())
         exited = 0
         utility, collided_at, waiting = float("nan"), None, 0
-        speeds = []
+        speeds, speed_term = [], 0.0
         t0 = time.perf_counter()
         for t in range(sc.horizon_steps):
             x0, alive0 = k.x[0].copy(), k.alive[0].copy()
@@ -168,6 +171,8 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
             exited += int(info["exited"][0])
             waiting = int(info["waiting"][0])
             speeds.append(float(info["mean_speed"][0]))
+            if not term[0]:
+                speed_term += float(info["reward_terms"]["speed"][0])
             main = alive & ~ramp
             sec = main & (x >= sc.main_inflow_edge_m) & (x < mx)
             if sec.any():
@@ -184,7 +189,8 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
         wall = time.perf_counter() - t0
     finally:
         env.close()
-    return {"utility": utility, "mean_speed": float(np.mean(speeds)),
+    return {"utility": utility, "utility_speed_term": speed_term / sc.horizon_steps,
+            "mean_speed": float(np.mean(speeds)),
             "pre_merge_speed": float(np.mean(pre)) if pre else None,
             "post_merge_speed": float(np.mean(post)) if post else None,
             "point_speed_std_100m": float(np.std(at_point)) if len(at_point) > 1 else None,

@@ -60,7 +60,7 @@ class FigureEightKernel(Kernel):
         self.gap = np.zeros((B, M))
         self.xy = np.zeros((B, M, 2))
         self.time_s = np.zeros(B)
-        self._scratch = [np.zeros((B, M)) for _ in range(6)]
+        self._scratch = [np.zeros((B, M)) for _ in range(5)]
         self._rear = np.zeros(B, dtype=bool)
         self._conflict = np.zeros(B, dtype=bool)
         self._no_cmd = np.zeros((B, N))
@@ -93,8 +93,6 @@ class FigureEightKernel(Kernel):
         P[jit.P_KS], P[jit.P_KR] = road.straight_scale, road.ring_scale
         P[jit.P_FCFS] = 1.0 if sc.crossing == "fcfs" else 0.0
         P[jit.P_PRE] = sc.junction_entry_m - 0.5 * sc.lane_width_m
-        P[jit.P_RLEN] = sc.junction_entry_m + max(0.5 * sc.junction_length_m,
-                                                  0.5 * sc.lane_width_m) + sc.vehicle_length_m
         P[jit.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
         P[jit.P_ILEN] = sc.junction_length_m
         q = sc.junction_human
@@ -111,7 +109,7 @@ class FigureEightKernel(Kernel):
         spacing = L / M
         fcfs = sc.crossing == "fcfs"
         pre = sc.junction_entry_m - 0.5 * sc.lane_width_m if fcfs else 0.0
-        span = self._params[jit.P_RLEN] if fcfs else self._zone_len
+        span = pre + self._zone_len if fcfs else self._zone_len
         best, best_clear = 0.0, -np.inf
         for offset in np.linspace(0.0, spacing, 64, endpoint=False):
             s = offset + spacing * np.arange(M)
@@ -141,7 +139,7 @@ class FigureEightKernel(Kernel):
         """(B, M) bool: the front is past a junction entry and the rear not yet out of the
         conflict zone (the fcfs regions)."""
         pre, L = self._params[jit.P_PRE], self.road.length
-        span = self._params[jit.P_RLEN]
+        span = pre + self._zone_len
         rel_maj = np.mod(self.x - (self._maj_start - pre), L)
         rel_min = np.mod(self.x - (self._min_start - pre), L)
         return (rel_maj < span) | (rel_min < span)
@@ -171,10 +169,10 @@ class FigureEightKernel(Kernel):
             if use_noise else self._no_noise
         rear = np.empty(self.num_envs, dtype=bool)
         conflict = np.empty(self.num_envs, dtype=bool)
-        d_maj, d_min, acc, lim, reg, clr = self._scratch
+        d_maj, d_min, acc, lim, reg = self._scratch
         args = (self.x, self.v, self.committed, self.time_in_junction, cmd, use_cmd, noise,
                 use_noise, sc.sim_substeps, self._params, self._lead_cols, self._rl_cols,
-                self._accel_max, self._yields, d_maj, d_min, acc, lim, reg, clr, self.gap,
+                self._accel_max, self._yields, d_maj, d_min, acc, lim, reg, self.gap,
                 self.xy, rear, conflict)
         if self._split:
             threads.run_split(jit.step_envs, self.num_envs, *args)

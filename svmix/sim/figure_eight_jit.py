@@ -27,9 +27,8 @@ from .formulas import idm_free, idm_inter, safe_speed, time_to_cover
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
- P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ,
- P_RLEN) = range(35)
-NUM_PARAMS = 35
+ P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ) = range(34)
+NUM_PARAMS = 34
 
 
 @njit(cache=True, inline="always")
@@ -191,12 +190,11 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
 @njit(cache=True, inline="always")
 def _region(x, start, P):
     """Progress of a front bumper into a junction region that starts P_PRE before the
-    conflict zone and ends (P_RLEN later) when the rear has left the internal lane (or the
-    conflict zone, if that ends later); -1 outside."""
+    conflict zone and ends when the rear has left the zone; -1 outside."""
     rel = x - (start - P[P_PRE])
     if rel < 0.0:
         rel += P[P_L]
-    return rel if rel < P[P_RLEN] else -1.0
+    return rel if rel < P[P_PRE] + P[P_ZONE] else -1.0
 
 
 @njit(cache=True, inline="always")
@@ -211,51 +209,42 @@ def _on_internal_lane(x, start, P):
 
 @njit(cache=True)
 def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols, amax,
-                      protect, d_maj, d_min, acc, lim, reg, clr):
+                      protect, d_maj, d_min, acc, lim, reg):
     """One simulation step of env b under first come, first served (Flow's speed mode 1; the
     rules of tests/reference_sim.py's substep_fcfs, in its order). tin (B, M): time since the
     vehicle entered the junction region it is in (0 outside; the same value for vehicles that
     entered in the same step, which therefore ignore each other). d_maj, d_min, acc, lim,
-    reg, clr: (B, M) scratch rows."""
+    reg: (B, M) scratch rows."""
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
     be = P[P_BE]
-    reg_len = P[P_RLEN]
-    # who is inside which region (0 major, 1 minor, -1 none) and when it leaves it (at
-    # 0.5 m/s at least, as _clearing_time)
+    # who is inside which region (0 major, 1 minor, -1 none)
     for m in range(M):
-        w = v[b, m]
         d_maj[b, m] = _to_zone(x[b, m], P[P_MAJ], P)
         d_min[b, m] = _to_zone(x[b, m], P[P_MIN], P)
-        rj = _region(x[b, m], P[P_MAJ], P)
-        rn = _region(x[b, m], P[P_MIN], P)
-        if rj >= 0.0:
+        if _region(x[b, m], P[P_MAJ], P) >= 0.0:
             reg[b, m] = 0.0
-            clr[b, m] = (reg_len - rj) / max(w, 0.5)
-        elif rn >= 0.0:
+        elif _region(x[b, m], P[P_MIN], P) >= 0.0:
             reg[b, m] = 1.0
-            clr[b, m] = (reg_len - rn) / max(w, 0.5)
         else:
             reg[b, m] = -1.0
-            clr[b, m] = 0.0
 
     for m in range(M):
         w = v[b, m]
-        am = amax[m]
         dj, dn = d_maj[b, m], d_min[b, m]
         # the conflict zone reached next, and the foes' region
         d = dj if dj <= dn else dn
         foe = 1.0 if dj <= dn else 0.0
         look = w * w / P[P_TWO_B] + w * dt + s0 + 5.0  # junction.brake_lookahead
-        # wait before the zone for the foes that entered their region earlier and would
-        # still be in the zone on arrival
-        tc = -1.0
+        # brake to wait before the zone while a foe that entered its region earlier has
+        # not left the conflict zone (SUMO's link leader: no guess of when it will have)
+        stop = False
         if d != 0.0 and (d < look or d <= P[P_PRE]):
             t_own = tin[b, m]
             for f in range(M):
                 if reg[b, f] == foe and tin[b, f] > t_own:
-                    tc = max(tc, clr[b, f])
-        stop = tc >= 0.0 and d < w * tc + 0.5 * am * (tc * tc) + s0
+                    stop = True
+                    break
         # on an internal lane SUMO's own IDM drives (Flow's controller gives no action there)
         internal = _on_internal_lane(x[b, m], P[P_MAJ], P) or \
             _on_internal_lane(x[b, m], P[P_MIN], P)
@@ -310,7 +299,7 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
 
 @njit(cache=True)
 def _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-              yields, d_maj, d_min, acc, lim, reg, clr, gap, xy, rear, conflict):
+              yields, d_maj, d_min, acc, lim, reg, gap, xy, rear, conflict):
     """One MDP step (nsub simulation steps) of env b; collisions of any substep count."""
     rr = False
     cc = False
@@ -318,7 +307,7 @@ def _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, 
         if P[P_FCFS] != 0.0:
             _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, noise[s if use_noise else 0],
                               use_noise, P, lead, rl_cols, amax, yields, d_maj, d_min, acc,
-                              lim, reg, clr)
+                              lim, reg)
         else:
             _env_substep(b, x, v, com, cmd, use_cmd, noise[s if use_noise else 0], use_noise,
                          P, lead, rl_cols, amax, yields, d_maj, d_min, acc, lim)
@@ -331,13 +320,13 @@ def _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, 
 
 @njit(cache=True, nogil=True)
 def step_envs(lo, hi, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
-              amax, yields, d_maj, d_min, acc, lim, reg, clr, gap, xy, rear, conflict):
+              amax, yields, d_maj, d_min, acc, lim, reg, gap, xy, rear, conflict):
     """Step envs lo..hi-1. Arrays (B, M) unless noted: x, v, com (bool), tin are updated in
     place; cmd (B, N); noise (nsub, B, M) standard normals; gap and xy (B, M, 2) and rear,
     conflict (B,) are outputs; the rest are scratch. Without the GIL: see threads.py."""
     for b in range(lo, hi):
         _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
-                  amax, yields, d_maj, d_min, acc, lim, reg, clr, gap, xy, rear, conflict)
+                  amax, yields, d_maj, d_min, acc, lim, reg, gap, xy, rear, conflict)
 
 
 @njit(cache=True)
