@@ -60,7 +60,7 @@ class FigureEightKernel(Kernel):
         self.gap = np.zeros((B, M))
         self.xy = np.zeros((B, M, 2))
         self.time_s = np.zeros(B)
-        self._scratch = [np.zeros((B, M)) for _ in range(5)]
+        self._scratch = [np.zeros((B, M)) for _ in range(4)]
         self._rear = np.zeros(B, dtype=bool)
         self._conflict = np.zeros(B, dtype=bool)
         self._no_cmd = np.zeros((B, N))
@@ -169,10 +169,10 @@ class FigureEightKernel(Kernel):
             if use_noise else self._no_noise
         rear = np.empty(self.num_envs, dtype=bool)
         conflict = np.empty(self.num_envs, dtype=bool)
-        d_maj, d_min, acc, lim, reg = self._scratch
+        d_maj, d_min, acc, lim = self._scratch
         args = (self.x, self.v, self.committed, self.time_in_junction, cmd, use_cmd, noise,
                 use_noise, sc.sim_substeps, self._params, self._lead_cols, self._rl_cols,
-                self._accel_max, self._yields, d_maj, d_min, acc, lim, reg, self.gap,
+                self._accel_max, self._yields, d_maj, d_min, acc, lim, self.gap,
                 self.xy, rear, conflict)
         if self._split:
             threads.run_split(jit.step_envs, self.num_envs, *args)

@@ -209,45 +209,43 @@ def _on_internal_lane(x, start, P):
 
 @njit(cache=True)
 def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols, amax,
-                      protect, d_maj, d_min, acc, lim, reg):
+                      protect, d_maj, d_min, acc, lim):
     """One simulation step of env b under first come, first served (Flow's speed mode 1; the
     rules of tests/reference_sim.py's substep_fcfs, in its order). tin (B, M): time since the
     vehicle entered the junction region it is in (0 outside; the same value for vehicles that
-    entered in the same step, which therefore ignore each other). d_maj, d_min, acc, lim,
-    reg: (B, M) scratch rows."""
+    entered in the same step, which therefore ignore each other). d_maj, d_min, acc, lim:
+    (B, M) scratch rows."""
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
     be = P[P_BE]
-    # who is inside which region (0 major, 1 minor, -1 none)
+    # the latest entry time of each junction region's occupants (a foe that entered earlier
+    # than a vehicle exists iff that region's latest is later than the vehicle's: no scan
+    # over foes), and who is on an internal lane (kept in lim until lim is written below)
+    t_maj = -1.0
+    t_min = -1.0
     for m in range(M):
-        d_maj[b, m] = _to_zone(x[b, m], P[P_MAJ], P)
-        d_min[b, m] = _to_zone(x[b, m], P[P_MIN], P)
-        if _region(x[b, m], P[P_MAJ], P) >= 0.0:
-            reg[b, m] = 0.0
-        elif _region(x[b, m], P[P_MIN], P) >= 0.0:
-            reg[b, m] = 1.0
-        else:
-            reg[b, m] = -1.0
+        s = x[b, m]
+        d_maj[b, m] = _to_zone(s, P[P_MAJ], P)
+        d_min[b, m] = _to_zone(s, P[P_MIN], P)
+        if _region(s, P[P_MAJ], P) >= 0.0:
+            t_maj = max(t_maj, tin[b, m])
+        elif _region(s, P[P_MIN], P) >= 0.0:
+            t_min = max(t_min, tin[b, m])
+        # on an internal lane SUMO's own IDM drives (Flow's controller gives no action there)
+        on_lane = _on_internal_lane(s, P[P_MAJ], P) or _on_internal_lane(s, P[P_MIN], P)
+        lim[b, m] = 1.0 if on_lane else 0.0
 
     for m in range(M):
         w = v[b, m]
         dj, dn = d_maj[b, m], d_min[b, m]
-        # the conflict zone reached next, and the foes' region
+        # the conflict zone reached next, and the latest entry into the foes' region
         d = dj if dj <= dn else dn
-        foe = 1.0 if dj <= dn else 0.0
+        t_foe = t_min if dj <= dn else t_maj
         look = w * w / P[P_TWO_B] + w * dt + s0 + 5.0  # junction.brake_lookahead
         # brake to wait before the zone while a foe that entered its region earlier has
         # not left the conflict zone (SUMO's link leader: no guess of when it will have)
-        stop = False
-        if d != 0.0 and (d < look or d <= P[P_PRE]):
-            t_own = tin[b, m]
-            for f in range(M):
-                if reg[b, f] == foe and tin[b, f] > t_own:
-                    stop = True
-                    break
-        # on an internal lane SUMO's own IDM drives (Flow's controller gives no action there)
-        internal = _on_internal_lane(x[b, m], P[P_MAJ], P) or \
-            _on_internal_lane(x[b, m], P[P_MIN], P)
+        stop = d != 0.0 and (d < look or d <= P[P_PRE]) and t_foe > tin[b, m]
+        internal = lim[b, m] != 0.0
         if internal:
             ia, is0, ith, isq = P[P_JA], P[P_JS0], P[P_JT], P[P_JSQ]
         else:
@@ -299,7 +297,7 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
 
 @njit(cache=True)
 def _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax,
-              yields, d_maj, d_min, acc, lim, reg, gap, xy, rear, conflict):
+              yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
     """One MDP step (nsub simulation steps) of env b; collisions of any substep count."""
     rr = False
     cc = False
@@ -307,7 +305,7 @@ def _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, 
         if P[P_FCFS] != 0.0:
             _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, noise[s if use_noise else 0],
                               use_noise, P, lead, rl_cols, amax, yields, d_maj, d_min, acc,
-                              lim, reg)
+                              lim)
         else:
             _env_substep(b, x, v, com, cmd, use_cmd, noise[s if use_noise else 0], use_noise,
                          P, lead, rl_cols, amax, yields, d_maj, d_min, acc, lim)
@@ -320,13 +318,13 @@ def _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, 
 
 @njit(cache=True, nogil=True)
 def step_envs(lo, hi, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
-              amax, yields, d_maj, d_min, acc, lim, reg, gap, xy, rear, conflict):
+              amax, yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict):
     """Step envs lo..hi-1. Arrays (B, M) unless noted: x, v, com (bool), tin are updated in
     place; cmd (B, N); noise (nsub, B, M) standard normals; gap and xy (B, M, 2) and rear,
     conflict (B,) are outputs; the rest are scratch. Without the GIL: see threads.py."""
     for b in range(lo, hi):
         _env_step(b, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
-                  amax, yields, d_maj, d_min, acc, lim, reg, gap, xy, rear, conflict)
+                  amax, yields, d_maj, d_min, acc, lim, gap, xy, rear, conflict)
 
 
 @njit(cache=True)

@@ -160,7 +160,10 @@ class MergeKernel(Kernel):
     # -- views (also used by tests on written-in states) ------------------------------------
     def _refresh(self) -> tuple[np.ndarray, np.ndarray]:
         """Rebuild the view lists from the positions (state written from outside), then
-        recompute leaders, gaps, followers and positions; report collisions."""
+        recompute leaders, gaps, followers and positions; report collisions. (The lists
+        follow the axis order; with the ramp's right of way a committed ramp vehicle can be
+        linked ahead of a main-road driver waiting at its line though still behind it on the
+        axis, which a rebuild would undo: write states without such pairs.)"""
         J.rebuild_all(self._F, self._I, self._Z, self._P)
         res = self._update(decide=False)
         self._publish()
@@ -184,7 +187,14 @@ class MergeKernel(Kernel):
         causes a collision. A driver that can no longer stop before the zone goes (the only
         way a merge collision can happen). A committed driver is linked into the main view
         between the two vehicles around it and stays committed until it has joined.
-        (merge_jit.decide, for every env.)"""
+
+        That is right_of_way="main" (the earlier model). With "ramp" (Flow's network, the
+        default) the ramp driver commits unless the main-road driver it would pass (the
+        front-most one behind its line, merge point minus a vehicle length) can no longer
+        stop there at the emergency deceleration, or it cannot follow the vehicle it would
+        land behind; it is linked in ahead of that main-road driver, who waits at its line
+        (main-road drivers also stop there for an approaching ramp vehicle: see
+        Merge.main_yield_gap_s). (merge_jit.decide, for every env.)"""
         J.decide_all(self._F, self._I, self._Z, self._P, self._prm)
 
     def _update(self, decide: bool = True) -> tuple[np.ndarray, np.ndarray]:
