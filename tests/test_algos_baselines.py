@@ -195,7 +195,8 @@ def _all_agents_equal(lrn):
 
 
 def test_firl_consensus_makes_agents_identical_and_they_drift_between_rounds():
-    lrn = _learner("firl", tau=3)
+    # firl_graph="complete": FedAvg through the central agent
+    lrn = _learner("firl", tau=3, firl_graph="complete")
     assert _all_agents_equal(lrn)  # common start: the central agent's initial model
     lrn.update(_segment(seed=1))
     assert not _all_agents_equal(lrn) and lrn.consensus_rounds == 0  # local step: drift
@@ -207,7 +208,7 @@ def test_firl_consensus_makes_agents_identical_and_they_drift_between_rounds():
     assert lrn.consensus_rounds == 1 and logs["consensus_rounds"] == 1.0
     assert _all_agents_equal(lrn)
     # theta_ref + mean_i(theta_i - theta_ref) = mean_i theta_i of the post-update parameters
-    post_update = _learner("firl", tau=100)
+    post_update = _learner("firl", tau=100, firl_graph="complete")
     for k in (1, 2, 3):
         post_update.update(_segment(seed=k))
     for p, q in zip(lrn.shared_parameters(), post_update.shared_parameters()):
@@ -230,7 +231,7 @@ def test_communication_overhead_in_the_papers_setting():
     for algo in ("svmix", "qmix", "vdn", "mgan", "mappo"):
         lrn = build_learner(LearnerConfig(algo=algo, batch_size=256, epochs=4), n, d, s)
         assert communication_overhead(lrn, n)["comm_overhead_per_update"] == 7168
-    firl = build_learner(LearnerConfig(algo="firl", tau=10), n, d, s)
+    firl = build_learner(LearnerConfig(algo="firl", tau=10, firl_graph="complete"), n, d, s)
     c = communication_overhead(firl, n)
     assert c["n_para"] == 9795 and c["tau"] == 10
     assert c["comm_overhead_per_update"] == pytest.approx(7 * 9795 / 10) == 6856.5
@@ -272,7 +273,11 @@ def test_new_algo_smoke_runs(tmp_path, algo, scenario, capsys):
     n = 7 if scenario == "figureeight1" else 13
     if algo == "firl":
         assert s["tau"] == 2 and s["n_para"] == s["parameter_counts"]["agent_total"]
-        assert s["comm_overhead_per_update"] == pytest.approx(n * s["n_para"] / 2)
+        # counted: the v2v graph's directed edges x N_para per round, per update
+        assert s["comm_counted"] and s["firl_graph"] == "v2v"
+        assert s["comm_overhead_per_update"] == pytest.approx(
+            s["comm_numbers_sent"] / (3 * 2))  # 3 episodes x 2 updates
+        assert s["comm_numbers_sent"] % s["n_para"] == 0
         assert "firl:" in (run / "config.yaml").read_text()
     elif algo == "mappo":
         assert s["comm_overhead_per_update"] == n * 2 * 16
@@ -292,12 +297,15 @@ def test_firl_resume_restores_the_consensus_state(tmp_path):
     assert main(["train", *common, "--episodes", "4", "--runs-dir", str(a)]) == 0
     assert main(["train", *common, "--episodes", "2", "--runs-dir", str(b)]) == 0
     mid = torch.load(b / "figureeight1/firl/seed0/checkpoints/latest.pt", weights_only=False)
-    assert mid["policy"]["firl"] == {"updates_done": 8, "consensus_rounds": 2, "tau": 3}
+    assert {k: v for k, v in mid["policy"]["firl"].items() if k != "numbers_sent"} == {
+        "updates_done": 8, "consensus_rounds": 2, "tau": 3}
     assert main(["train", *common, "--episodes", "4", "--runs-dir", str(b), "--resume"]) == 0
     ra, rb = (p / "figureeight1" / "firl" / "seed0" for p in (a, b))
     assert (ra / "metrics.csv").read_text() == (rb / "metrics.csv").read_text()
     fa = torch.load(ra / "checkpoints" / "final.pt", weights_only=False)["policy"]
     fb = torch.load(rb / "checkpoints" / "final.pt", weights_only=False)["policy"]
-    assert fa["firl"] == fb["firl"] == {"updates_done": 16, "consensus_rounds": 5, "tau": 3}
+    assert fa["firl"] == fb["firl"]
+    assert {k: v for k, v in fa["firl"].items() if k != "numbers_sent"} == {
+        "updates_done": 16, "consensus_rounds": 5, "tau": 3}
     assert fa["model"].keys() == fb["model"].keys()
     assert all(torch.equal(fa["model"][k], fb["model"][k]) for k in fa["model"])

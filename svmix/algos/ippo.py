@@ -23,8 +23,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from .vd_ppo import (PPOLearnerBase, Segment, _adam, bootstrap_rows, build_agents,
-                     segment_returns)
+from ..nn.agents import gaussian_entropy
+from .losses import gae_advantages
+from .vd_ppo import (PPOLearnerBase, Segment, _adam, _episode_flags, action_spread,
+                     bootstrap_rows, build_agents, explained_variance, segment_returns,
+                     uses_paper_update)
 
 __all__ = ["IndependentPPO", "per_agent_mean", "clip_grad_norm_per_agent_"]
 
@@ -70,6 +73,8 @@ class IndependentPPO(PPOLearnerBase):
         self.actor, self.critic = build_agents(c, num_agents, obs_dim)
         self.actor_opt = _adam(self.actor.parameters(), c.lr_actor)
         self.value_opt = _adam(self.critic.parameters(), c.lr_value)
+        # Per-agent statistics: each critic has its own targets (its own bootstrap).
+        self._setup_value_norm((num_agents,))
 
     # -- acting -------------------------------------------------------------------------
 
@@ -99,16 +104,30 @@ class IndependentPPO(PPOLearnerBase):
         return g.reshape(t, b, n)
 
     def update(self, seg: Segment) -> dict[str, float]:
+        """One update (the paper's full-batch epochs, or minibatches; see
+        :func:`svmix.algos.vd_ppo.uses_paper_update`), every agent on its own advantage and
+        ratio; logs include explained_variance (first epoch) and action_spread."""
+        present = seg.mask & seg.valid.unsqueeze(-1)
+        spread = action_spread(self.actor, seg.obs, present)
+        logs = (self._paper_update(seg) if uses_paper_update(self.config)
+                else self._minibatch_update(seg))
+        logs["action_spread"] = spread
+        return logs
+
+    def _paper_update(self, seg: Segment) -> dict[str, float]:
         """N_epoch full-batch epochs, every agent on its own advantage and ratio."""
         c = self.config
         present = seg.mask & seg.valid.unsqueeze(-1)  # (T,B,N)
         logs: dict[str, list[float]] = {k: [] for k in (
             "actor_loss", "value_loss", "clip_fraction", "approx_kl", "entropy", "mean_std",
             "actor_grad_norm", "value_grad_norm")}
-        for _ in range(c.epochs):
+        ev = float("nan")
+        for epoch in range(c.epochs):
             g = self.returns(seg)
             adv = g - self.critic(seg.obs)
             v_loss_i = per_agent_mean(0.5 * adv.pow(2), present)  # (N,)
+            if epoch == 0:
+                ev = explained_variance(g - adv.detach(), g, present)
             a = adv.detach()
             if c.normalize_advantages:
                 mu = per_agent_mean(a, present)
@@ -116,7 +135,9 @@ class IndependentPPO(PPOLearnerBase):
                 a = (a - mu) / (sd + 1e-8)
             mean, std = self.actor(seg.obs)
             dist = torch.distributions.Normal(mean, std)
-            log_ratio = (dist.log_prob(seg.actions) - seg.logp).masked_fill(~present, 0.0)
+            logp = (dist.log_prob(seg.actions) if self.actor.squash is None
+                    else self.actor.log_prob_from(mean, std, seg.actions))
+            log_ratio = (logp - seg.logp).masked_fill(~present, 0.0)
             ratio = log_ratio.exp()
             surrogate = torch.minimum(ratio * a, ratio.clamp(1 - c.clip_eps, 1 + c.clip_eps) * a)
             pi_loss_i = -per_agent_mean(surrogate, present)
@@ -147,6 +168,106 @@ class IndependentPPO(PPOLearnerBase):
                 logs["mean_std"].append(float((std * m).sum() / n_present))
                 logs["actor_grad_norm"].append(float(a_norm.mean()))
                 logs["value_grad_norm"].append(float(v_norm.mean()))
-        return {k: float(np.mean(v)) for k, v in logs.items()}
+        out = {k: float(np.mean(v)) for k, v in logs.items()}
+        out["explained_variance"] = ev
+        return out
+
+    def _targets(self, seg: Segment) -> tuple[torch.Tensor, torch.Tensor]:
+        """(advantages, returns), each (T,B,N), in reward units, from the current critics
+        without gradient: each agent bootstraps from its own V_i (0 where its slot is empty
+        at t+1); GAE or the segment return, per ``config.advantage``."""
+        c = self.config
+        t, b, n = seg.mask.shape
+        need = bootstrap_rows(seg, c.bootstrap_truncation)
+        stop, cut = _episode_flags(seg, c.bootstrap_truncation)
+        with torch.no_grad():
+            values = self._denorm(self.critic(seg.obs))
+            next_v = torch.zeros(t, b, n)
+            if bool(need.any()):
+                v = self._denorm(self.critic(seg.next_obs[need]))
+                next_v[need] = torch.where(seg.next_mask[need], v, 0.0)
+
+        def cols(x: torch.Tensor) -> torch.Tensor:  # (T,B) -> (T,B*N), agent fastest
+            return x.unsqueeze(-1).expand(t, b, n).reshape(t, b * n)
+
+        if c.advantage == "gae":
+            adv = gae_advantages(cols(seg.rewards), values.reshape(t, b * n),
+                                 next_v.reshape(t, b * n), cols(stop), c.gamma, c.gae_lambda,
+                                 truncated=cols(cut)).reshape(t, b, n)
+        else:
+            view = SimpleNamespace(rewards=cols(seg.rewards), terminated=cols(seg.terminated),
+                                   truncated=cols(seg.truncated), valid=cols(seg.valid))
+            g = segment_returns(view, next_v.reshape(t, b * n), c.gamma, c.bootstrap_truncation)
+            adv = g.reshape(t, b, n) - values
+        return adv, adv + values
+
+    def _minibatch_update(self, seg: Segment) -> dict[str, float]:
+        """N_epoch epochs, each: targets from the current critics (ValueNorm statistics
+        updated per agent), then ``minibatches`` steps on random disjoint subsets of the
+        valid rows; losses per agent over its present samples, gradients clipped per agent."""
+        c = self.config
+        t, b, n = seg.mask.shape
+        present = seg.mask & seg.valid.unsqueeze(-1)
+        n_rows = t * b
+        obs_r = seg.obs.reshape(n_rows, n, -1)
+        act_r = seg.actions.reshape(n_rows, n)
+        logp_old_r = seg.logp.reshape(n_rows, n)
+        present_r = present.reshape(n_rows, n)
+        rows = seg.valid.reshape(-1).nonzero().squeeze(1)
+        logs: dict[str, list[float]] = {k: [] for k in (
+            "actor_loss", "value_loss", "clip_fraction", "approx_kl", "entropy", "mean_std",
+            "actor_grad_norm", "value_grad_norm")}
+        ev = float("nan")
+        for epoch in range(c.epochs):
+            adv, ret = self._targets(seg)
+            if epoch == 0:
+                ev = explained_variance(ret - adv, ret, present)
+            if self.value_normalizer is not None:
+                self.value_normalizer.update(ret, present)
+                target = self.value_normalizer.normalize(ret)
+            else:
+                target = ret
+            a = adv
+            if c.normalize_advantages:
+                mu = per_agent_mean(a, present)
+                sd = per_agent_mean((a - mu).pow(2), present).sqrt()
+                a = (a - mu) / (sd + 1e-8)
+            target_r, adv_r = target.reshape(n_rows, n), a.reshape(n_rows, n)
+            for mb in rows[torch.randperm(rows.numel())].chunk(c.minibatches):
+                w = present_r[mb][None]  # (1, R, N)
+                v = self.critic(obs_r[mb])
+                v_loss_i = per_agent_mean((0.5 * (target_r[mb] - v).pow(2))[None], w)
+                mean, std = self.actor(obs_r[mb])
+                log_ratio = (self.actor.log_prob_from(mean, std, act_r[mb])
+                             - logp_old_r[mb]).masked_fill(~w[0], 0.0)
+                ratio = log_ratio.exp()
+                am = adv_r[mb]
+                surrogate = torch.minimum(ratio * am, ratio.clamp(1 - c.clip_eps, 1 + c.clip_eps) * am)
+                pi_loss_i = -per_agent_mean(surrogate[None], w)
+                entropy_i = per_agent_mean(gaussian_entropy(std)[None], w)
+                a_loss = (pi_loss_i - c.entropy_coef * entropy_i).sum()
+                self.actor_opt.zero_grad(set_to_none=True)
+                a_loss.backward()
+                a_norm = clip_grad_norm_per_agent_(list(self.actor.parameters()), c.max_grad_norm)
+                self.actor_opt.step()
+                self.value_opt.zero_grad(set_to_none=True)
+                v_loss_i.sum().backward()
+                v_norm = clip_grad_norm_per_agent_(list(self.critic.parameters()), c.max_grad_norm)
+                self.value_opt.step()
+                with torch.no_grad():
+                    m = w[0].to(ratio.dtype)
+                    n_present = m.sum().clamp(min=1.0)
+                    clipped = ((ratio - 1.0).abs() > c.clip_eps).to(ratio.dtype)
+                    logs["actor_loss"].append(float(pi_loss_i.mean()))
+                    logs["value_loss"].append(float(v_loss_i.mean()))
+                    logs["clip_fraction"].append(float((clipped * m).sum() / n_present))
+                    logs["approx_kl"].append(float((((ratio - 1.0) - log_ratio) * m).sum() / n_present))
+                    logs["entropy"].append(float(entropy_i.mean()))
+                    logs["mean_std"].append(float((std * m).sum() / n_present))
+                    logs["actor_grad_norm"].append(float(a_norm.mean()))
+                    logs["value_grad_norm"].append(float(v_norm.mean()))
+        out = {k: float(np.mean(v)) for k, v in logs.items()}
+        out["explained_variance"] = ev
+        return out
 
     # -- bookkeeping --------------------------------------------------------------------

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["discounted_returns", "advantages", "ppo_clip_loss", "value_loss"]
+__all__ = ["discounted_returns", "gae_advantages", "advantages", "ppo_clip_loss", "value_loss"]
 
 
 def discounted_returns(
@@ -104,6 +104,54 @@ def _discount_tables(gamma: float, L: int, dtype: torch.dtype, device) -> tuple:
         carry_disc = g.pow(torch.arange(L, 0, -1, device=device).to(dtype)).unsqueeze(-1)
         _DISCOUNT_TABLES[key] = (gpow, diff >= 0, carry_disc)
     return _DISCOUNT_TABLES[key]
+
+
+def gae_advantages(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    next_values: torch.Tensor,
+    terminated: torch.Tensor,
+    gamma: float,
+    lam: float,
+    truncated: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Generalised advantage estimation, GAE(gamma, lambda), with the flags of
+    :func:`discounted_returns`.
+
+    Args:
+        rewards: (T, C) r_t (C columns: envs, or env x agent pairs).
+        values: (T, C) V(o_t), detached.
+        next_values: (T, C) V(o_{t+1}), read only where a bootstrap is needed (the last step
+            and truncated steps, as in :func:`discounted_returns`); elsewhere V(o_{t+1}) is
+            ``values[t+1]`` of the same column.
+        terminated, truncated: (T, C) bool, as in :func:`discounted_returns`.
+        gamma, lam: discount and GAE lambda in [0, 1].
+
+    Returns:
+        (T, C) A_t = sum_k (gamma lam)^(k-t) delta_k over the unbroken run from t, with
+        delta_t = r_t + gamma (1 - terminated_t) V(o_{t+1}) - V(o_t). With lam = 1 this is
+        exactly ``discounted_returns(...) - values`` (the SPEC's segment advantage); with
+        lam = 0 the one-step TD error. The regression target of the value path is A + V.
+    """
+    if not 0.0 <= lam <= 1.0:
+        raise ValueError(f"lam={lam!r} is invalid: must be in [0, 1]")
+    term = terminated.to(torch.bool)
+    cut = torch.zeros_like(term) if truncated is None else truncated.to(torch.bool)
+    last = torch.zeros_like(term)
+    last[-1] = True
+    brk = term | cut | last  # A_t does not read A_{t+1}
+    zero = torch.zeros((), dtype=rewards.dtype)
+    succ = torch.cat([values[1:], torch.zeros_like(values[:1])])  # V(o_{t+1}) inside a run
+    v_next = torch.where(brk, next_values, succ)
+    # where, not multiply: bootstrap values that are not read may hold anything (nan included).
+    delta = rewards + torch.where(term, zero, gamma * v_next) - values
+    carry = (~brk).to(rewards.dtype) * (gamma * lam)
+    adv = torch.empty_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        running = delta[t] + carry[t] * running
+        adv[t] = running
+    return adv
 
 
 def advantages(returns: torch.Tensor, values: torch.Tensor) -> torch.Tensor:

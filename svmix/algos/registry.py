@@ -14,6 +14,7 @@ import inspect
 from dataclasses import dataclass
 
 from ..nn.mixers import MIXERS
+from .consensus import GRAPHS
 from .firl import FIRL
 from .ippo import IndependentPPO
 from .mappo import MAPPO
@@ -48,6 +49,10 @@ class LearnerConfig(VDPPOConfig):
     """
 
     tau: int = 10  #: FIRL: updates between consensus rounds (paper: 10)
+    firl_graph: str = "v2v"  #: FIRL: consensus graph, v2v (G_t) | ring | complete (FedAvg)
+    #: the named preset these values were resolved from (svmix/algos/presets.py); a flag
+    #: that overrides a value leaves the name and the override shows in the config
+    preset: str = "paper"
 
     def __post_init__(self) -> None:
         learner_algos = tuple(a for a in algo_names() if a != "idm")
@@ -55,6 +60,8 @@ class LearnerConfig(VDPPOConfig):
             raise ValueError(f"algo={self.algo!r} is invalid: must be one of {learner_algos}")
         if not isinstance(self.tau, int) or self.tau < 1:
             raise ValueError(f"tau={self.tau!r} is invalid: must be an integer >= 1")
+        if self.firl_graph not in GRAPHS:
+            raise ValueError(f"firl_graph={self.firl_graph!r} is invalid: must be one of {GRAPHS}")
         # Reuse the base class's field checks as they are (and as they evolve): validate a
         # copy whose algo the base accepts, then keep its normalised values (e.g. hidden).
         base = {f.name: getattr(self, f.name) for f in dataclasses.fields(VDPPOConfig)}
@@ -97,7 +104,10 @@ def build_learner(lc: VDPPOConfig, num_agents: int, obs_dim: int, state_dim: int
 def communication_overhead(policy, num_agents: int) -> dict:
     """Numbers exchanged per update (SPEC 4), from the learner actually built.
 
-    firl: N * N_para / tau (every tau updates each agent sends its N_para parameters);
+    firl: what was actually sent (``numbers_sent``, counted by the learner) per update so
+    far, with the nominal formula of its graph (complete: N*N_para/tau, the paper's; ring:
+    2N*N_para/tau; v2v: 2|E_t|*N_para/tau, |E_t| the edges of G_t at each round); before
+    any update the nominal value (v2v: its complete-graph upper bound N(N-1)*N_para/tau);
     value decomposition (every mixer, mappo included): N * N_epoch * N_batch (each epoch,
     every agent's value of every sample goes to the mixer; for mappo the central critic
     returns every agent's advantage of every sample instead, the same count; the state
@@ -106,9 +116,15 @@ def communication_overhead(policy, num_agents: int) -> dict:
     """
     n = num_agents
     if isinstance(policy, FIRL):
-        return {"comm_overhead_per_update": n * policy.n_para / policy.tau,
-                "comm_overhead_formula": "N*N_para/tau", "n_para": policy.n_para,
-                "tau": policy.tau}
+        formula, edges = {"complete": ("N*N_para/tau", 1),
+                          "ring": ("2N*N_para/tau", 2 if n > 2 else n - 1),
+                          "v2v": ("2|E_t|*N_para/tau", n - 1)}[policy.graph_kind]
+        nominal = n * edges * policy.n_para / policy.tau
+        measured = policy.numbers_sent / policy.updates_done if policy.updates_done else None
+        return {"comm_overhead_per_update": measured if measured is not None else nominal,
+                "comm_overhead_formula": formula, "comm_numbers_sent": policy.numbers_sent,
+                "comm_counted": measured is not None, "firl_graph": policy.graph_kind,
+                "n_para": policy.n_para, "tau": policy.tau}
     if isinstance(policy, IndependentPPO):
         return {"comm_overhead_per_update": 0, "comm_overhead_formula": "0 (independent)"}
     if isinstance(policy, VDPPO):

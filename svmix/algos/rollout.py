@@ -79,7 +79,7 @@ def train_round(learner: VDPPO, env) -> tuple[list[dict], list[dict], int]:
     steps = 0
     while active.any():
         actions, logp = learner.act(obs)
-        nobs, nstate, reward, term, trunc, info = env.step(actions)
+        nobs, nstate, reward, term, trunc, info = env.step(learner.env_actions(actions))
         nmask = current_mask(env)
         steps += B
         done = term | trunc
@@ -99,7 +99,10 @@ def train_round(learner: VDPPO, env) -> tuple[list[dict], list[dict], int]:
         active &= ~done
         obs, state, mask = nobs, nstate, nmask
         if len(buf) == learner.config.batch_size or not active.any():
-            updates.append(learner.update(buf.segment()))
+            seg = buf.segment()
+            # G_t at the update's moment, for learners that communicate over it (FIRL).
+            seg.graph = torch.as_tensor(np.asarray(info["v2v_graph"], dtype=bool))
+            updates.append(learner.update(seg))
     return episodes, updates, steps  # type: ignore[return-value]
 
 

@@ -24,12 +24,15 @@ from torch import nn
 from ..nn.agents import (AgentCritic, GaussianActor, gaussian_entropy, gaussian_log_prob,
                          parameter_count_per_agent)
 from ..nn.mixers import make_mixer
-from .losses import discounted_returns, ppo_clip_loss, value_loss
+from ..nn.value_norm import ValueNorm
+from .losses import discounted_returns, gae_advantages, ppo_clip_loss, value_loss
 
 __all__ = ["VD_ALGOS", "VDPPOConfig", "Segment", "bootstrap_rows", "segment_returns", "VDPPO"]
 
 #: --algo choices served by this learner (all are mixer registry names).
 VD_ALGOS = ("svmix", "qmix", "vdn", "mgan")
+ADVANTAGES = ("nstep", "gae")
+ACTION_DISTS = ("gaussian", "tanh")
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,17 @@ class VDPPOConfig:
     # MGAN
     mgan_heads: int = 4
     mgan_width: int = 32
+    # Ingredients of the `tuned` preset (svmix/algos/presets.py), each switchable on its own;
+    # every default is the paper's learner (SPEC 3). share_parameters, normalize_advantages,
+    # per_agent_ratio and normalise_shift above are ingredients too.
+    agent_id_input: bool = False  #: append the slot one-hot to actor and critic inputs
+    minibatches: int = 1  #: minibatches per epoch over the segment (1: full-batch steps)
+    advantage: str = "nstep"  #: "nstep" (SPEC 3's segment return minus V) or "gae"
+    gae_lambda: float = 0.95  #: GAE lambda (advantage="gae" only)
+    value_norm: bool = False  #: the value path predicts ValueNorm-normalised targets
+    action_dist: str = "gaussian"  #: "gaussian" (the env clips) or "tanh" (squashed, in bounds)
+    action_low: float = -3.0  #: executed-action bounds for action_dist="tanh" (the scenarios'
+    action_high: float = 3.0  #: rl_accel_min/max_mps2; protocol.train takes them from the env)
 
     def __post_init__(self) -> None:
         if self.algo not in VD_ALGOS:
@@ -123,6 +137,18 @@ class VDPPOConfig:
         for name in ("lr_actor", "lr_value", "max_grad_norm"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r} is invalid: must be > 0")
+        if not isinstance(self.minibatches, int) or self.minibatches < 1:
+            raise ValueError(f"minibatches={self.minibatches!r} is invalid: must be an integer >= 1")
+        if self.advantage not in ADVANTAGES:
+            raise ValueError(f"advantage={self.advantage!r} is invalid: must be one of {ADVANTAGES}")
+        if not 0.0 <= self.gae_lambda <= 1.0:
+            raise ValueError(f"gae_lambda={self.gae_lambda!r} is invalid: must be in [0, 1]")
+        if self.action_dist not in ACTION_DISTS:
+            raise ValueError(f"action_dist={self.action_dist!r} is invalid: must be one of "
+                             f"{ACTION_DISTS}")
+        if not self.action_low < self.action_high:
+            raise ValueError(f"action_low={self.action_low!r} must be below action_high="
+                             f"{self.action_high!r}")
         # YAML round trips give lists; keep the dataclass hashable and comparable.
         object.__setattr__(self, "hidden", tuple(int(h) for h in self.hidden))
 
@@ -155,7 +181,8 @@ class Segment:
     rewards (T,B); terminated/truncated (T,B) bool, kept apart; next_obs/next_state/next_mask:
     o_{t+1} of the same episode (the final observation where the episode ended, not the
     auto-reset one); valid (T,B) bool, False for steps of an env whose episode of this round
-    had already ended (those rows are padding and weigh nothing).
+    had already ended (those rows are padding and weigh nothing); graph (B,N,N) bool or None,
+    the V2V communication graph after the segment's last step (FIRL's consensus graph).
     """
 
     obs: torch.Tensor
@@ -170,6 +197,7 @@ class Segment:
     next_state: torch.Tensor
     next_mask: torch.Tensor
     valid: torch.Tensor = field(default=None)  # type: ignore[assignment]
+    graph: torch.Tensor | None = None  #: (B,N,N) bool V2V graph G_t after the last step
 
     def __post_init__(self) -> None:
         if self.valid is None:
@@ -230,19 +258,55 @@ def _adam(params, lr: float) -> torch.optim.Optimizer:
 def build_agents(c: VDPPOConfig, num_agents: int, obs_dim: int
                  ) -> tuple[GaussianActor, AgentCritic]:
     """The per-agent actors and critics every PPO learner here starts from."""
+    squash = (c.action_low, c.action_high) if c.action_dist == "tanh" else None
     actor = GaussianActor(num_agents, obs_dim, c.hidden, c.share_parameters,
-                          log_std_init=c.log_std_init, state_dependent_std=c.state_dependent_std)
-    return actor, AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters)
+                          log_std_init=c.log_std_init, state_dependent_std=c.state_dependent_std,
+                          agent_id=c.agent_id_input, squash=squash)
+    return actor, AgentCritic(num_agents, obs_dim, c.hidden, c.share_parameters,
+                              agent_id=c.agent_id_input)
+
+
+def uses_paper_update(c: VDPPOConfig) -> bool:
+    """The paper's update (N_epoch full-batch epochs, the value loss on the same forward pass
+    as the targets) serves every config without minibatches, GAE or value normalisation;
+    the others take the minibatch update."""
+    return c.minibatches == 1 and c.advantage == "nstep" and not c.value_norm
+
+
+def explained_variance(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> float:
+    """1 - Var(target - pred) / Var(target) over the weighted entries (nan if Var(target)=0)."""
+    w = weight.to(torch.bool)
+    t, p = target[w].double(), pred[w].double()
+    if t.numel() < 2:
+        return float("nan")
+    var = t.var(unbiased=False)
+    return float("nan") if float(var) == 0.0 else float(1.0 - (t - p).var(unbiased=False) / var)
+
+
+@torch.no_grad()
+def action_spread(actor: GaussianActor, obs: torch.Tensor, present: torch.Tensor) -> float:
+    """Std across agents of each agent's mean executed action over the batch (0 when every
+    agent acts alike; large when independent actors have drifted apart)."""
+    mean, _ = actor(obs)
+    a = actor.to_env(mean)
+    w = present.to(a.dtype)
+    per_agent = (a * w).reshape(-1, a.shape[-1]).sum(0) / w.reshape(-1, a.shape[-1]).sum(0).clamp(min=1.0)
+    seen = w.reshape(-1, a.shape[-1]).sum(0) > 0
+    return float(per_agent[seen].std(unbiased=False)) if int(seen.sum()) > 1 else 0.0
 
 
 def sample_actions(actor: GaussianActor, obs: np.ndarray, deterministic: bool = False
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """obs (B,N,d) -> (actions (B,N), logp (B,N)). Raw samples: the env clips to its bounds,
-    the log-prob stays that of the sample. ``deterministic`` gives mu_i (evaluation)."""
+    """obs (B,N,d) -> (actions (B,N), logp (B,N)). Samples u of the actor's Gaussian (the
+    segment stores them; :meth:`PPOLearnerBase.env_actions` turns them into what the env
+    executes: the same numbers for the paper's Gaussian, which the env clips to its bounds,
+    the squashed ones for action_dist="tanh"). ``deterministic`` gives the executed mean
+    action (mu_i, or the squashed mu_i) for evaluation."""
     with torch.inference_mode():
         o = torch.as_tensor(obs, dtype=torch.float32)
         if deterministic:
             mean, _ = actor(o)
+            mean = actor.to_env(mean)
             return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
         a, logp = actor.sample(o)
         return a.numpy().astype(np.float64), logp.numpy()
@@ -258,6 +322,19 @@ class PPOLearnerBase(nn.Module):
     def act(self, obs: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """obs (B,N,d) -> (actions (B,N), logp (B,N)); see :func:`sample_actions`."""
         return sample_actions(self.actor, obs, deterministic)
+
+    def env_actions(self, samples: np.ndarray) -> np.ndarray:
+        """Samples from :meth:`act` -> the accelerations to step the env with."""
+        if self.actor.squash is None:
+            return samples
+        with torch.inference_mode():
+            return self.actor.to_env(torch.as_tensor(samples)).numpy()
+
+    def _setup_value_norm(self, shape: tuple[int, ...]) -> None:
+        self.value_normalizer = ValueNorm(shape) if self.config.value_norm else None
+
+    def _denorm(self, v: torch.Tensor) -> torch.Tensor:
+        return v if self.value_normalizer is None else self.value_normalizer.denormalize(v)
 
     def _mixer_parameter_count(self) -> int:
         return 0
@@ -298,6 +375,7 @@ class VDPPO(PPOLearnerBase):
         self.value_params = value_params
         self.actor_opt = _adam(self.actor.parameters(), c.lr_actor)
         self.value_opt = _adam(value_params, c.lr_value)
+        self._setup_value_norm(())
 
     # -- acting -------------------------------------------------------------------------
     def v_tot(self, obs: torch.Tensor, state: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
@@ -320,6 +398,17 @@ class VDPPO(PPOLearnerBase):
         return segment_returns(seg, self.bootstrap_values(seg, need), c.gamma, c.bootstrap_truncation)
 
     def update(self, seg: Segment) -> dict[str, float]:
+        """One update on a segment (the paper's or the minibatch one, see
+        :func:`uses_paper_update`); returns means of the logged quantities plus the
+        diagnostics explained_variance (value path, first epoch) and action_spread."""
+        present = seg.mask & seg.valid.unsqueeze(-1)
+        spread = action_spread(self.actor, seg.obs, present)
+        logs = (self._paper_update(seg) if uses_paper_update(self.config)
+                else self._minibatch_update(seg))
+        logs["action_spread"] = spread
+        return logs
+
+    def _paper_update(self, seg: Segment) -> dict[str, float]:
         """N_epoch full-batch epochs on one segment; returns means of the logged quantities."""
         c = self.config
         valid = seg.valid
@@ -337,7 +426,8 @@ class VDPPO(PPOLearnerBase):
         state_all = torch.cat([seg.state.reshape(n_rows, -1), seg.next_state[need]])
         mask_all = torch.cat([seg.mask.reshape(n_rows, -1), seg.next_mask[need]])
         own_returns = type(self).returns is not VDPPO.returns  # a subclass's returns() wins
-        for _ in range(c.epochs):
+        ev = float("nan")
+        for epoch in range(c.epochs):
             if own_returns:
                 g = self.returns(seg)
                 adv = g - self.v_tot(seg.obs, seg.state, seg.mask)
@@ -349,12 +439,14 @@ class VDPPO(PPOLearnerBase):
                 g = segment_returns(seg, next_values, c.gamma, c.bootstrap_truncation)
                 adv = g - v_all[:n_rows].reshape(seg.rewards.shape)
             v_loss = value_loss(adv, valid)
+            if epoch == 0:
+                ev = explained_variance(g - adv.detach(), g, valid)
             actor_adv = adv.detach()
             if c.normalize_advantages:
                 sel = actor_adv[valid]
                 actor_adv = (actor_adv - sel.mean()) / (sel.std(unbiased=False) + 1e-8)
             mean, std = self.actor(seg.obs)
-            logp = gaussian_log_prob(mean, std, seg.actions)
+            logp = self.actor.log_prob_from(mean, std, seg.actions)
             pi_loss, info = ppo_clip_loss(logp, seg.logp, actor_adv, seg.mask, c.clip_eps,
                                           joint=not c.per_agent_ratio, sample_mask=valid)
             m = present.to(std.dtype)
@@ -380,7 +472,90 @@ class VDPPO(PPOLearnerBase):
             logs["mean_std"].append(float((std.detach() * m).sum() / n_present))
             logs["actor_grad_norm"].append(float(a_norm))
             logs["value_grad_norm"].append(float(v_norm))
-        return {k: float(np.mean(v)) for k, v in logs.items()}
+        out = {k: float(np.mean(v)) for k, v in logs.items()}
+        out["explained_variance"] = ev
+        return out
+
+    def _minibatch_update(self, seg: Segment) -> dict[str, float]:
+        """N_epoch epochs; each recomputes the targets with the current value path (no
+        gradient; GAE or the segment return; ValueNorm statistics updated with the new
+        returns), then takes ``minibatches`` gradient steps on disjoint random subsets of
+        the valid rows. Same data budget as the paper's update (every valid sample N_epoch
+        times), N_epoch x minibatches steps instead of N_epoch."""
+        c = self.config
+        t_len, n_env = seg.rewards.shape
+        valid = seg.valid
+        need = bootstrap_rows(seg, c.bootstrap_truncation)
+        stop, cut = _episode_flags(seg, c.bootstrap_truncation)
+        n_rows = t_len * n_env
+        obs_r = seg.obs.reshape(n_rows, *seg.obs.shape[2:])
+        state_r = seg.state.reshape(n_rows, -1)
+        mask_r = seg.mask.reshape(n_rows, -1)
+        act_r = seg.actions.reshape(n_rows, -1)
+        logp_old_r = seg.logp.reshape(n_rows, -1)
+        obs_all = torch.cat([obs_r, seg.next_obs[need]])
+        state_all = torch.cat([state_r, seg.next_state[need]])
+        mask_all = torch.cat([mask_r, seg.next_mask[need]])
+        rows = valid.reshape(-1).nonzero().squeeze(1)
+        logs: dict[str, list[float]] = {k: [] for k in (
+            "actor_loss", "value_loss", "clip_fraction", "approx_kl", "entropy", "mean_std",
+            "actor_grad_norm", "value_grad_norm")}
+        ev = float("nan")
+        for epoch in range(c.epochs):
+            with torch.no_grad():
+                v_all = self._denorm(self.v_tot(obs_all, state_all, mask_all))
+                values = v_all[:n_rows].reshape(t_len, n_env)
+                next_values = torch.zeros(seg.rewards.shape)
+                next_values[need] = v_all[n_rows:]
+                if c.advantage == "gae":
+                    adv = gae_advantages(seg.rewards, values, next_values, stop, c.gamma,
+                                         c.gae_lambda, truncated=cut)
+                else:
+                    adv = segment_returns(seg, next_values, c.gamma, c.bootstrap_truncation) - values
+                ret = adv + values
+                if epoch == 0:
+                    ev = explained_variance(values, ret, valid)
+                if self.value_normalizer is not None:
+                    self.value_normalizer.update(ret[valid])
+                    target = self.value_normalizer.normalize(ret)
+                else:
+                    target = ret
+                actor_adv = adv
+                if c.normalize_advantages:
+                    sel = adv[valid]
+                    actor_adv = (adv - sel.mean()) / (sel.std(unbiased=False) + 1e-8)
+                target_r, adv_r = target.reshape(-1), actor_adv.reshape(-1)
+            for mb in rows[torch.randperm(rows.numel())].chunk(c.minibatches):
+                v_mb = self.v_tot(obs_r[mb], state_r[mb], mask_r[mb])
+                v_loss = (0.5 * (target_r[mb] - v_mb).pow(2)).mean()
+                mean, std = self.actor(obs_r[mb])
+                logp = self.actor.log_prob_from(mean, std, act_r[mb])
+                pi_loss, info = ppo_clip_loss(logp[None], logp_old_r[mb][None], adv_r[mb][None],
+                                              mask_r[mb][None], c.clip_eps,
+                                              joint=not c.per_agent_ratio)
+                m = mask_r[mb].to(std.dtype)
+                n_present = m.sum().clamp(min=1.0)
+                entropy = (gaussian_entropy(std) * m).sum() / n_present
+                a_loss = pi_loss - c.entropy_coef * entropy
+                self.actor_opt.zero_grad(set_to_none=True)
+                a_loss.backward()
+                a_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), c.max_grad_norm)
+                self.actor_opt.step()
+                self.value_opt.zero_grad(set_to_none=True)
+                v_loss.backward()
+                v_norm = nn.utils.clip_grad_norm_(self.value_params, c.max_grad_norm)
+                self.value_opt.step()
+                logs["actor_loss"].append(float(pi_loss.detach()))
+                logs["value_loss"].append(float(v_loss.detach()))
+                logs["clip_fraction"].append(float(info["clip_fraction"]))
+                logs["approx_kl"].append(float(info["approx_kl"]))
+                logs["entropy"].append(float(entropy.detach()))
+                logs["mean_std"].append(float((std.detach() * m).sum() / n_present))
+                logs["actor_grad_norm"].append(float(a_norm))
+                logs["value_grad_norm"].append(float(v_norm))
+        out = {k: float(np.mean(v)) for k, v in logs.items()}
+        out["explained_variance"] = ev
+        return out
 
     # -- bookkeeping --------------------------------------------------------------------
     def _mixer_parameter_count(self) -> int:

@@ -24,6 +24,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="the SGNN hyperparameter study (p, K, F) on figureeight1")
     p.add_argument("--seeds", type=int, default=None, help="override the number of seeds")
     p.add_argument("--episodes", type=int, default=None, help="override training episodes")
+    p.add_argument("--preset", choices=("paper", "tuned"), default="paper",
+                   help="learner preset of every run (default paper); tuned runs default to "
+                        "their own runs dir (runs/reproduce-tuned)")
     p.add_argument("--out", default=None, help="report folder (default: RUNS_DIR/report)")
     p.add_argument("--no-report", action="store_true", help="run the sweep only")
     p.add_argument("--dry-run", action="store_true", help="list the runs; run nothing")
@@ -54,11 +57,16 @@ def run(args: argparse.Namespace) -> int:
     cells = rp.paper_cells(scenarios, size, args.extended) if scenarios else []
     if args.study == "sgnn":
         cells += rp.sgnn_study_cells(size)
+    if args.preset != "paper":
+        cells = [dataclasses.replace(c, fixed=(*c.fixed, ("preset", args.preset)))
+                 for c in cells]
     reduced = (rp.quick_note(size, scenarios or ["figureeight1"])
                if args.quick or args.seeds is not None or args.episodes is not None else None)
     if reduced and not args.quick:
         reduced = reduced.replace("svmix reproduce --quick", "svmix reproduce with overrides")
     runs_dir = args.runs_dir or ("runs/reproduce-quick" if args.quick else "runs/reproduce")
+    if args.preset != "paper" and not args.runs_dir:
+        runs_dir += f"-{args.preset}"
     opts = options_from_args(args, runs_dir, note=reduced)
     t0 = time.monotonic()
     with sigterm_as_interrupt():
@@ -71,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
         cmd = "svmix reproduce " + " ".join(
             x for x in [f"--scenario {scen}" if scen else "", "--quick" if args.quick else "",
                         "--extended" if args.extended else "",
+                        f"--preset {args.preset}" if args.preset != "paper" else "",
                         f"--study {args.study}" if args.study else ""] if x)
         title = ("svmix reproduction: " + (", ".join(scenarios) or "SGNN study")
                  + (" (REDUCED)" if reduced else ""))

@@ -35,6 +35,10 @@ def add_grid_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2",
                    help="swept hyperparameter (repeatable; every combination; named in the "
                         "run folder), e.g. --set keep_prob=0.1,0.3")
+    g.add_argument("--preset", choices=("paper", "tuned"), default=None,
+                   help="learner preset of every cell (README 'Learner presets'); a non-paper "
+                        "preset is part of the run folder name (qmix-preset=tuned), so it "
+                        "never mixes with paper runs; --set preset=paper,tuned sweeps both")
     g.add_argument("--fix", action="append", default=[], metavar="NAME=V",
                    help="hyperparameter passed to every run as --NAME V, e.g. --fix "
                         "eval_every=10")
@@ -66,6 +70,12 @@ def cells_from_args(args: argparse.Namespace) -> tuple[list, str]:
         if getattr(args, k) is not None:
             cli[k] = getattr(args, k)
     sets = sg.parse_assignments(args.set)
+    preset = getattr(args, "preset", None)
+    if preset is not None:
+        if "preset" in sets:
+            raise ValueError("give the preset once: --preset or --set preset=...")
+        if preset != "paper":
+            sets["preset"] = [preset]
     fixed = {k: v[0] if len(v) == 1 else ",".join(map(str, v))
              for k, v in sg.parse_assignments(args.fix).items()}
     if args.config:

@@ -8,6 +8,7 @@ import sys
 
 import torch
 
+from ..algos.presets import PRESETS, resolve
 from ..algos.registry import LearnerConfig, algo_names
 from ..cli import CLIError, emit
 from ..experiments import protocol
@@ -17,9 +18,22 @@ _LEARNER_FLAGS = {
     "lr_actor": float, "lr_value": float, "batch": int, "epochs": int, "filters": int,
     "order": int, "keep_prob": float, "gamma": float, "clip_eps": float, "max_grad_norm": float,
     "embed_dim": int, "entropy_coef": float, "log_std_init": float, "shift": str,
-    "tau": int,
+    "tau": int, "minibatches": int, "advantage": str, "gae_lambda": float,
+    "action_dist": str, "firl_graph": str,
 }
 _FIELD = {"batch": "batch_size", "filters": "num_filters"}
+# On/off switches: a bare flag means on; "--flag off" switches a preset's value off.
+_SWITCHES = ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
+             "share_parameters", "value_norm", "normalise_shift", "agent_id_input")
+
+
+def _on_off(text: str) -> bool:
+    t = text.strip().lower()
+    if t in ("on", "true", "1", "yes"):
+        return True
+    if t in ("off", "false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected on or off, got {text!r}")
 
 
 def add_parser(subparsers) -> None:
@@ -48,16 +62,25 @@ def add_parser(subparsers) -> None:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-tensorboard", action="store_true")
     p.add_argument("--json", action="store_true")
-    g = p.add_argument_group("learner hyperparameters (defaults: SPEC 3 and LearnerConfig)")
+    p.add_argument("--preset", choices=PRESETS, default="paper",
+                   help="named learner hyperparameters (README 'Learner presets'): paper = the "
+                        "paper as written (default), tuned = standard PPO practice; the flags "
+                        "below override single values")
+    g = p.add_argument_group("learner hyperparameters (defaults: the preset's values)")
     for flag, typ in _LEARNER_FLAGS.items():
         field = _FIELD.get(flag, flag)
         g.add_argument("--" + flag.replace("_", "-"), type=typ, default=None,
-                       help=f"{field} (default {getattr(d, field)})")
-    g.add_argument("--per-agent-ratio", action="store_true", help="per-agent PPO ratios")
-    g.add_argument("--bootstrap-truncation", action="store_true",
-                   help="bootstrap V_tot at the horizon (paper: done at t=T)")
-    g.add_argument("--normalize-advantages", action="store_true")
-    g.add_argument("--share-parameters", action="store_true")
+                       help=f"{field} (paper preset: {getattr(d, field)})")
+    helps = {"per_agent_ratio": "per-agent PPO ratios (paper: the joint ratio)",
+             "bootstrap_truncation": "bootstrap V_tot at the horizon (paper: done at t=T)",
+             "normalize_advantages": "normalise advantages per batch",
+             "share_parameters": "one actor/critic for all agents (paper: per agent)",
+             "value_norm": "ValueNorm-normalised value targets",
+             "normalise_shift": "SGNN shift divided by the number of present agents",
+             "agent_id_input": "append the slot one-hot to actor/critic inputs"}
+    for name in _SWITCHES:
+        g.add_argument("--" + name.replace("_", "-"), type=_on_off, nargs="?", const=True,
+                       default=None, metavar="on|off", help=helps[name])
     p.set_defaults(func=run)
 
 
@@ -67,11 +90,8 @@ def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
         num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
         horizon=args.horizon, backend=args.backend)
     kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
-    for flag in ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
-                 "share_parameters"):
-        if getattr(args, flag):
-            kw[flag] = True
-    lc = LearnerConfig(algo=args.algo if args.algo != "idm" else "svmix", **kw)
+    kw.update({f: getattr(args, f) for f in _SWITCHES if getattr(args, f) is not None})
+    lc = resolve(args.preset, args.algo, kw)
     return pc, lc
 
 

@@ -173,6 +173,9 @@ def train(
     np.random.seed(pc.seed % 2**32)
     env = build_env(pc, pc.num_envs, seed=pc.seed)
     eval_env = build_env(pc, pc.test_episodes, seed=None)
+    if pc.algo != "idm":  # a squashed policy's bounds are the env's acceleration bounds
+        lc = dataclasses.replace(lc, action_low=float(env.scenario.rl_accel_min_mps2),
+                                 action_high=float(env.scenario.rl_accel_max_mps2))
     policy = build_policy(pc, lc, env)
     cfg = resolved_config(pc, lc, env, policy)
     runs.write_config(path / "config.yaml", cfg)
@@ -251,8 +254,9 @@ def train(
                     train_rows.append(row)
                     if writer is not None:
                         for k in ("return", "utility", "collided", "actor_loss", "value_loss",
-                                  "clip_fraction", "entropy", "mean_std"):
-                            writer.add_scalar(f"train/{k}", row[k], counters["episodes"])
+                                  "clip_fraction", "entropy", "mean_std", *runs.DIAGNOSTICS):
+                            if k in row:
+                                writer.add_scalar(f"train/{k}", row[k], counters["episodes"])
             crossed = counters["episodes"] // pc.eval_every > before // pc.eval_every
             if crossed or counters["episodes"] >= pc.episodes:
                 last_u = run_eval()

@@ -208,7 +208,10 @@ def overhead_row(variant: str, runs: list[Run]) -> dict[str, Any]:
                    N_para=_first(summ, "n_para", "N_para") or _first(
                        firl_cfg, "n_para") or _first(counts, "agent_total"),
                    tau=_first(firl_cfg, "tau", "consensus_every", "sync_every"))
-        if None not in (n, row["N_para"], row["tau"]) and float(row["tau"]) > 0:
+        if summ.get("comm_counted"):  # FIRL over a graph: what its agents actually sent
+            row.update(formula=summ.get("comm_overhead_formula", row["formula"]),
+                       overhead=float(summ["comm_overhead_per_update"]))
+        elif None not in (n, row["N_para"], row["tau"]) and float(row["tau"]) > 0:
             row["overhead"] = float(n) * float(row["N_para"]) / float(row["tau"])
     if row["overhead"] is None and summ.get("comm_overhead_per_update") is not None:
         row["overhead"] = float(summ["comm_overhead_per_update"])  # the trainer's own count

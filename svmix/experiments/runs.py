@@ -16,13 +16,19 @@ from typing import Any
 import numpy as np
 import yaml
 
-__all__ = ["METRIC_COLUMNS", "TRAIN_COLUMNS", "run_dir", "prepare_run_dir", "write_csv",
+__all__ = ["METRIC_COLUMNS", "TRAIN_COLUMNS", "DIAGNOSTICS", "run_dir", "prepare_run_dir", "write_csv",
            "read_csv", "write_config", "read_config", "plot_curve"]
 
 METRIC_COLUMNS = ["episode", "test_index", "utility", "mean_speed", "collided", "length"]
+#: learner diagnostics logged per update (means over the round's updates): approximate KL,
+#: explained variance of the value path, std across agents of their mean action, gradient
+#: norms before clipping (clip_fraction, approx_kl are in TRAIN_COLUMNS already)
+DIAGNOSTICS = ("approx_kl", "explained_variance", "action_spread", "actor_grad_norm",
+               "value_grad_norm")
 TRAIN_COLUMNS = ["episode", "env_steps", "return", "utility", "mean_speed", "collided",
                  "length", "actor_loss", "value_loss", "clip_fraction", "approx_kl", "entropy",
-                 "mean_std", "updates"]
+                 "mean_std", "updates", "explained_variance", "action_spread",
+                 "actor_grad_norm", "value_grad_norm"]
 
 
 def run_dir(runs_dir: str | Path, scenario: str, algo: str, seed: int) -> Path:

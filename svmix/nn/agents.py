@@ -26,6 +26,8 @@ __all__ = [
     "gaussian_entropy",
     "AgentCritic",
     "parameter_count_per_agent",
+    "with_agent_id",
+    "tanh_log_det_jacobian",
 ]
 
 
@@ -154,6 +156,21 @@ class AgentMLP(nn.Module):
 
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+_LOG_2 = math.log(2.0)
+
+
+def with_agent_id(obs: torch.Tensor) -> torch.Tensor:
+    """obs (..., N, d) -> (..., N, d + N): each agent's observation with its slot one-hot, so
+    that one shared network can still act differently per slot."""
+    n = obs.shape[-2]
+    eye = torch.eye(n, dtype=obs.dtype, device=obs.device).expand(*obs.shape[:-1], n)
+    return torch.cat([obs, eye], -1)
+
+
+def tanh_log_det_jacobian(u: torch.Tensor) -> torch.Tensor:
+    """log(1 - tanh(u)^2), computed as 2 (log 2 - u - softplus(-2u)): finite for any u
+    (the direct form is log(0) = -inf once tanh rounds to 1)."""
+    return 2.0 * (_LOG_2 - u - F.softplus(-2.0 * u))
 
 
 def gaussian_log_prob(mean: torch.Tensor, std: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
@@ -184,6 +201,18 @@ class GaussianActor(nn.Module):
         state_dependent_std: the MLP outputs sigma as a second head (the paper's actor outputs
             mu_i and sigma_i); otherwise sigma is a free per-agent parameter.
         min_std: floor added to sigma so log-probabilities stay finite.
+        agent_id: append each agent's slot one-hot to its observation (useful with
+            ``share_parameters``: one network, slot-specific behaviour).
+        squash: None (the paper: a plain Gaussian; the environment clips the acceleration to
+            its bounds, so the executed action is not the sample and the mean mu is not the
+            mean executed action) or (low, high): the executed action is
+            a = c + h tanh(u), c = (high + low)/2, h = (high - low)/2, u ~ N(mu, sigma^2), always
+            inside the bounds; its log-density is log N(u; mu, sigma) - log(h (1 - tanh(u)^2)).
+            The deterministic action is c + h tanh(mu), the median of a.
+
+    Samples are always returned as u (the Gaussian variable, stored for the PPO ratio:
+    inverting tanh near the bounds is ill-conditioned); :meth:`to_env` maps u to the action the
+    environment executes. Without squashing ``to_env`` is the identity.
 
     sigma = min_std + softplus(raw + c), with c chosen so that sigma = exp(log_std_init) when
     raw = 0. Softplus instead of exp keeps sigma from exploding for large raw outputs while
@@ -202,8 +231,14 @@ class GaussianActor(nn.Module):
         log_std_init: float = 0.0,
         state_dependent_std: bool = True,
         min_std: float = 1e-3,
+        agent_id: bool = False,
+        squash: tuple[float, float] | None = None,
     ) -> None:
         super().__init__()
+        if squash is not None and not squash[0] < squash[1]:
+            raise ValueError(f"squash bounds {squash!r} are invalid: need low < high")
+        self.agent_id = agent_id
+        self.squash = None if squash is None else (float(squash[0]), float(squash[1]))
         init_std = math.exp(log_std_init)
         if not init_std > min_std:
             raise ValueError(f"exp(log_std_init)={init_std} must exceed min_std={min_std}")
@@ -215,14 +250,15 @@ class GaussianActor(nn.Module):
         out_dim = 2 if state_dependent_std else 1
         # gain 0.01 on the output: near-zero means and near-initial std at the start, so early
         # exploration is set by log_std_init rather than by random weights.
-        self.body = AgentMLP(num_agents, obs_dim, hidden, out_dim, share_parameters, output_gain=0.01)
+        in_dim = obs_dim + (num_agents if agent_id else 0)
+        self.body = AgentMLP(num_agents, in_dim, hidden, out_dim, share_parameters, output_gain=0.01)
         if not state_dependent_std:
             sets = 1 if share_parameters else num_agents
             self.std_param = nn.Parameter(torch.zeros(sets, 1))
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """obs (..., N, d) -> (mean (..., N), std (..., N)), std >= min_std > 0."""
-        out = self.body(obs)
+        """obs (..., N, d) -> (mean (..., N), std (..., N)) of the Gaussian u, std >= min_std > 0."""
+        out = self.body(with_agent_id(obs) if self.agent_id else obs)
         mean = out[..., 0]
         if self.state_dependent_std:
             raw = out[..., 1]
@@ -237,9 +273,25 @@ class GaussianActor(nn.Module):
         return torch.distributions.Normal(mean, std)
 
     def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """obs (..., N, d), actions (..., N) -> log pi_i(a_i | o_i) of shape (..., N)."""
+        """obs (..., N, d), samples u (..., N) -> log pi_i(a_i | o_i) (..., N) of the executed
+        action a = to_env(u) (the squashed density when squashing)."""
         mean, std = self(obs)
-        return gaussian_log_prob(mean, std, actions)
+        return self.log_prob_from(mean, std, actions)
+
+    def log_prob_from(self, mean: torch.Tensor, std: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """log-density of a = to_env(u) given the Gaussian's (mean, std)."""
+        logp = gaussian_log_prob(mean, std, u)
+        if self.squash is None:
+            return logp
+        half = 0.5 * (self.squash[1] - self.squash[0])
+        return logp - math.log(half) - tanh_log_det_jacobian(u)
+
+    def to_env(self, u: torch.Tensor) -> torch.Tensor:
+        """Samples (or means) u -> the action the environment executes."""
+        if self.squash is None:
+            return u
+        low, high = self.squash
+        return 0.5 * (high + low) + 0.5 * (high - low) * torch.tanh(u)
 
     def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """obs (..., N, d) -> (a = mu + sigma * eps, log pi(a)) with eps ~ N(0, 1), both (..., N).
@@ -249,7 +301,11 @@ class GaussianActor(nn.Module):
         mean, std = self(obs)
         eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
         a = torch.addcmul(mean, std, eps)
-        return a, torch.addcmul(std.log().neg_().sub_(_HALF_LOG_2PI), eps, eps, value=-0.5)
+        logp = torch.addcmul(std.log().neg_().sub_(_HALF_LOG_2PI), eps, eps, value=-0.5)
+        if self.squash is not None:
+            half = 0.5 * (self.squash[1] - self.squash[0])
+            logp = logp - math.log(half) - tanh_log_det_jacobian(a)
+        return a, logp
 
 
 class AgentCritic(nn.Module):
@@ -264,14 +320,17 @@ class AgentCritic(nn.Module):
         obs_dim: int,
         hidden: Sequence[int] = (64, 64),
         share_parameters: bool = False,
+        agent_id: bool = False,
     ) -> None:
         super().__init__()
         self.num_agents = num_agents
         self.obs_dim = obs_dim
-        self.body = AgentMLP(num_agents, obs_dim, hidden, 1, share_parameters, output_gain=1.0)
+        self.agent_id = agent_id
+        in_dim = obs_dim + (num_agents if agent_id else 0)
+        self.body = AgentMLP(num_agents, in_dim, hidden, 1, share_parameters, output_gain=1.0)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.body(obs)[..., 0]
+        return self.body(with_agent_id(obs) if self.agent_id else obs)[..., 0]
 
 
 def parameter_count_per_agent(*modules: nn.Module) -> int:
