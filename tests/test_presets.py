@@ -6,6 +6,7 @@ import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 import torch
 import yaml
@@ -398,3 +399,34 @@ def test_sweep_and_reproduce_pass_the_preset_to_every_run(tmp_path, capsys):
                  "--episodes", "2", "--preset", "tuned", "--set", "preset=paper,tuned",
                  "--runs-dir", str(tmp_path), "--dry-run"]) != 0
     assert "give the preset once" in capsys.readouterr().err
+
+
+def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
+    from svmix.experiments.ablation import collect, markdown, table_rows
+    for variant, seed, us in (("qmix-preset=paper", 0, [0.1, 0.2]),
+                              ("qmix-preset=paper", 1, [0.3, 0.4]),
+                              ("qmix-preset=tuned", 0, [0.5, 0.5])):
+        run = tmp_path / "variants" / variant / "figureeight1" / "qmix" / f"seed{seed}"
+        run.mkdir(parents=True)
+        with open(run / "metrics.csv", "w") as f:
+            f.write("episode,test_index,utility,mean_speed,collided,length\n")
+            for e in (0, 10, 20):
+                for i, u in enumerate(us):
+                    f.write(f"{e},{i},{u if e else 0.0},1.0,{int(e == 20 and i == 0)},10\n")
+        with open(run / "train.csv", "w") as f:
+            f.write("episode,approx_kl,clip_fraction,action_spread,explained_variance\n")
+            f.write("10,0.001,0.01,0.2,0.5\n20,0.003,0.03,0.4,0.7\n")
+        (run / "summary.json").write_text(json.dumps({"wall_s": 12.0, "episodes_trained": 20}))
+    groups = collect([tmp_path])
+    assert sorted(groups) == ["qmix-preset=paper", "qmix-preset=tuned"]
+    rows = {r["variant"]: r for r in table_rows(groups, 10, 20, reps=200)}
+    paper = rows["qmix-preset=paper"]
+    # pooled tests at episodes 10 and 20: [.1,.2,.1,.2,.3,.4,.3,.4] -> IQM of the middle half
+    assert paper["iqm"] == pytest.approx(np.mean([0.2, 0.2, 0.3, 0.3]))
+    assert paper["seed_means"] == pytest.approx([0.15, 0.35])
+    assert paper["collided_rate"] == pytest.approx(2 / 8) and paper["n_tests"] == 8
+    assert paper["lo"] <= paper["iqm"] <= paper["hi"] and paper["wall_s"] == [12.0, 12.0]
+    assert paper["approx_kl"] == pytest.approx(0.002)
+    assert rows["qmix-preset=tuned"]["iqm"] == pytest.approx(0.5)
+    assert table_rows(groups, 10, 30) == []  # no run reached episode 30: nothing reported
+    assert "qmix-preset=tuned" in markdown(list(rows.values()), 10, 20)

@@ -8,7 +8,9 @@ collision never bootstraps, the horizon is terminal unless ``bootstrap_truncatio
 ends stop the sum, padding weighs nothing). The advantage is A_i = G_i - V_i(o_i) and each
 actor takes a PPO-clip step on its own ratio pi_i / pi_i,old with its own A_i.
 
-Independence is exact: every loss is a per-agent mean over that agent's present samples,
+With ``share_parameters`` (the ``tuned`` preset) the agents are one shared network trained on
+every agent's own advantage and ratio (IPPO as usually benchmarked); without it, independence
+is exact: every loss is a per-agent mean over that agent's present samples,
 summed over agents, and gradients are clipped per agent, so agent i's update is the one it
 would make training alone (Adam is element-wise, so the stacked optimiser changes nothing).
 Absent slots (mask False) contribute no loss; a slot absent at o_{t+1} bootstraps 0, since

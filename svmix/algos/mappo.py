@@ -7,9 +7,10 @@ bootstrap and 1/2 A^2 value loss are exactly MAPPO's critic update. As in MAPPO,
 takes its own PPO-clip ratio pi_i / pi_i,old (``per_agent_ratio=True``) with the shared
 advantage A_t = G_t - V(s_t) (one global reward, so one advantage for everyone).
 
-Kept from the paper's learner rather than MAPPO's paper: n-step segment returns (no GAE), no
-value or advantage normalisation, no entropy bonus; this keeps the comparison about the
-critic, not the tricks. The per-agent critics the base learner builds are never used (the
+Under the ``paper`` preset it keeps the paper's learner rather than MAPPO's paper: n-step
+segment returns (no GAE), no value or advantage normalisation, no entropy bonus, so the
+comparison is about the critic, not the tricks; ``--preset tuned`` adds MAPPO's own
+ingredients (GAE, ValueNorm, minibatches, parameter sharing, ...) as for every learner. The per-agent critics the base learner builds are never used (the
 central mixer does not read V_i, so they get no gradient); they are left in place so the
 learner is reused as is, and are excluded from the parameter counts.
 """
