@@ -417,8 +417,12 @@ def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
             f.write("episode,approx_kl,clip_fraction,action_spread,explained_variance\n")
             f.write("10,0.001,0.01,0.2,0.5\n20,0.003,0.03,0.4,0.7\n")
         (run / "summary.json").write_text(json.dumps({"wall_s": 12.0, "episodes_trained": 20}))
+    plain = tmp_path / "plain" / "figureeight1" / "qmix" / "seed0"
+    plain.mkdir(parents=True)
+    (plain / "metrics.csv").write_text("episode,test_index,utility,mean_speed,collided,length\n")
     groups = collect([tmp_path])
-    assert sorted(groups) == ["qmix-preset=paper", "qmix-preset=tuned"]
+    assert sorted(groups) == ["qmix", "qmix-preset=paper", "qmix-preset=tuned"]
+    del groups["qmix"]
     rows = {r["variant"]: r for r in table_rows(groups, 10, 20, reps=200)}
     paper = rows["qmix-preset=paper"]
     # pooled tests at episodes 10 and 20: [.1,.2,.1,.2,.3,.4,.3,.4] -> IQM of the middle half

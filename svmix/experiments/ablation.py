@@ -38,11 +38,11 @@ def collect(roots: list[Path]) -> dict[str, list[Path]]:
     for root in roots:
         for m in sorted(Path(root).rglob("metrics.csv")):
             run = m.parent
-            variant = run.parent.name
-            if variant in ("qmix", "svmix", "mgan", "firl", "vdn", "mappo", "ippo", "idm"):
-                # plain algo folder inside a sweep's variants/<name>/<scenario>/ tree
-                variant = run.parents[2].name if run.parents[2].name != "variants" else variant
-            out[variant].append(run)
+            # <root>/<scenario>/<variant>/seed<k>, or a sweep's hyperparameter cell
+            # <root>/variants/<variant>/<scenario>/<algo>/seed<k>
+            parents = run.parents
+            in_cell = len(parents) > 3 and parents[3].name == "variants"
+            out[parents[2].name if in_cell else parents[0].name].append(run)
     return dict(out)
 
 
