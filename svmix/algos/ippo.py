@@ -27,9 +27,9 @@ from torch import nn
 
 from ..nn.agents import gaussian_entropy
 from .losses import gae_advantages
-from .vd_ppo import (PPOLearnerBase, Segment, _adam, _episode_flags, action_spread,
-                     bootstrap_rows, build_agents, explained_variance, segment_returns,
-                     uses_paper_update)
+from .diagnostics import action_spread, explained_variance
+from .vd_ppo import (PPOLearnerBase, Segment, _adam, _episode_flags, bootstrap_rows,
+                     build_agents, segment_returns, uses_paper_update)
 
 __all__ = ["IndependentPPO", "per_agent_mean", "clip_grad_norm_per_agent_"]
 

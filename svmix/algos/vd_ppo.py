@@ -21,10 +21,11 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..nn.agents import (AgentCritic, GaussianActor, gaussian_entropy, gaussian_log_prob,
+from ..nn.agents import (AgentCritic, GaussianActor, gaussian_entropy,
                          parameter_count_per_agent)
 from ..nn.mixers import make_mixer
 from ..nn.value_norm import ValueNorm
+from .diagnostics import action_spread, explained_variance
 from .losses import discounted_returns, gae_advantages, ppo_clip_loss, value_loss
 
 __all__ = ["VD_ALGOS", "VDPPOConfig", "Segment", "bootstrap_rows", "segment_returns", "VDPPO"]
@@ -271,28 +272,6 @@ def uses_paper_update(c: VDPPOConfig) -> bool:
     as the targets) serves every config without minibatches, GAE or value normalisation;
     the others take the minibatch update."""
     return c.minibatches == 1 and c.advantage == "nstep" and not c.value_norm
-
-
-def explained_variance(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> float:
-    """1 - Var(target - pred) / Var(target) over the weighted entries (nan if Var(target)=0)."""
-    w = weight.to(torch.bool)
-    t, p = target[w].double(), pred[w].double()
-    if t.numel() < 2:
-        return float("nan")
-    var = t.var(unbiased=False)
-    return float("nan") if float(var) == 0.0 else float(1.0 - (t - p).var(unbiased=False) / var)
-
-
-@torch.no_grad()
-def action_spread(actor: GaussianActor, obs: torch.Tensor, present: torch.Tensor) -> float:
-    """Std across agents of each agent's mean executed action over the batch (0 when every
-    agent acts alike; large when independent actors have drifted apart)."""
-    mean, _ = actor(obs)
-    a = actor.to_env(mean)
-    w = present.to(a.dtype)
-    per_agent = (a * w).reshape(-1, a.shape[-1]).sum(0) / w.reshape(-1, a.shape[-1]).sum(0).clamp(min=1.0)
-    seen = w.reshape(-1, a.shape[-1]).sum(0) > 0
-    return float(per_agent[seen].std(unbiased=False)) if int(seen.sum()) > 1 else 0.0
 
 
 def sample_actions(actor: GaussianActor, obs: np.ndarray, deterministic: bool = False
