@@ -7,6 +7,7 @@ import dataclasses
 
 import torch
 
+from ..algos.presets import PRESETS, resolve
 from ..algos.registry import LearnerConfig, algo_names
 from .common import CLIError, emit
 from ..experiments import protocol
@@ -19,9 +20,22 @@ _LEARNER_FLAGS = {
     "lr_actor": float, "lr_value": float, "batch": int, "epochs": int, "filters": int,
     "order": int, "keep_prob": float, "gamma": float, "clip_eps": float, "max_grad_norm": float,
     "embed_dim": int, "entropy_coef": float, "log_std_init": float, "shift": str,
-    "tau": int,
+    "tau": int, "minibatches": int, "advantage": str, "gae_lambda": float,
+    "action_dist": str, "firl_graph": str,
 }
 _FIELD = {"batch": "batch_size", "filters": "num_filters"}
+# On/off switches: a bare flag means on; "--flag off" switches a preset's value off.
+_SWITCHES = ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
+             "share_parameters", "value_norm", "normalise_shift", "agent_id_input")
+
+
+def _on_off(text: str) -> bool:
+    t = text.strip().lower()
+    if t in ("on", "true", "1", "yes"):
+        return True
+    if t in ("off", "false", "0", "no"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected on or off, got {text!r}")
 
 
 def add_parser(subparsers) -> None:
@@ -68,25 +82,30 @@ def add_parser(subparsers) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard events")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    g = p.add_argument_group("learner hyperparameters (defaults: SPEC 3 and LearnerConfig)")
+    p.add_argument("--preset", choices=PRESETS, default="paper",
+                   help="named learner hyperparameters (README 'Learner presets'): paper = the "
+                        "paper as written, tuned = standard PPO practice; the flags below "
+                        "override single values")
+    g = p.add_argument_group("learner hyperparameters (defaults: the preset's values)")
     for flag, typ in _LEARNER_FLAGS.items():
         field = _FIELD.get(flag, flag)
         g.add_argument("--" + flag.replace("_", "-"), type=typ, default=None,
-                       help=f"{field} (default {getattr(d, field)})")
-    g.add_argument("--per-agent-ratio", action="store_true", help="per-agent PPO ratios")
-    g.add_argument("--bootstrap-truncation", action="store_true",
-                   help="bootstrap V_tot at the horizon (paper: done at t=T)")
-    g.add_argument("--normalize-advantages", action="store_true",
-                   help="normalise advantages per update")
-    g.add_argument("--share-parameters", action="store_true",
-                   help="one actor and critic shared by all agents")
+                       help=f"{field} (paper preset: {getattr(d, field)})")
+    helps = {"per_agent_ratio": "per-agent PPO ratios (paper: the joint ratio)",
+             "bootstrap_truncation": "bootstrap V_tot at the horizon (paper: done at t=T)",
+             "normalize_advantages": "normalise advantages per batch",
+             "share_parameters": "one actor/critic for all agents (paper: per agent)",
+             "value_norm": "ValueNorm-normalised value targets",
+             "normalise_shift": "SGNN shift divided by the number of present agents",
+             "agent_id_input": "append the slot one-hot to actor/critic inputs"}
+    for name in _SWITCHES:
+        g.add_argument("--" + name.replace("_", "-"), type=_on_off, nargs="?", const=True,
+                       default=None, metavar="on|off", help=helps[name])
     p.set_defaults(func=run, _parser=p)
 
 
 _PROTOCOL_FLAGS = ("scenario", "algo", "seed", "episodes", "num_envs", "eval_every",
                    "test_episodes", "horizon", "backend")
-_BOOL_FLAGS = ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
-               "share_parameters")
 
 
 def _from_file(path: str) -> dict:
@@ -111,13 +130,15 @@ def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
         episodes=_DEFAULT_EPISODES if args.episodes is None else args.episodes,
         num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
         horizon=args.horizon, backend=args.backend)
-    kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
-    for flag in ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
-                 "share_parameters"):
-        if getattr(args, flag):
-            kw[flag] = True
-    lc = LearnerConfig(algo=args.algo if args.algo != "idm" else "svmix", **kw)
+    lc = resolve(args.preset, args.algo, _learner_flags(args))
     return pc, lc
+
+
+def _learner_flags(args) -> dict:
+    """The learner values given as flags (LearnerConfig field -> value)."""
+    kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
+    kw.update({f: getattr(args, f) for f in _SWITCHES if getattr(args, f) is not None})
+    return kw
 
 
 def _configs_from_file(args, given: set[str]) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
@@ -131,12 +152,9 @@ def _configs_from_file(args, given: set[str]) -> tuple[protocol.ProtocolConfig, 
             proto[f] = getattr(args, f)
     if proto.get("episodes") is None:
         proto["episodes"] = _DEFAULT_EPISODES
-    for f in _LEARNER_FLAGS:
-        if getattr(args, f) is not None:
-            learner[_FIELD.get(f, f)] = getattr(args, f)
-    for flag in _BOOL_FLAGS:
-        if getattr(args, flag):
-            learner[flag] = True
+    if "preset" in given:  # a preset named on the command line replaces the file's values
+        learner = dataclasses.asdict(resolve(args.preset, proto["algo"], _learner_flags(args)))
+    learner.update(_learner_flags(args))
     unknown = set(proto) - {f.name for f in dataclasses.fields(protocol.ProtocolConfig)}
     if unknown:
         raise CLIError(f"--config {args.config}: unknown protocol field(s) {sorted(unknown)}")
