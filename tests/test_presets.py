@@ -375,12 +375,13 @@ def test_train_preset_goes_into_the_run_config_with_every_value(tmp_path, capsys
 
 
 def test_bad_preset_and_switch_values_are_one_line_errors(tmp_path, capsys):
-    with pytest.raises(SystemExit):
-        main(["train", "--preset", "fast", "--runs-dir", str(tmp_path)])
-    assert "invalid choice" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["train", "--value-norm", "maybe", "--runs-dir", str(tmp_path)])
-    assert "expected on or off" in capsys.readouterr().err
+    assert main(["train", "--preset", "fast", "--runs-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "invalid choice" in err and len(err.strip().splitlines()) == 1
+    assert main(["train", "--value-norm", "maybe", "--runs-dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "expected on or off" in err and len(err.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())  # nothing written
 
 
 def test_sweep_and_reproduce_pass_the_preset_to_every_run(tmp_path, capsys):
