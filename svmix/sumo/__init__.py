@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import importlib.util
 
-if importlib.util.find_spec("libsumo") is None or importlib.util.find_spec("sumo") is None:
-    raise ImportError("the SUMO backend needs libsumo and eclipse-sumo: "
+if (importlib.util.find_spec("libsumo") is None and importlib.util.find_spec("traci") is None) \
+        or importlib.util.find_spec("sumo") is None:
+    raise ImportError("the SUMO backend needs eclipse-sumo and libsumo (or traci): "
                       "pip install 'svmix[sumo]'")
 
 __all__ = ["make_sumo_kernel"]

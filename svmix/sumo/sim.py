@@ -7,8 +7,10 @@ and `step` return the env's state arrays (one row of the kernel's (B, M) arrays)
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
 
 import numpy as np
 
@@ -51,7 +53,8 @@ class SumoSim:
     """A single environment on SUMO. `state()` gives the kernel's per-env arrays."""
 
     def __init__(self, sc: Scenario):
-        import libsumo  # noqa: F401  (fails here, loudly, if the extra is missing)
+        from .client import client
+        client()  # fails here, loudly, if the extra is missing
         self.sc = sc
         self.M = sc.max_vehicles
         self.N = sc.num_agents
@@ -148,14 +151,19 @@ class SumoSim:
 
     # -- episode --------------------------------------------------------------------------
     def reset(self, seed: int) -> dict:
-        import libsumo as ls
+        from .client import client
+        ls = client()
         args = _sumo_args(self.net, self.routes, self.sc, seed)
         self.noise_rng = np.random.default_rng(seed)
-        if not self._started:
-            ls.start([network.sumo_binary("sumo")] + args)
-            self._started = True
-        else:
-            ls.simulation.load(args)
+        os.environ.setdefault("SUMO_HOME", network.sumo_home())  # its XML schemas, offline
+        # TraCI prints its connection retries on stdout: keep stdout for results (--json)
+        with contextlib.redirect_stdout(sys.stderr):
+            if not self._started:
+                ls.start([network.sumo_binary("sumo")] + args)
+                self._started = True
+            else:
+                # libsumo.simulation.load; TraCI has it at the top level
+                (ls.simulation.load if hasattr(ls.simulation, "load") else ls.load)(args)
         self.M = self.sc.max_vehicles
         self.slot_of: dict[str, int] = {}
         self.id_of = [None] * self.M
@@ -168,6 +176,7 @@ class SumoSim:
         self.mode = np.full(self.M, SPEED_MODE_DEFAULT)
         self.commanded = np.zeros(self.M, bool)
         self.overflow = 0
+        self.flow_departed = 0
         # One step inserts the vehicles due at t = 0 (SUMO inserts after moving), so the
         # episode starts with them in place; its clock starts here.
         ls.simulationStep()
@@ -179,7 +188,8 @@ class SumoSim:
         return self.state()
 
     def _bookkeep(self, departed, arrived) -> tuple[int, int]:
-        import libsumo as ls
+        from .client import client
+        ls = client()
         n_in = n_out = 0
         for vid in arrived:
             m = self.slot_of.pop(vid, None)
@@ -194,6 +204,7 @@ class SumoSim:
             self.id_of[m] = None
         for vid in departed:
             n_in += 1
+            self.flow_departed += not vid.startswith("init_")
             if self.fig:
                 m = int(vid[3:])
             else:
@@ -226,7 +237,8 @@ class SumoSim:
                       self.entry[None])
 
     def _read(self) -> None:
-        import libsumo as ls
+        from .client import client
+        ls = client()
         M = self.M
         x = np.zeros(M)
         v = np.zeros(M)
@@ -274,7 +286,8 @@ class SumoSim:
         self.xy = self.road.xy(np.where(alive, x, 0.0), ramp)
 
     def state(self) -> dict:
-        import libsumo as ls
+        from .client import client
+        ls = client()
         extra = {} if self.fig else {"on_ramp": self.on_ramp & self.alive}
         return {**extra, "x": self.x, "v": self.v, "alive": self.alive.copy(), "is_rl": self.is_rl.copy(),
                 "leader": np.where(self.alive, self.lead, -1),
@@ -288,7 +301,8 @@ class SumoSim:
         """Flow's IDMController: SPEC 1.1's parameters, headway = SUMO's leader distance
         plus the 2.5 m minGap, no interaction term without a leader, noise sqrt(dt) N(0,
         std^2)."""
-        import libsumo as ls
+        from .client import client
+        ls = client()
         p = self.sc.human
         lead = ls.vehicle.getLeader(vid, 2000.0)
         acc = p.accel_mps2 * (1.0 - (v / p.v0_mps) ** p.delta)
@@ -306,7 +320,8 @@ class SumoSim:
         """Flow's controllers: RL commands and (figure eight) the Python IDM of the humans,
         each as slowDown(v + a dt, 1 ms); humans on internal lanes get no action (SUMO's own
         IDM drives them there), the merge's humans are SUMO's IDM throughout."""
-        import libsumo as ls
+        from .client import client
+        ls = client()
         res = ls.vehicle.getAllSubscriptionResults()
         for m in range(self.M):
             vid = self.id_of[m]
@@ -323,7 +338,8 @@ class SumoSim:
             ls.vehicle.slowDown(vid, max(v + a * dt, 0.0), _FLOW_COMMAND_S)
 
     def _command(self, accel: np.ndarray | None, dt: float) -> None:
-        import libsumo as ls
+        from .client import client
+        ls = client()
         if self.flow:
             return self._command_flow(accel, dt)
         want_mode = SPEED_MODE_RL_YIELD if self.yields else SPEED_MODE_RL_FREE
@@ -348,7 +364,8 @@ class SumoSim:
 
     def step(self, accel: np.ndarray | None) -> tuple[dict, tuple]:
         """accel (N,) clipped commands of the agent slots, or None (everyone on IDM)."""
-        import libsumo as ls
+        from .client import client
+        ls = client()
         sc = self.sc
         rear = conflict = False
         n_in = n_out = 0
@@ -358,12 +375,19 @@ class SumoSim:
         for _ in range(sc.sim_substeps):
             self._command(accel, sc.sim_dt_s)
             ls.simulationStep()
-            for c in ls.simulation.getCollisions():
-                lane = c.lane or ""
-                if c.type == "junction" or lane.startswith(":"):
-                    conflict = True
-                else:
-                    rear = True
+            if hasattr(ls.simulation, "getCollisions"):
+                for c in ls.simulation.getCollisions():
+                    lane = c.lane or ""
+                    if c.type == "junction" or lane.startswith(":"):
+                        conflict = True
+                    else:
+                        rear = True
+            else:  # TraCI before 1.11: the colliding vehicles, by the lane they are on
+                for vid in ls.simulation.getCollidingVehiclesIDList():
+                    if ls.vehicle.getLaneID(vid).startswith(":"):
+                        conflict = True
+                    else:
+                        rear = True
             if ls.simulation.getStartingTeleportNumber() > 0:  # Flow: a collision
                 conflict = True
             i, o = self._bookkeep(ls.simulation.getDepartedIDList(),
@@ -373,11 +397,20 @@ class SumoSim:
         if not self.fig:
             self._assign()
         self._read()
-        waiting = len(ls.simulation.getPendingVehicles()) if not self.fig else 0
+        if self.fig:
+            waiting = 0
+        elif hasattr(ls.simulation, "getPendingVehicles"):
+            waiting = len(ls.simulation.getPendingVehicles())
+        else:  # TraCI 1.8: the flows' vehicles due so far that have not departed
+            t = ls.simulation.getTime() - self.t0 + self.sc.sim_dt_s
+            due = sum(int(math.floor(t * vph / 3600.0 + 1e-9)) + 1
+                      for _, vph, _, _ in self.sc.inflow_streams())
+            waiting = max(due - self.flow_departed, 0)
         return self.state(), (rear or conflict, rear, conflict, n_in, n_out, waiting)
 
     def close(self) -> None:
         if self._started:
-            import libsumo as ls
+            from .client import client
+            ls = client()
             ls.close()
             self._started = False
