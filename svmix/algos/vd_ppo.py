@@ -433,24 +433,7 @@ class VDPPO(PPOLearnerBase):
             entropy = (gaussian_entropy(std) * m).sum() / n_present
             a_loss = pi_loss - c.entropy_coef * entropy
 
-            self.actor_opt.zero_grad(set_to_none=True)
-            a_loss.backward()
-            a_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), c.max_grad_norm)
-            self.actor_opt.step()
-
-            self.value_opt.zero_grad(set_to_none=True)
-            v_loss.backward()
-            v_norm = nn.utils.clip_grad_norm_(self.value_params, c.max_grad_norm)
-            self.value_opt.step()
-
-            logs["actor_loss"].append(float(pi_loss.detach()))
-            logs["value_loss"].append(float(v_loss.detach()))
-            logs["clip_fraction"].append(float(info["clip_fraction"]))
-            logs["approx_kl"].append(float(info["approx_kl"]))
-            logs["entropy"].append(float(entropy.detach()))
-            logs["mean_std"].append(float((std.detach() * m).sum() / n_present))
-            logs["actor_grad_norm"].append(float(a_norm))
-            logs["value_grad_norm"].append(float(v_norm))
+            self._step_and_log(logs, a_loss, v_loss, pi_loss, info, entropy, std, m, n_present)
         out = {k: float(np.mean(v)) for k, v in logs.items()}
         out["explained_variance"] = ev
         return out
@@ -516,25 +499,33 @@ class VDPPO(PPOLearnerBase):
                 n_present = m.sum().clamp(min=1.0)
                 entropy = (gaussian_entropy(std) * m).sum() / n_present
                 a_loss = pi_loss - c.entropy_coef * entropy
-                self.actor_opt.zero_grad(set_to_none=True)
-                a_loss.backward()
-                a_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), c.max_grad_norm)
-                self.actor_opt.step()
-                self.value_opt.zero_grad(set_to_none=True)
-                v_loss.backward()
-                v_norm = nn.utils.clip_grad_norm_(self.value_params, c.max_grad_norm)
-                self.value_opt.step()
-                logs["actor_loss"].append(float(pi_loss.detach()))
-                logs["value_loss"].append(float(v_loss.detach()))
-                logs["clip_fraction"].append(float(info["clip_fraction"]))
-                logs["approx_kl"].append(float(info["approx_kl"]))
-                logs["entropy"].append(float(entropy.detach()))
-                logs["mean_std"].append(float((std.detach() * m).sum() / n_present))
-                logs["actor_grad_norm"].append(float(a_norm))
-                logs["value_grad_norm"].append(float(v_norm))
+                self._step_and_log(logs, a_loss, v_loss, pi_loss, info, entropy, std, m,
+                                   n_present)
         out = {k: float(np.mean(v)) for k, v in logs.items()}
         out["explained_variance"] = ev
         return out
+
+    def _step_and_log(self, logs, a_loss, v_loss, pi_loss, info, entropy, std, m,
+                      n_present) -> None:
+        """One actor step and one value-path step, each gradient clipped to max_grad_norm
+        (the norms logged are those before clipping), shared by both update paths."""
+        c = self.config
+        self.actor_opt.zero_grad(set_to_none=True)
+        a_loss.backward()
+        a_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), c.max_grad_norm)
+        self.actor_opt.step()
+        self.value_opt.zero_grad(set_to_none=True)
+        v_loss.backward()
+        v_norm = nn.utils.clip_grad_norm_(self.value_params, c.max_grad_norm)
+        self.value_opt.step()
+        logs["actor_loss"].append(float(pi_loss.detach()))
+        logs["value_loss"].append(float(v_loss.detach()))
+        logs["clip_fraction"].append(float(info["clip_fraction"]))
+        logs["approx_kl"].append(float(info["approx_kl"]))
+        logs["entropy"].append(float(entropy.detach()))
+        logs["mean_std"].append(float((std.detach() * m).sum() / n_present))
+        logs["actor_grad_norm"].append(float(a_norm))
+        logs["value_grad_norm"].append(float(v_norm))
 
     # -- bookkeeping --------------------------------------------------------------------
     def _mixer_parameter_count(self) -> int:
