@@ -148,28 +148,8 @@ class IndependentPPO(PPOLearnerBase):
             a_loss = (pi_loss_i - c.entropy_coef * entropy_i).sum()
             v_loss = v_loss_i.sum()
 
-            self.actor_opt.zero_grad(set_to_none=True)
-            a_loss.backward()
-            a_norm = clip_grad_norm_per_agent_(list(self.actor.parameters()), c.max_grad_norm)
-            self.actor_opt.step()
-            self.value_opt.zero_grad(set_to_none=True)
-            v_loss.backward()
-            v_norm = clip_grad_norm_per_agent_(list(self.critic.parameters()), c.max_grad_norm)
-            self.value_opt.step()
-
-            with torch.no_grad():
-                m = present.to(ratio.dtype)
-                n_present = m.sum().clamp(min=1.0)
-                clipped = ((ratio - 1.0).abs() > c.clip_eps).to(ratio.dtype)
-                # Logged as means over agents so the scale matches one learner's loss.
-                logs["actor_loss"].append(float(pi_loss_i.mean()))
-                logs["value_loss"].append(float(v_loss_i.mean()))
-                logs["clip_fraction"].append(float((clipped * m).sum() / n_present))
-                logs["approx_kl"].append(float((((ratio - 1.0) - log_ratio) * m).sum() / n_present))
-                logs["entropy"].append(float(entropy_i.mean()))
-                logs["mean_std"].append(float((std * m).sum() / n_present))
-                logs["actor_grad_norm"].append(float(a_norm.mean()))
-                logs["value_grad_norm"].append(float(v_norm.mean()))
+            self._step_and_log(logs, a_loss, v_loss, pi_loss_i, v_loss_i, entropy_i, ratio,
+                               log_ratio, std, present)
         out = {k: float(np.mean(v)) for k, v in logs.items()}
         out["explained_variance"] = ev
         return out
@@ -248,28 +228,37 @@ class IndependentPPO(PPOLearnerBase):
                 pi_loss_i = -per_agent_mean(surrogate[None], w)
                 entropy_i = per_agent_mean(gaussian_entropy(std)[None], w)
                 a_loss = (pi_loss_i - c.entropy_coef * entropy_i).sum()
-                self.actor_opt.zero_grad(set_to_none=True)
-                a_loss.backward()
-                a_norm = clip_grad_norm_per_agent_(list(self.actor.parameters()), c.max_grad_norm)
-                self.actor_opt.step()
-                self.value_opt.zero_grad(set_to_none=True)
-                v_loss_i.sum().backward()
-                v_norm = clip_grad_norm_per_agent_(list(self.critic.parameters()), c.max_grad_norm)
-                self.value_opt.step()
-                with torch.no_grad():
-                    m = w[0].to(ratio.dtype)
-                    n_present = m.sum().clamp(min=1.0)
-                    clipped = ((ratio - 1.0).abs() > c.clip_eps).to(ratio.dtype)
-                    logs["actor_loss"].append(float(pi_loss_i.mean()))
-                    logs["value_loss"].append(float(v_loss_i.mean()))
-                    logs["clip_fraction"].append(float((clipped * m).sum() / n_present))
-                    logs["approx_kl"].append(float((((ratio - 1.0) - log_ratio) * m).sum() / n_present))
-                    logs["entropy"].append(float(entropy_i.mean()))
-                    logs["mean_std"].append(float((std * m).sum() / n_present))
-                    logs["actor_grad_norm"].append(float(a_norm.mean()))
-                    logs["value_grad_norm"].append(float(v_norm.mean()))
+                self._step_and_log(logs, a_loss, v_loss_i.sum(), pi_loss_i, v_loss_i, entropy_i,
+                                   ratio, log_ratio, std, w[0])
         out = {k: float(np.mean(v)) for k, v in logs.items()}
         out["explained_variance"] = ev
         return out
+
+    def _step_and_log(self, logs, a_loss, v_loss, pi_loss_i, v_loss_i, entropy_i, ratio,
+                      log_ratio, std, present) -> None:
+        """One actor and one critic step, each agent's gradient clipped on its own, and the
+        round's logs (means over agents, so the scale matches one learner's); shared by both
+        update paths."""
+        c = self.config
+        self.actor_opt.zero_grad(set_to_none=True)
+        a_loss.backward()
+        a_norm = clip_grad_norm_per_agent_(list(self.actor.parameters()), c.max_grad_norm)
+        self.actor_opt.step()
+        self.value_opt.zero_grad(set_to_none=True)
+        v_loss.backward()
+        v_norm = clip_grad_norm_per_agent_(list(self.critic.parameters()), c.max_grad_norm)
+        self.value_opt.step()
+        with torch.no_grad():
+            m = present.to(ratio.dtype)
+            n_present = m.sum().clamp(min=1.0)
+            clipped = ((ratio - 1.0).abs() > c.clip_eps).to(ratio.dtype)
+            logs["actor_loss"].append(float(pi_loss_i.mean()))
+            logs["value_loss"].append(float(v_loss_i.mean()))
+            logs["clip_fraction"].append(float((clipped * m).sum() / n_present))
+            logs["approx_kl"].append(float((((ratio - 1.0) - log_ratio) * m).sum() / n_present))
+            logs["entropy"].append(float(entropy_i.mean()))
+            logs["mean_std"].append(float((std * m).sum() / n_present))
+            logs["actor_grad_norm"].append(float(a_norm.mean()))
+            logs["value_grad_norm"].append(float(v_norm.mean()))
 
     # -- bookkeeping --------------------------------------------------------------------
