@@ -228,7 +228,7 @@ def summarise(out: Path) -> None:
     fig.savefig(out / "curves.png", dpi=90)
     cmds = sorted({r["provenance"]["command"] for r in runs})
     note = ("", "The y axis leaves out the untrained policy's U on merge1 (-13.8, from the "
-            "headway penalty of its bunched traffic) is off the plot.", "",
+            "headway penalty of its bunched traffic).", "",
             "Commands (each under `nice -n 10 env OMP_NUM_THREADS=1`, several at once on the "
             "shared 2-core machine):", "", "```", *cmds, "```")
     (out / "summary.md").write_text("\n".join(lines + agg + list(note)) +
