@@ -299,3 +299,9 @@ def test_report_names_no_absolute_path(runs_dir, tmp_path):
               ["report"]).read_text()
     assert str(tmp_path) not in md and "/tmp" not in md
     assert "under `../runs`" in md and "svmix report ../runs --out ." in md
+
+
+def test_a_pipe_in_a_table_cell_is_escaped():
+    from svmix.experiments.report_tables import _cell
+    assert _cell("2|E_t|*N_para/tau") == "2\\|E_t\\|*N_para/tau"
+    assert _cell(7168.0) == "7168.0"

@@ -249,9 +249,14 @@ def md_overhead_table(groups: dict[str, list[Run]]) -> str:
                  else PAPER_OVERHEAD["value decomposition"]
                  if r["variant"] in VALUE_DECOMPOSITION else None)
         ov = "n/a" if r["overhead"] is None else f"{r['overhead']:,.1f}"
-        lines.append(f"| {r['label']} | {r['formula']} | {na(r['N'])} | {na(r['N_epoch'])} | "
+        lines.append(f"| {r['label']} | {_cell(r['formula'])} | {na(r['N'])} | {na(r['N_epoch'])} | "
                      f"{na(r['N_batch'])} | {na(r['N_para'])} | {na(r['tau'])} | {ov} | {vs} | "
                      f"{'—' if paper is None else format(paper, ',.1f')} |")
     if not rows:
         return "(no value-decomposition or FIRL runs)"
     return "\n".join(lines)
+
+
+def _cell(text) -> str:
+    """A markdown table cell: '|' inside it (as in 2|E_t|) would end the cell."""
+    return str(text).replace("|", "\\|")
