@@ -305,3 +305,17 @@ def test_a_pipe_in_a_table_cell_is_escaped():
     from svmix.experiments.report_tables import _cell
     assert _cell("2|E_t|*N_para/tau") == "2\\|E_t\\|*N_para/tau"
     assert _cell(7168.0) == "7168.0"
+
+
+def test_paths_outside_the_report_folder_are_made_relative_once(tmp_path):
+    # A runs dir that shares only "/" with the report folder: its relative form ends with
+    # its absolute form, which must not be rewritten a second time.
+    from pathlib import Path
+    from svmix.experiments.report import _no_absolute_paths, _rel
+    root, out = Path("/svmix-no-such-dir/runs"), tmp_path / "report"
+    out.mkdir()
+    rel = _rel(root, out)
+    assert rel.endswith("/svmix-no-such-dir/runs") and rel.startswith("../")
+    text = f"runs under `{rel}`, by `svmix report {root} --out {out}`"
+    assert _no_absolute_paths(text, root, out) == \
+        f"runs under `{rel}`, by `svmix report {rel} --out .`"

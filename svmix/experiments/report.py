@@ -10,6 +10,7 @@ import csv
 import datetime as _dt
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -170,7 +171,8 @@ def _no_absolute_paths(text: str, root: Path, out: Path) -> str:
     for p in sorted({root.resolve(), out.resolve(), Path.cwd().resolve()},
                     key=lambda q: -len(str(q))):
         if str(p) != "/":
-            text = text.replace(str(p), _rel(p, out))
+            # only absolute occurrences: not the tail of a path already made relative
+            text = re.sub(r"(?<![\w./-])" + re.escape(str(p)), lambda _m: _rel(p, out), text)
     return text
 
 
