@@ -1,0 +1,211 @@
+"""A population of PPO learners of one shape, trained together (issue 12).
+
+:class:`PopulationLearner` takes S solo learners (each built with its own seed exactly as
+``svmix train --seed k`` builds it) and trains them as one: their parameters are rows of one
+(S, D) tensor per optimiser, every forward pass and gradient covers all members at once
+(:mod:`.nets`), and each member keeps its own random generator, learning rates, gradient
+clip, Adam moments and ValueNorm statistics. Nothing is shared between members; the member
+axis only batches the arithmetic.
+
+The update math is the solo learners' (:mod:`svmix.algos.vd_ppo`, :mod:`svmix.algos.ippo`),
+written over the member axis in :mod:`.updates`. The solo modules stay the members' home:
+checkpoints are written and read through them, in the solo format, so a member's run folder
+is an ordinary run (``eval``, ``report`` and solo ``--resume`` read it as any other).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from ..firl import FIRL
+from ..ippo import IndependentPPO
+from ..vd_ppo import PPOLearnerBase
+from . import nets
+from .flat import FlatAdam, FlatLayout
+from .stats import PopValueNorm
+
+__all__ = ["PER_MEMBER_FIELDS", "shape_key", "PopulationLearner"]
+
+#: learner fields that may differ between the members of one population (each member gets
+#: its own value); every other field fixes shapes or the update's control flow and must agree
+PER_MEMBER_FIELDS = ("lr_actor", "lr_value", "max_grad_norm", "clip_eps", "entropy_coef",
+                     "keep_prob")
+
+
+def shape_key(config) -> tuple:
+    """What members of one population must share: every field but PER_MEMBER_FIELDS."""
+    d = dataclasses.asdict(config)
+    return tuple(sorted((k, str(v)) for k, v in d.items() if k not in PER_MEMBER_FIELDS))
+
+
+class PopulationLearner:
+    """S solo learners of one shape, as one batched learner.
+
+    Args:
+        solos: the members' solo learners (VDPPO / MAPPO / IndependentPPO / FIRL), all with
+            the same :func:`shape_key`.
+        generators: one torch.Generator per member, in the state the member's solo run's
+            global torch RNG is in after its learner was built.
+    """
+
+    def __init__(self, solos: list[PPOLearnerBase], generators: list[torch.Generator]) -> None:
+        if not solos or len(solos) != len(generators):
+            raise ValueError("a population needs one generator per member (and a member)")
+        keys = {shape_key(s.config) for s in solos}
+        if len(keys) != 1 or len({type(s) for s in solos}) != 1:
+            raise ValueError("members of one population must share their shapes: every "
+                             f"learner setting but {PER_MEMBER_FIELDS} must agree")
+        first = solos[0]
+        self.solos, self.generators = solos, generators
+        self.size = len(solos)
+        self.config = first.config
+        self.independent = isinstance(first, IndependentPPO)
+        self.firl = isinstance(first, FIRL)
+        self.num_agents = first.num_agents
+        self.actor_t, self.critic_t = first.actor, first.critic
+        self.mixer_t = getattr(first, "mixer", None)
+        self.actor_layout = FlatLayout.of(list(first.actor.named_parameters()))
+        self.value_layout = FlatLayout.of(self._value_named(first))
+        self.actor_flat = self.actor_layout.pack([list(s.actor.parameters()) for s in solos])
+        self.value_flat = self.value_layout.pack(
+            [[p for _, p in self._value_named(s)] for s in solos])
+
+        def col(name: str) -> torch.Tensor:
+            return torch.tensor([float(getattr(s.config, name)) for s in solos])
+
+        self.lr_actor, self.lr_value = col("lr_actor"), col("lr_value")
+        self.max_grad_norm, self.clip_eps = col("max_grad_norm"), col("clip_eps")
+        self.entropy_coef, self.keep_prob = col("entropy_coef"), col("keep_prob")
+        self.actor_opt = FlatAdam(self.size, self.actor_layout.size, self.lr_actor)
+        self.value_opt = FlatAdam(self.size, self.value_layout.size, self.lr_value)
+        shape = (self.num_agents,) if self.independent else ()
+        self.value_norm = PopValueNorm(self.size, shape) if self.config.value_norm else None
+        self.sgnn = getattr(self.mixer_t, "sgnn", None)
+
+    @staticmethod
+    def _value_named(solo) -> list[tuple[str, torch.nn.Parameter]]:
+        """The value path in the solo value optimiser's parameter order."""
+        named = [(f"critic.{n}", p) for n, p in solo.critic.named_parameters()]
+        if hasattr(solo, "mixer"):
+            named += [(f"mixer.{n}", p) for n, p in solo.mixer.named_parameters()]
+        return named
+
+    # -- forward passes -----------------------------------------------------------------
+    def value_views(self, theta: torch.Tensor) -> tuple[dict, dict]:
+        views = self.value_layout.views(theta)
+        critic = {k[len("critic."):]: v for k, v in views.items() if k.startswith("critic.")}
+        mixer = {k[len("mixer."):]: v for k, v in views.items() if k.startswith("mixer.")}
+        return critic, mixer
+
+    def v_tot(self, theta_v: torch.Tensor, ids, obs, state, mask, rows: list[int] | None
+              ) -> torch.Tensor:
+        """V_tot (P, R) of members ``ids`` (the mixer over the critics); ``rows``: the row
+        count each member's solo forward would cover (its RES draws), None for no draws."""
+        pc, pm = self.value_views(theta_v)
+        values = nets.critic_forward(pc, self.critic_t, obs)
+        noise = None
+        if self.sgnn is not None:
+            gens = [self.generators[k] for k in ids.tolist()]
+            noise = nets.draw_res_noise(gens, rows, self.sgnn.order, self.num_agents,
+                                        self.sgnn.num_filters)
+        return nets.mixer_forward(pm, self.mixer_t, values, state, mask, obs, noise,
+                                  self.keep_prob[ids])
+
+    def critic(self, theta_v: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        pc, _ = self.value_views(theta_v)
+        return nets.critic_forward(pc, self.critic_t, obs)
+
+    def policy(self, theta_a: torch.Tensor, obs: torch.Tensor):
+        return nets.actor_forward(self.actor_layout.views(theta_a), self.actor_t, obs)
+
+    # -- acting -------------------------------------------------------------------------
+    def act(self, obs: np.ndarray, ids: list[int], deterministic: bool = False
+            ) -> tuple[np.ndarray, np.ndarray]:
+        """obs (len(ids), B, N, d) of members ``ids`` -> (samples, logp) (len(ids), B, N),
+        each member's noise from its own generator (the draw its solo run makes)."""
+        with torch.inference_mode():
+            o = torch.as_tensor(obs, dtype=torch.float32)
+            idx = torch.as_tensor(ids)
+            mean, std = self.policy(self.actor_flat[idx], o)
+            if deterministic:
+                mean = self.actor_t.to_env(mean)
+                return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
+            eps = torch.stack([torch.randn(mean.shape[1:], generator=self.generators[k],
+                                           dtype=mean.dtype) for k in ids])
+            a, logp = nets.sample_from(self.actor_t, mean, std, eps)
+            return a.numpy().astype(np.float64), logp.numpy()
+
+    def env_actions(self, samples: np.ndarray) -> np.ndarray:
+        if self.actor_t.squash is None:
+            return samples
+        with torch.inference_mode():
+            return self.actor_t.to_env(torch.as_tensor(samples)).numpy()
+
+    # -- learning -----------------------------------------------------------------------
+    def update(self, ids: list[int], segs: list) -> list[dict[str, float]]:
+        """One update of each member in ``ids`` on its own segment (all of one length T and
+        width B); returns each member's logs, as its solo learner's update returns them."""
+        from .updates import update_population
+
+        logs = update_population(self, torch.as_tensor(ids), segs)
+        if self.firl:
+            for k, seg, lg in zip(ids, segs, logs):
+                solo = self.solos[k]
+                solo.updates_done += 1
+                if solo.updates_done % solo.tau == 0:
+                    self._to_solo(k)
+                    solo.consensus(getattr(seg, "graph", None))
+                    self._from_solo(k)
+                lg["consensus_rounds"] = float(solo.consensus_rounds)
+        return logs
+
+    def finite(self) -> torch.Tensor:
+        """(S,) bool: members whose parameters are all finite."""
+        return (torch.isfinite(self.actor_flat).all(1) & torch.isfinite(self.value_flat).all(1))
+
+    # -- the members' solo modules (checkpoints, evaluation, parameter counts) ----------
+    @torch.no_grad()
+    def _to_solo(self, k: int) -> None:
+        solo = self.solos[k]
+        for p, t in zip(solo.actor.parameters(), self.actor_layout.unpack_row(self.actor_flat[k])):
+            p.copy_(t)
+        for (_, p), t in zip(self._value_named(solo),
+                             self.value_layout.unpack_row(self.value_flat[k])):
+            p.copy_(t)
+
+    @torch.no_grad()
+    def _from_solo(self, k: int) -> None:
+        solo = self.solos[k]
+        self.actor_flat[k] = self.actor_layout.pack([list(solo.actor.parameters())])[0]
+        self.value_flat[k] = self.value_layout.pack([[p for _, p in self._value_named(solo)]])[0]
+
+    def member(self, k: int) -> PPOLearnerBase:
+        """Member k's solo learner, brought up to date (parameters, Adam moments,
+        ValueNorm statistics): its checkpoint_state() is the solo run's format."""
+        self._to_solo(k)
+        solo = self.solos[k]
+        for opt, flat_opt, layout in ((solo.actor_opt, self.actor_opt, self.actor_layout),
+                                      (solo.value_opt, self.value_opt, self.value_layout)):
+            sd = opt.state_dict()
+            sd["state"] = flat_opt.member_state(k, layout)
+            opt.load_state_dict(sd)
+        if self.value_norm is not None:
+            self.value_norm.export(k, solo.value_normalizer)
+        return solo
+
+    def load_member(self, k: int, checkpoint_state: dict) -> None:
+        """Member k from a solo checkpoint's ``policy`` entry."""
+        solo = self.solos[k]
+        solo.load_checkpoint_state(checkpoint_state)
+        self._from_solo(k)
+        self.actor_opt.load_member_state(k, self.actor_layout,
+                                         solo.actor_opt.state_dict()["state"],
+                                         list(solo.actor.parameters()))
+        self.value_opt.load_member_state(k, self.value_layout,
+                                         solo.value_opt.state_dict()["state"],
+                                         [p for _, p in self._value_named(solo)])
+        if self.value_norm is not None:
+            self.value_norm.load(k, solo.value_normalizer)

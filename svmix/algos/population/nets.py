@@ -1,0 +1,221 @@
+"""The solo learners' networks as functions of a population's (P, *shape) parameter views.
+
+Each function computes, for every member at once, what the module of the same name in
+:mod:`svmix.nn` computes for one learner, with the same operations in the same order
+(batched matrix products with the member as the batch axis), so that a member's outputs
+equal its solo learner's to float rounding. Tensors carry the member axis first:
+obs (P, R, N, d), values (P, R, N), state (P, R, S), mask (P, R, N) bool.
+
+Randomness is never drawn here: the RES edge draws come in as ``res_noise`` (see
+:func:`draw_res_noise`), drawn member by member from each member's own generator, so that
+every member sees the stream its solo run would see.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch.nn import functional as F
+
+from ...nn.agents import GaussianActor, tanh_log_det_jacobian, with_agent_id
+from ...nn.sgnn import _dense_index, _pair_tables
+
+__all__ = ["linear", "agent_mlp", "actor_forward", "critic_forward", "draw_res_noise",
+           "mixer_forward"]
+
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+def linear(p: dict, name: str, x: torch.Tensor) -> torch.Tensor:
+    """nn.Linear ``name`` of every member: x (P, ..., in) -> (P, ..., out)."""
+    w = p[f"{name}.weight"]  # (P, out, in)
+    lead = x.shape[1:-1]
+    x2 = x.reshape(x.shape[0], -1, x.shape[-1])
+    b = p.get(f"{name}.bias")
+    y = torch.bmm(x2, w.transpose(1, 2)) if b is None else \
+        torch.baddbmm(b.unsqueeze(1), x2, w.transpose(1, 2))
+    return y.reshape(x.shape[0], *lead, w.shape[1])
+
+
+def _two_layer(p: dict, name: str, x: torch.Tensor) -> torch.Tensor:
+    return linear(p, f"{name}.2", torch.relu(linear(p, f"{name}.0", x)))
+
+
+def agent_mlp(p: dict, prefix: str, x: torch.Tensor, n_layers: int) -> torch.Tensor:
+    """:class:`svmix.nn.agents.AgentMLP` (tanh between layers): x (P, R, N, in) -> (P, R, N, out).
+
+    Per-agent weights (P, N, in, out) run as one baddbmm over P*N matrices, shared ones
+    (P, 1, in, out) as one over P."""
+    P, R, N, _ = x.shape
+    w0 = p[f"{prefix}.net.0.weight"]
+    shared = w0.shape[1] == 1
+    if shared:
+        h = x.reshape(P, R * N, x.shape[-1])
+    else:
+        h = x.transpose(1, 2).reshape(P * N, R, x.shape[-1])
+    for i in range(n_layers):
+        w, b = p[f"{prefix}.net.{2 * i}.weight"], p[f"{prefix}.net.{2 * i}.bias"]
+        if shared:
+            h = torch.baddbmm(b[:, 0].unsqueeze(1), h, w[:, 0])
+        else:
+            h = torch.baddbmm(b.reshape(P * N, 1, -1), h, w.reshape(P * N, *w.shape[2:]))
+        if i < n_layers - 1:
+            h = torch.tanh(h)
+    out = h.shape[-1]
+    if shared:
+        return h.reshape(P, R, N, out)
+    return h.reshape(P, N, R, out).transpose(1, 2)
+
+
+def _n_layers(p: dict, prefix: str) -> int:
+    return sum(1 for k in p if k.startswith(f"{prefix}.net.") and k.endswith(".weight"))
+
+
+def actor_forward(p: dict, actor: GaussianActor, obs: torch.Tensor
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+    """GaussianActor.forward of every member: obs (P, R, N, d) -> mean, std (P, R, N);
+    ``actor`` is any member's solo module (its flags and constants, not its weights)."""
+    x = with_agent_id(obs) if actor.agent_id else obs
+    out = agent_mlp(p, "body", x, _n_layers(p, "body"))
+    mean = out[..., 0]
+    if actor.state_dependent_std:
+        raw = out[..., 1]
+    else:
+        raw = p["std_param"][:, None, :, 0].expand(mean.shape)
+    std = actor.min_std + F.softplus(raw + actor._std_offset)
+    return mean, std
+
+
+def sample_from(actor: GaussianActor, mean: torch.Tensor, std: torch.Tensor, eps: torch.Tensor
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+    """GaussianActor.sample's arithmetic with the standard normal draws ``eps`` given."""
+    a = torch.addcmul(mean, std, eps)
+    logp = torch.addcmul(std.log().neg_().sub_(_HALF_LOG_2PI), eps, eps, value=-0.5)
+    if actor.squash is not None:
+        half = 0.5 * (actor.squash[1] - actor.squash[0])
+        logp = logp - math.log(half) - tanh_log_det_jacobian(a)
+    return a, logp
+
+
+def critic_forward(p: dict, critic, obs: torch.Tensor) -> torch.Tensor:
+    """AgentCritic.forward of every member: (P, R, N, d) -> (P, R, N)."""
+    x = with_agent_id(obs) if critic.agent_id else obs
+    return agent_mlp(p, "body", x, _n_layers(p, "body"))[..., 0]
+
+
+# -- mixers -----------------------------------------------------------------------------
+def draw_res_noise(generators: list[torch.Generator], rows: list[int], order: int,
+                   num_agents: int, num_filters: int) -> torch.Tensor:
+    """The uniforms of SGNN's RES draws for each member (P, K, pairs + 1, R_max, F).
+
+    Member k draws (K, pairs, rows[k], F) from its own generator, the draw the solo SGNN
+    makes for a forward pass over rows[k] rows; the rest (the extra "no edge" pair, rows
+    past rows[k]) is 1.0, which no keep probability p <= 1 keeps."""
+    n_pairs = num_agents * (num_agents - 1) // 2
+    out = torch.ones(len(generators), order, n_pairs + 1, max(rows), num_filters)
+    if order > 0:
+        for k, (g, r) in enumerate(zip(generators, rows)):
+            out[k, :, :n_pairs, :r] = torch.rand((order, n_pairs, r, num_filters), generator=g)
+    return out
+
+
+def _sgnn(p: dict, sgnn, values: torch.Tensor, mask: torch.Tensor, noise: torch.Tensor,
+          keep_prob: torch.Tensor) -> torch.Tensor:
+    """SGNN.forward (sampled) of every member: values, mask (P, R, N) -> V_agg (P, R, N).
+    ``keep_prob`` (P,) may differ between members (the SGNN study's p)."""
+    P, R, n = values.shape
+    order, f = sgnn.order, sgnn.num_filters
+    v0 = torch.where(mask, values, 0.0)
+    h = p["sgnn.taps"].abs() if sgnn.monotone else p["sgnn.taps"]  # (P, F, K+1)
+    kept = (noise[:, :, :, :R] < keep_prob.view(P, 1, 1, 1, 1)).to(v0.dtype)
+    pairs, _ = _pair_tables(n, v0.dtype, v0.device)
+    both = (mask[..., pairs[0]] & mask[..., pairs[1]]).to(v0.dtype)  # (P, R, pairs)
+    kept[:, :, :-1] *= both.transpose(1, 2)[:, None, :, :, None]
+    idx = _dense_index(n, v0.device)
+    adj = kept.index_select(2, idx).view(P, order, n, n, R, f)
+    if sgnn.normalise:
+        scale = mask.sum(-1).clamp(min=1).to(v0.dtype)[:, None, :, None]  # (P, 1, R, 1)
+    vk = v0.transpose(1, 2)[..., None].expand(P, n, R, f)  # (P, N, R, F)
+    u = vk * h[:, None, None, :, 0]
+    for k in range(order):
+        a = adj[:, k]
+        av = (a * vk.unsqueeze(1)).sum(2)
+        if sgnn.shift == "adjacency":
+            vk = av + vk
+        else:
+            vk = a.sum(2) * vk - av
+        if sgnn.normalise:
+            vk = vk / scale
+        u = u + vk * h[:, None, None, :, k + 1]
+    features = torch.relu(u.permute(0, 2, 1, 3)) * mask[..., None]  # (P, R, N, F)
+    flat = features.reshape(P, R, n * f)
+    w_in, w_out = p["sgnn.readout_in.weight"], p["sgnn.readout_out.weight"]
+    if sgnn.monotone:
+        p = {**p, "sgnn.readout_in.weight": w_in.abs(), "sgnn.readout_out.weight": w_out.abs()}
+    hidden = torch.relu(linear(p, "sgnn.readout_in", flat))
+    return linear(p, "sgnn.readout_out", hidden) * mask
+
+
+def _vmix(p: dict, prefix: str, embed_dim: int, values, state, mask) -> torch.Tensor:
+    P, R, n = values.shape
+    m = mask.to(values.dtype)
+    w1 = _two_layer(p, f"{prefix}hyper_w1", state).abs().reshape(P, R, embed_dim, n)
+    w1 = w1 * m.unsqueeze(-2)
+    v = torch.where(mask, values, 0.0)
+    hidden = F.elu((w1 @ v.unsqueeze(-1)).squeeze(-1) + linear(p, f"{prefix}hyper_b1", state))
+    w2 = _two_layer(p, f"{prefix}hyper_w2", state).abs()
+    return (w2 * hidden).sum(-1) + _two_layer(p, f"{prefix}hyper_b2", state).squeeze(-1)
+
+
+def _mgan(p: dict, mixer, values, state, mask, obs) -> torch.Tensor:
+    P, R, n = values.shape
+    H, W = mixer.num_heads, mixer.width
+
+    def heads(x):  # (P, R, N, H*W) -> (P, R, H, N, W)
+        return x.reshape(P, R, n, H, W).transpose(-2, -3)
+
+    o = torch.where(mask.unsqueeze(-1), obs, 0.0)
+    e = torch.tanh(linear(p, "embed", o))
+    q, k = heads(linear(p, "query", e)), heads(linear(p, "key", e))
+    scores = q @ k.transpose(-1, -2) / math.sqrt(W)
+    present = mask.unsqueeze(-2).unsqueeze(-2)
+    scores = scores.masked_fill(~present, float("-inf"))
+    any_present = mask.any(-1)[..., None, None, None]
+    attn = torch.softmax(scores.masked_fill(~any_present, 0.0), dim=-1) * present
+    senders = mask.to(attn.dtype).unsqueeze(-2).unsqueeze(-1)
+    n_present = mask.sum(-1).clamp(min=1).to(attn.dtype)[..., None, None]
+    alpha = (attn * senders).sum(-2) / n_present  # (P, R, H, N)
+    per_head = (alpha * torch.where(mask, values, 0.0).unsqueeze(-2)).sum(-1)
+    w = _two_layer(p, "hyper_w", state).abs()
+    return (w * per_head).sum(-1) + _two_layer(p, "hyper_b", state).squeeze(-1)
+
+
+def _central(p: dict, mixer, state, mask) -> torch.Tensor:
+    x = torch.cat([state, mask.to(state.dtype)], dim=-1)
+    n_lin = sum(1 for k in p if k.startswith("net.") and k.endswith(".weight"))
+    for i in range(n_lin):
+        x = linear(p, f"net.{2 * i}", x)
+        if i < n_lin - 1:
+            x = torch.tanh(x)
+    return x.squeeze(-1)
+
+
+def mixer_forward(p: dict, mixer, values, state, mask, obs, noise=None, keep_prob=None):
+    """mixer(values, state, mask, obs) of every member (P, R) for the registered mixers
+    svmix, vmix/qmix, vdn, mgan and central; ``p`` holds the mixer's own parameter names."""
+    from ...nn.mixers import CentralCritic, MGANMixer, SVMIXMixer, VDNMixer, VMIXMixer
+
+    if isinstance(mixer, SVMIXMixer):
+        v_agg = _sgnn(p, mixer.sgnn, values, mask, noise, keep_prob)
+        return _vmix(p, "vmix.", mixer.vmix.embed_dim, v_agg, state, mask)
+    if isinstance(mixer, VMIXMixer):
+        return _vmix(p, "", mixer.embed_dim, values, state, mask)
+    if isinstance(mixer, VDNMixer):
+        return torch.where(mask, values, 0.0).sum(-1)
+    if isinstance(mixer, MGANMixer):
+        return _mgan(p, mixer, values, state, mask, obs)
+    if isinstance(mixer, CentralCritic):
+        return _central(p, mixer, state, mask)
+    raise ValueError(f"population training has no batched form of mixer "
+                     f"{type(mixer).__name__}; train it solo (svmix train --seed k)")
