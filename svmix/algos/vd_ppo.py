@@ -246,14 +246,16 @@ def segment_returns(
     return discounted_returns(seg.rewards, stop, next_values, gamma, truncated=cut)
 
 
-def _adam(params, lr: float) -> torch.optim.Optimizer:
-    """Adam; the fused kernel where this torch has it (same update rule, one kernel for all
-    parameters: ~3x cheaper per step on CPU than the per-tensor loop)."""
+def _adam(params, lr: float):
+    """Adam, computed by torch's fused kernel (one kernel for all parameters: ~3x cheaper per
+    step on CPU than the per-tensor loop) but without torch.optim, whose every optimiser
+    imports torch._dynamo (~1 s of start-up) on first use (svmix.algos.adam); the plain
+    torch Adam where this torch lacks the fused kernel (the same update rule)."""
+    from .adam import FusedAdam, fused_kernel_available
     params = list(params)
-    try:
-        return torch.optim.Adam(params, lr=lr, fused=True)
-    except (RuntimeError, TypeError, ValueError):
-        return torch.optim.Adam(params, lr=lr)
+    if fused_kernel_available():
+        return FusedAdam(params, lr=lr)
+    return torch.optim.Adam(params, lr=lr)
 
 
 def build_agents(c: VDPPOConfig, num_agents: int, obs_dim: int

@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-import torch
-
 from .common import emit
-from ..experiments import protocol
 from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
 
 
@@ -34,6 +31,8 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import torch  # here, not at import: building the parser must not load torch
+    from ..experiments import protocol
     torch.set_num_threads(args.threads)
     r = protocol.evaluate_checkpoint(args.run, episodes=args.episodes,
                                      checkpoint=args.checkpoint, seed=args.seed,

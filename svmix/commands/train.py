@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import TYPE_CHECKING
 
-import torch
-
-from ..algos.presets import PRESETS, resolve
-from ..algos.registry import LearnerConfig, algo_names
 from .common import CLIError, emit
-from ..experiments import protocol
 from .argtypes import DefaultsFormatter, explicit_flags, nonnegative_int, positive_int
+from .names import PAPER_LEARNER_DEFAULTS, PRESET_NAMES, AlgoChoices
+
+if TYPE_CHECKING:  # torch-heavy: imported where a run needs them (the parser must not)
+    from ..algos.registry import LearnerConfig
+    from ..experiments import protocol
 
 _DEFAULT_EPISODES = 300  # SPEC 5
 
@@ -39,7 +40,6 @@ def _on_off(text: str) -> bool:
 
 
 def add_parser(subparsers) -> None:
-    d = LearnerConfig()
     p = subparsers.add_parser(
         "train", formatter_class=DefaultsFormatter,
         help="train one method on one scenario (paper protocol)",
@@ -51,7 +51,7 @@ def add_parser(subparsers) -> None:
                         "flags given as well override it")
     p.add_argument("--scenario", default="figureeight1", help="preset, e.g. figureeight1, merge1")
     # Every registered mixer is an algo of the VD learner, plus ippo/firl/mappo/idm.
-    p.add_argument("--algo", default="svmix", choices=algo_names(), help="method")
+    p.add_argument("--algo", default="svmix", choices=AlgoChoices(), help="method")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed")
     p.add_argument("--episodes", type=nonnegative_int, default=None,
                    help="training episodes N_episode (default 300; with --resume: the run's "
@@ -82,7 +82,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-tensorboard", action="store_true", help="no TensorBoard events")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    p.add_argument("--preset", choices=PRESETS, default="paper",
+    p.add_argument("--preset", choices=PRESET_NAMES, default="paper",
                    help="named learner hyperparameters (README 'Learner presets'): paper = the "
                         "paper as written, tuned = standard PPO practice; the flags below "
                         "override single values")
@@ -90,7 +90,7 @@ def add_parser(subparsers) -> None:
     for flag, typ in _LEARNER_FLAGS.items():
         field = _FIELD.get(flag, flag)
         g.add_argument("--" + flag.replace("_", "-"), type=typ, default=None,
-                       help=f"{field} (paper preset: {getattr(d, field)})")
+                       help=f"{field} (paper preset: {PAPER_LEARNER_DEFAULTS[field]})")
     helps = {"per_agent_ratio": "per-agent PPO ratios (paper: the joint ratio)",
              "bootstrap_truncation": "bootstrap V_tot at the horizon (paper: done at t=T)",
              "normalize_advantages": "normalise advantages per batch",
@@ -125,6 +125,8 @@ def _from_file(path: str) -> dict:
 
 
 def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
+    from ..algos.presets import resolve
+    from ..experiments import protocol
     pc = protocol.ProtocolConfig(
         scenario=args.scenario, algo=args.algo, seed=args.seed,
         episodes=_DEFAULT_EPISODES if args.episodes is None else args.episodes,
@@ -144,6 +146,9 @@ def _learner_flags(args) -> dict:
 def _configs_from_file(args, given: set[str]) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
     """--config FILE: the file's protocol and (complete, resolved) learner sections, with
     the flags given on the command line on top."""
+    from ..algos.presets import resolve
+    from ..algos.registry import LearnerConfig
+    from ..experiments import protocol
     cfg = _from_file(args.config)
     proto = dict(cfg["protocol"])
     learner = dict(cfg.get("learner") or {})
@@ -182,7 +187,7 @@ def _flag_message(msg: str) -> str:
 
 
 def _dry_run(args, pc, lc) -> int:
-    from ..experiments import runs
+    from ..experiments import protocol, runs
     env = protocol.build_env(pc, pc.num_envs, seed=pc.seed)
     policy = protocol.build_policy(pc, lc, env)
     cfg = protocol.resolved_config(pc, lc, env, policy)
@@ -194,6 +199,8 @@ def _dry_run(args, pc, lc) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    import torch
+    from ..experiments import protocol
     torch.set_num_threads(args.threads)
     if args.resume and args.overwrite:
         raise CLIError("--resume and --overwrite exclude each other")
