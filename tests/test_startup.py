@@ -53,13 +53,24 @@ def test_python_m_svmix_help_imports_no_torch(tmp_path):
     assert "torch" not in imported
 
 
-def test_bad_algo_is_one_line_without_torch():
-    r = _python("import sys, svmix.cli\n"
-                "code = svmix.cli.main(['train', '--algo', 'nosuch'])\n"
-                "print(code, 'torch' in sys.modules)")
-    assert r.stdout.split() == ["2", "False"]
+def test_bad_algo_is_one_line():
+    r = _python("import svmix.cli; raise SystemExit(svmix.cli.main(['train', '--algo', 'nosuch']))")
+    assert r.returncode == 2
     err = r.stderr.strip().splitlines()
     assert len(err) == 1 and "invalid choice: 'nosuch'" in err[0] and "'svmix'" in err[0]
+
+
+def test_an_unknown_algo_is_looked_up_in_the_registry():
+    """A mixer added to svmix/nn/mixers.py is no built-in name, yet a valid --algo in a fresh
+    process: a name the static list lacks loads the registry and asks it."""
+    r = _python("import sys\n"
+                "from svmix.commands.names import AlgoChoices\n"
+                "c = AlgoChoices()\n"
+                "known = 'qmix' in c\n"
+                "before = 'svmix.nn.mixers' in sys.modules\n"
+                "unknown = 'nosuch' in c\n"
+                "print(known, before, unknown, 'svmix.nn.mixers' in sys.modules)")
+    assert r.stdout.split() == ["True", "False", "False", "True"], r.stderr
 
 
 def test_static_names_are_the_registrys():

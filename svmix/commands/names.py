@@ -37,15 +37,14 @@ def _registry_loaded() -> bool:
 class AlgoChoices:
     """argparse ``choices`` for ``--algo``: the built-in names without importing torch; a
     name it does not know is looked up in the mixer registry (a late-registered mixer is an
-    algo; registering one imports the registry, so while it is not loaded the built-in names
-    are all there are). Listing (--help, the invalid-choice error) shows the registry's
-    names once it is loaded, else the built-in ones."""
+    algo). Listing (--help, the invalid-choice error) shows the registry's names once it is
+    loaded, else the built-in ones."""
 
     def __contains__(self, name: object) -> bool:
         if name in BUILTIN_ALGOS:
             return True
-        if not _registry_loaded():  # nothing can have registered a mixer: no need to load it
-            return False
+        # not built in: a mixer added to svmix/nn/mixers.py or registered since (this loads
+        # torch, which training that name needs anyway)
         from ..algos.registry import algo_names
         return name in algo_names()
 

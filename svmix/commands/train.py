@@ -51,7 +51,8 @@ def add_parser(subparsers) -> None:
                         "flags given as well override it")
     p.add_argument("--scenario", default="figureeight1", help="preset, e.g. figureeight1, merge1")
     # Every registered mixer is an algo of the VD learner, plus ippo/firl/mappo/idm.
-    p.add_argument("--algo", default="svmix", choices=AlgoChoices(), help="method")
+    p.add_argument("--algo", default="svmix", choices=AlgoChoices(),
+                   help="method (or any other registered mixer's name)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed")
     p.add_argument("--episodes", type=nonnegative_int, default=None,
                    help="training episodes N_episode (default 300; with --resume: the run's "
