@@ -1,145 +1,167 @@
-"""A population's parameters as one (P, D) tensor per optimiser, and the optimiser over it.
+"""A population's parameters, stacked member-first, and the optimiser over them.
 
 Every member of a population is a solo learner (:mod:`svmix.algos.registry`), built with its
-own seed exactly as ``svmix train`` builds it; :class:`FlatLayout` packs the members'
-parameters into one row each, so the whole population's actor (or value path) is a single
-tensor. Forward passes take named (P, *shape) views of it (:meth:`FlatLayout.views`), one
-gradient covers every member, and :class:`FlatAdam` steps all of them with a handful of
-kernels, whatever P is. Members never mix: each row is one member's, every operation here is
-per row (per-member learning rates, step counts and gradient clips included).
+own seed exactly as ``svmix train`` builds it; :class:`Stacked` stacks the members'
+parameters, so that each parameter of the population is one contiguous (P, *shape) tensor
+(per-agent weights (P, N, in, out) then fold into P*N matrices with no copy). Forward passes
+take the tensors by name (:meth:`Stacked.views`), one backward pass covers every member, and
+:class:`StackedAdam` steps them all with a few kernels per parameter, whatever P is. Members
+never mix: every reduction here is per member (per-member learning rates, step counts and
+gradient clips included).
 """
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
-__all__ = ["FlatLayout", "FlatAdam", "clip_rows_", "clip_groups_"]
+__all__ = ["Stacked", "StackedAdam", "clip_members_", "clip_groups_"]
 
 
-class FlatLayout:
-    """Names, shapes and offsets of a module's parameters inside one flat row.
+class Stacked:
+    """One (P, *shape) tensor per parameter of the members' modules.
 
     Args:
-        named: (name, shape) in the order of ``module.named_parameters()``.
+        names: parameter names, in the order of the members' parameter lists.
+        members: P lists of tensors (one member's parameters, in ``names`` order).
     """
 
-    def __init__(self, named: list[tuple[str, torch.Size]]) -> None:
-        self.names = [n for n, _ in named]
-        self.shapes = [torch.Size(s) for _, s in named]
-        self.sizes = [math.prod(s) for s in self.shapes]
-        self.offsets = [0]
-        for s in self.sizes:
-            self.offsets.append(self.offsets[-1] + s)
-        self.size = self.offsets[-1]
+    def __init__(self, names: list[str], members: list[list[torch.Tensor]]) -> None:
+        self.names = list(names)
+        self.size = len(members)
+        self.tensors = [torch.stack([m[i].detach().float() for m in members]).contiguous()
+                        for i in range(len(names))]
 
     @classmethod
-    def of(cls, params: list[tuple[str, nn.Parameter]]) -> "FlatLayout":
-        return cls([(n, p.shape) for n, p in params])
+    def of(cls, named_per_member: list[list[tuple[str, nn.Parameter]]]) -> "Stacked":
+        names = [n for n, _ in named_per_member[0]]
+        return cls(names, [[p for _, p in m] for m in named_per_member])
 
-    def pack(self, members: list[list[torch.Tensor]]) -> torch.Tensor:
-        """P lists of tensors (each in layout order) -> (P, D) float32."""
-        return torch.stack([torch.cat([t.detach().reshape(-1).float() for t in ts])
-                            if ts else torch.zeros(0) for ts in members])
+    def numel_per_member(self) -> int:
+        return sum(t[0].numel() for t in self.tensors)
 
-    def views(self, flat: torch.Tensor) -> dict[str, torch.Tensor]:
-        """(P, D) -> {name: (P, *shape)} views sharing flat's storage (and its autograd)."""
-        p = flat.shape[0]
-        return {n: flat[:, a:a + s].view(p, *shape) for n, shape, a, s in
-                zip(self.names, self.shapes, self.offsets, self.sizes)}
+    def select(self, ids: torch.Tensor) -> list[torch.Tensor]:
+        """The rows of members ``ids``: the tensors themselves when ids is every member in
+        order (no copy), else copies."""
+        if self.is_all(ids):
+            return list(self.tensors)
+        return [t.index_select(0, ids) for t in self.tensors]
 
-    def unpack_row(self, row: torch.Tensor) -> list[torch.Tensor]:
-        """(D,) -> tensors of the layout's shapes (copies)."""
-        return [row[a:a + s].reshape(shape).clone() for shape, a, s in
-                zip(self.shapes, self.offsets, self.sizes)]
+    def is_all(self, ids: torch.Tensor) -> bool:
+        return ids.numel() == self.size and bool((ids == torch.arange(self.size)).all())
+
+    def write(self, ids: torch.Tensor, values: list[torch.Tensor]) -> None:
+        with torch.no_grad():
+            for t, v in zip(self.tensors, values):
+                if v is not t:
+                    t.index_copy_(0, ids, v)
+
+    def views(self, tensors: list[torch.Tensor]) -> dict[str, torch.Tensor]:
+        return dict(zip(self.names, tensors))
+
+    def member(self, k: int) -> list[torch.Tensor]:
+        return [t[k].clone() for t in self.tensors]
+
+    def set_member(self, k: int, values: list[torch.Tensor]) -> None:
+        with torch.no_grad():
+            for t, v in zip(self.tensors, values):
+                t[k] = v.detach().float()
+
+    def finite(self) -> torch.Tensor:
+        """(P,) bool: members whose parameters are all finite."""
+        ok = torch.ones(self.size, dtype=torch.bool)
+        for t in self.tensors:
+            ok &= torch.isfinite(t).reshape(self.size, -1).all(1)
+        return ok
+
+
+def _per_member(x: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    return x.reshape(-1, *([1] * (like.dim() - 1)))
 
 
 @torch.no_grad()
-def clip_rows_(grad: torch.Tensor, max_norm: torch.Tensor) -> torch.Tensor:
-    """Clip each row of ``grad`` (P, D) to L2 norm ``max_norm`` (P,) in place, as
-    ``nn.utils.clip_grad_norm_`` clips one learner's parameters; returns the norms before."""
-    norms = grad.norm(dim=1)
+def clip_members_(grads: list[torch.Tensor], max_norm: torch.Tensor) -> torch.Tensor:
+    """Clip each member's gradient (all its parameters together) to L2 norm ``max_norm``
+    (P,) in place, as ``nn.utils.clip_grad_norm_`` clips one learner; returns the norms
+    before clipping (P,)."""
+    sq = sum(g.reshape(g.shape[0], -1).pow(2).sum(1) for g in grads)
+    norms = sq.sqrt()
     scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
-    grad.mul_(scale[:, None])
+    for g in grads:
+        g.mul_(_per_member(scale, g))
     return norms
 
 
 @torch.no_grad()
-def clip_groups_(grad: torch.Tensor, layout: FlatLayout, max_norm: torch.Tensor) -> torch.Tensor:
-    """Clip each (member, agent) slice to ``max_norm`` (P,): the agent is the leading axis
-    of every parameter (the independent learners' per-agent clip,
+def clip_groups_(grads: list[torch.Tensor], max_norm: torch.Tensor) -> torch.Tensor:
+    """Clip each (member, agent) slice to ``max_norm`` (P,): the agent is the axis after the
+    member axis in every parameter (the independent learners' per-agent clip,
     :func:`svmix.algos.ippo.clip_grad_norm_per_agent_`); returns the (P, G) norms before."""
-    views = layout.views(grad)
-    sq = None
-    for v in views.values():
-        s = v.reshape(v.shape[0], v.shape[1], -1).pow(2).sum(-1)
-        sq = s if sq is None else sq + s
+    sq = sum(g.reshape(g.shape[0], g.shape[1], -1).pow(2).sum(-1) for g in grads)
     norms = sq.sqrt()
     scale = (max_norm[:, None] / (norms + 1e-6)).clamp(max=1.0)
-    for v in views.values():
-        v.mul_(scale.view(*scale.shape, *([1] * (v.dim() - 2))))
+    for g in grads:
+        g.mul_(scale.view(*scale.shape, *([1] * (g.dim() - 2))))
     return norms
 
 
-class FlatAdam:
-    """Adam (Kingma & Ba; torch.optim.Adam's update rule, betas 0.9/0.999, eps 1e-8) over a
-    (P, D) parameter tensor, with a learning rate and a step count per member.
+class StackedAdam:
+    """Adam (torch.optim.Adam's update rule: betas 0.9/0.999, eps 1e-8, no weight decay)
+    over :class:`Stacked` parameters, with a learning rate and a step count per member.
 
-    :meth:`step` updates only the members it is given: a member whose segment is not ready
-    keeps its parameters and moments exactly.
+    :meth:`step` updates only the members it is given: a member that takes no step keeps
+    its parameters and moments exactly.
     """
 
-    def __init__(self, num_members: int, size: int, lr: torch.Tensor,
+    def __init__(self, params: Stacked, lr: torch.Tensor,
                  betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8) -> None:
+        self.params = params
         self.lr = lr.to(torch.float64)
         self.beta1, self.beta2 = betas
         self.eps = eps
-        self.exp_avg = torch.zeros(num_members, size)
-        self.exp_avg_sq = torch.zeros(num_members, size)
-        self.steps = torch.zeros(num_members, dtype=torch.float64)
+        self.exp_avg = [torch.zeros_like(t) for t in params.tensors]
+        self.exp_avg_sq = [torch.zeros_like(t) for t in params.tensors]
+        self.steps = torch.zeros(params.size, dtype=torch.float64)
 
     @torch.no_grad()
-    def step(self, params: torch.Tensor, grad: torch.Tensor, idx: torch.Tensor) -> None:
-        """params (P, D) updated in place at rows ``idx`` with ``grad`` (len(idx), D)."""
-        self.steps[idx] += 1
-        t = self.steps[idx]
-        m = self.exp_avg[idx].lerp_(grad, 1 - self.beta1)
-        v = self.exp_avg_sq[idx].mul_(self.beta2).addcmul_(grad, grad, value=1 - self.beta2)
-        step_size = (self.lr[idx] / (1 - self.beta1 ** t)).float()[:, None]
-        bc2_sqrt = (1 - self.beta2 ** t).sqrt().float()[:, None]
-        denom = (v.sqrt() / bc2_sqrt).add_(self.eps)
-        params[idx] = params[idx] - step_size * (m / denom)  # addcdiv's order
-        self.exp_avg[idx] = m
-        self.exp_avg_sq[idx] = v
+    def step(self, grads: list[torch.Tensor], ids: torch.Tensor) -> None:
+        """One step of members ``ids`` with their gradients (len(ids), *shape) per parameter."""
+        if ids.numel() == 0:
+            return
+        everyone = self.params.is_all(ids)
+        self.steps[ids] += 1
+        t = self.steps[ids]
+        step_size = (self.lr[ids] / (1 - self.beta1 ** t)).float()
+        bc2_sqrt = (1 - self.beta2 ** t).sqrt().float()
+        for p, m_all, v_all, g in zip(self.params.tensors, self.exp_avg, self.exp_avg_sq, grads):
+            m = m_all if everyone else m_all.index_select(0, ids)
+            v = v_all if everyone else v_all.index_select(0, ids)
+            m.lerp_(g, 1 - self.beta1)
+            v.mul_(self.beta2).addcmul_(g, g, value=1 - self.beta2)
+            denom = (v.sqrt() / _per_member(bc2_sqrt, v)).add_(self.eps)
+            update = _per_member(step_size, m) * (m / denom)  # addcdiv's order
+            if everyone:
+                p.sub_(update)
+            else:
+                p.index_copy_(0, ids, p.index_select(0, ids) - update)
+                m_all.index_copy_(0, ids, m)
+                v_all.index_copy_(0, ids, v)
 
-    # -- torch.optim.Adam state of one member (checkpoints in the solo format) -----------
-    def member_state(self, k: int, layout: FlatLayout) -> dict[int, dict]:
+    # -- one member's torch.optim.Adam state (checkpoints in the solo format) -----------
+    def member_state(self, k: int) -> dict[int, dict]:
         if self.steps[k] == 0:
             return {}
-        m, v = layout.unpack_row(self.exp_avg[k]), layout.unpack_row(self.exp_avg_sq[k])
         step = torch.tensor(float(self.steps[k]))
-        return {i: {"step": step.clone(), "exp_avg": m[i], "exp_avg_sq": v[i]}
-                for i in range(len(m))}
+        return {i: {"step": step.clone(), "exp_avg": m[k].clone(), "exp_avg_sq": v[k].clone()}
+                for i, (m, v) in enumerate(zip(self.exp_avg, self.exp_avg_sq))}
 
-    def load_member_state(self, k: int, layout: FlatLayout, state: dict, params: list) -> None:
-        """From a torch Adam state dict's ``state`` (param index -> moments)."""
-        if not state:
-            self.steps[k] = 0
-            self.exp_avg[k] = 0
-            self.exp_avg_sq[k] = 0
-            return
-        ms, vs, steps = [], [], set()
-        for i, p in enumerate(params):
-            st = state.get(i)
-            if st is None:  # a parameter that never had a gradient (mappo's unused critics)
-                ms.append(torch.zeros_like(p))
-                vs.append(torch.zeros_like(p))
-            else:
-                ms.append(st["exp_avg"])
-                vs.append(st["exp_avg_sq"])
-                steps.add(float(st["step"]))
-        self.exp_avg[k] = layout.pack([ms])[0]
-        self.exp_avg_sq[k] = layout.pack([vs])[0]
-        self.steps[k] = max(steps)
+    def load_member_state(self, k: int, state: dict) -> None:
+        """From a torch Adam state dict's ``state`` (parameter index -> moments); a
+        parameter without state (never had a gradient) gets zero moments."""
+        steps = [float(st["step"]) for st in state.values()]
+        self.steps[k] = max(steps) if steps else 0
+        with torch.no_grad():
+            for i, (m, v) in enumerate(zip(self.exp_avg, self.exp_avg_sq)):
+                st = state.get(i)
+                m[k] = 0 if st is None else st["exp_avg"]
+                v[k] = 0 if st is None else st["exp_avg_sq"]

@@ -2,7 +2,7 @@
 
 :class:`PopulationLearner` takes S solo learners (each built with its own seed exactly as
 ``svmix train --seed k`` builds it) and trains them as one: their parameters are rows of one
-(S, D) tensor per optimiser, every forward pass and gradient covers all members at once
+(S, *shape) tensor per parameter, every forward pass and gradient covers all members at once
 (:mod:`.nets`), and each member keeps its own random generator, learning rates, gradient
 clip, Adam moments and ValueNorm statistics. Nothing is shared between members; the member
 axis only batches the arithmetic.
@@ -24,7 +24,7 @@ from ..firl import FIRL
 from ..ippo import IndependentPPO
 from ..vd_ppo import PPOLearnerBase
 from . import nets
-from .flat import FlatAdam, FlatLayout
+from .flat import Stacked, StackedAdam
 from .stats import PopValueNorm
 
 __all__ = ["PER_MEMBER_FIELDS", "shape_key", "PopulationLearner"]
@@ -67,11 +67,8 @@ class PopulationLearner:
         self.num_agents = first.num_agents
         self.actor_t, self.critic_t = first.actor, first.critic
         self.mixer_t = getattr(first, "mixer", None)
-        self.actor_layout = FlatLayout.of(list(first.actor.named_parameters()))
-        self.value_layout = FlatLayout.of(self._value_named(first))
-        self.actor_flat = self.actor_layout.pack([list(s.actor.parameters()) for s in solos])
-        self.value_flat = self.value_layout.pack(
-            [[p for _, p in self._value_named(s)] for s in solos])
+        self.actor = Stacked.of([list(s.actor.named_parameters()) for s in solos])
+        self.value = Stacked.of([self._value_named(s) for s in solos])
 
         def col(name: str) -> torch.Tensor:
             return torch.tensor([float(getattr(s.config, name)) for s in solos])
@@ -79,8 +76,8 @@ class PopulationLearner:
         self.lr_actor, self.lr_value = col("lr_actor"), col("lr_value")
         self.max_grad_norm, self.clip_eps = col("max_grad_norm"), col("clip_eps")
         self.entropy_coef, self.keep_prob = col("entropy_coef"), col("keep_prob")
-        self.actor_opt = FlatAdam(self.size, self.actor_layout.size, self.lr_actor)
-        self.value_opt = FlatAdam(self.size, self.value_layout.size, self.lr_value)
+        self.actor_opt = StackedAdam(self.actor, self.lr_actor)
+        self.value_opt = StackedAdam(self.value, self.lr_value)
         shape = (self.num_agents,) if self.independent else ()
         self.value_norm = PopValueNorm(self.size, shape) if self.config.value_norm else None
         self.sgnn = getattr(self.mixer_t, "sgnn", None)
@@ -94,13 +91,13 @@ class PopulationLearner:
         return named
 
     # -- forward passes -----------------------------------------------------------------
-    def value_views(self, theta: torch.Tensor) -> tuple[dict, dict]:
-        views = self.value_layout.views(theta)
+    def value_views(self, theta: list[torch.Tensor]) -> tuple[dict, dict]:
+        views = self.value.views(theta)
         critic = {k[len("critic."):]: v for k, v in views.items() if k.startswith("critic.")}
         mixer = {k[len("mixer."):]: v for k, v in views.items() if k.startswith("mixer.")}
         return critic, mixer
 
-    def v_tot(self, theta_v: torch.Tensor, ids, obs, state, mask, rows: list[int] | None
+    def v_tot(self, theta_v: list[torch.Tensor], ids, obs, state, mask, rows: list[int] | None
               ) -> torch.Tensor:
         """V_tot (P, R) of members ``ids`` (the mixer over the critics); ``rows``: the row
         count each member's solo forward would cover (its RES draws), None for no draws."""
@@ -114,12 +111,12 @@ class PopulationLearner:
         return nets.mixer_forward(pm, self.mixer_t, values, state, mask, obs, noise,
                                   self.keep_prob[ids])
 
-    def critic(self, theta_v: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+    def critic(self, theta_v: list[torch.Tensor], obs: torch.Tensor) -> torch.Tensor:
         pc, _ = self.value_views(theta_v)
         return nets.critic_forward(pc, self.critic_t, obs)
 
-    def policy(self, theta_a: torch.Tensor, obs: torch.Tensor):
-        return nets.actor_forward(self.actor_layout.views(theta_a), self.actor_t, obs)
+    def policy(self, theta_a: list[torch.Tensor], obs: torch.Tensor):
+        return nets.actor_forward(self.actor.views(theta_a), self.actor_t, obs)
 
     # -- acting -------------------------------------------------------------------------
     def act(self, obs: np.ndarray, ids: list[int], deterministic: bool = False
@@ -129,7 +126,7 @@ class PopulationLearner:
         with torch.inference_mode():
             o = torch.as_tensor(obs, dtype=torch.float32)
             idx = torch.as_tensor(ids)
-            mean, std = self.policy(self.actor_flat[idx], o)
+            mean, std = self.policy(self.actor.select(idx), o)
             if deterministic:
                 mean = self.actor_t.to_env(mean)
                 return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
@@ -164,33 +161,32 @@ class PopulationLearner:
 
     def finite(self) -> torch.Tensor:
         """(S,) bool: members whose parameters are all finite."""
-        return (torch.isfinite(self.actor_flat).all(1) & torch.isfinite(self.value_flat).all(1))
+        return self.actor.finite() & self.value.finite()
 
     # -- the members' solo modules (checkpoints, evaluation, parameter counts) ----------
     @torch.no_grad()
     def _to_solo(self, k: int) -> None:
         solo = self.solos[k]
-        for p, t in zip(solo.actor.parameters(), self.actor_layout.unpack_row(self.actor_flat[k])):
+        for p, t in zip(solo.actor.parameters(), self.actor.member(k)):
             p.copy_(t)
-        for (_, p), t in zip(self._value_named(solo),
-                             self.value_layout.unpack_row(self.value_flat[k])):
+        for (_, p), t in zip(self._value_named(solo), self.value.member(k)):
             p.copy_(t)
 
     @torch.no_grad()
     def _from_solo(self, k: int) -> None:
         solo = self.solos[k]
-        self.actor_flat[k] = self.actor_layout.pack([list(solo.actor.parameters())])[0]
-        self.value_flat[k] = self.value_layout.pack([[p for _, p in self._value_named(solo)]])[0]
+        self.actor.set_member(k, list(solo.actor.parameters()))
+        self.value.set_member(k, [p for _, p in self._value_named(solo)])
 
     def member(self, k: int) -> PPOLearnerBase:
         """Member k's solo learner, brought up to date (parameters, Adam moments,
         ValueNorm statistics): its checkpoint_state() is the solo run's format."""
         self._to_solo(k)
         solo = self.solos[k]
-        for opt, flat_opt, layout in ((solo.actor_opt, self.actor_opt, self.actor_layout),
-                                      (solo.value_opt, self.value_opt, self.value_layout)):
+        for opt, stacked_opt in ((solo.actor_opt, self.actor_opt),
+                                 (solo.value_opt, self.value_opt)):
             sd = opt.state_dict()
-            sd["state"] = flat_opt.member_state(k, layout)
+            sd["state"] = stacked_opt.member_state(k)
             opt.load_state_dict(sd)
         if self.value_norm is not None:
             self.value_norm.export(k, solo.value_normalizer)
@@ -201,11 +197,7 @@ class PopulationLearner:
         solo = self.solos[k]
         solo.load_checkpoint_state(checkpoint_state)
         self._from_solo(k)
-        self.actor_opt.load_member_state(k, self.actor_layout,
-                                         solo.actor_opt.state_dict()["state"],
-                                         list(solo.actor.parameters()))
-        self.value_opt.load_member_state(k, self.value_layout,
-                                         solo.value_opt.state_dict()["state"],
-                                         [p for _, p in self._value_named(solo)])
+        self.actor_opt.load_member_state(k, solo.actor_opt.state_dict()["state"])
+        self.value_opt.load_member_state(k, solo.value_opt.state_dict()["state"])
         if self.value_norm is not None:
             self.value_norm.load(k, solo.value_normalizer)

@@ -19,7 +19,7 @@ import torch
 from ...nn.agents import gaussian_entropy
 from ..losses import gae_advantages
 from ..vd_ppo import _episode_flags, bootstrap_rows, segment_returns, uses_paper_update
-from .flat import clip_groups_, clip_rows_
+from .flat import clip_groups_, clip_members_
 from .stats import agent_mean, member_ev, member_mean
 
 __all__ = ["update_population"]
@@ -131,25 +131,31 @@ class _Stepper:
         self.logs: dict[str, list[torch.Tensor]] = {k: [] for k in _LOG_KEYS}
 
     def params(self):
+        """Leaves holding the members' current parameters (aliases of the stacked tensors
+        when every member updates; the step writes those in place after the backward)."""
         L, ids = self.L, self.ids
-        return (L.actor_flat[ids].requires_grad_(True), L.value_flat[ids].requires_grad_(True))
+        a = [t.detach().requires_grad_(True) for t in L.actor.select(ids)]
+        v = [t.detach().requires_grad_(True) for t in L.value.select(ids)]
+        return a, v
 
     def step(self, theta_a, theta_v, a_loss, v_loss, stepping: torch.Tensor | None = None):
         """a_loss, v_loss: sums of the members' losses; ``stepping`` (len(ids),) bool: the
         members that take this step (a member with no rows in a minibatch does not)."""
         L, ids = self.L, self.ids
-        ga, gv = torch.autograd.grad([a_loss, v_loss], [theta_a, theta_v], allow_unused=True)
-        ga = torch.zeros_like(theta_a) if ga is None else ga
-        gv = torch.zeros_like(theta_v) if gv is None else gv
+        inputs = [*theta_a, *theta_v]
+        grads = torch.autograd.grad([a_loss, v_loss], inputs, allow_unused=True)
+        grads = [torch.zeros_like(x) if g is None else g for x, g in zip(inputs, grads)]
+        ga, gv = grads[:len(theta_a)], grads[len(theta_a):]
         clip = L.max_grad_norm[ids]
         if L.independent:
-            a_norm = clip_groups_(ga, L.actor_layout, clip).mean(1)
-            v_norm = clip_groups_(gv, L.value_layout, clip).mean(1)
+            a_norm, v_norm = clip_groups_(ga, clip).mean(1), clip_groups_(gv, clip).mean(1)
         else:
-            a_norm, v_norm = clip_rows_(ga, clip), clip_rows_(gv, clip)
-        sel = slice(None) if stepping is None else stepping
-        L.actor_opt.step(L.actor_flat, ga[sel], ids[sel])
-        L.value_opt.step(L.value_flat, gv[sel], ids[sel])
+            a_norm, v_norm = clip_members_(ga, clip), clip_members_(gv, clip)
+        if stepping is not None and not bool(stepping.all()):
+            ga, gv = [g[stepping] for g in ga], [g[stepping] for g in gv]
+            ids = ids[stepping]
+        L.actor_opt.step(ga, ids)
+        L.value_opt.step(gv, ids)
         return a_norm, v_norm
 
     def log(self, stepping=None, **values: torch.Tensor) -> None:
@@ -194,7 +200,7 @@ def _clip_terms(L, ids, diff, adv, weight, joint: bool):
 
 def update_population(L, ids: torch.Tensor, segs: list) -> list[dict[str, float]]:
     b = _Batch(segs)
-    spread = _action_spread(L, L.actor_flat[ids], b)
+    spread = _action_spread(L, L.actor.select(ids), b)
     if L.independent:
         fn = _ind_paper if uses_paper_update(L.config) else _ind_minibatch
     else:
@@ -293,7 +299,7 @@ def _vd_minibatch(L, ids, b: _Batch):
     vn = L.value_norm
     for epoch in range(c.epochs):
         with torch.no_grad():
-            v_all = L.v_tot(L.value_flat[ids], ids, obs_all, state_all, mask_all, rows)
+            v_all = L.v_tot(L.value.select(ids), ids, obs_all, state_all, mask_all, rows)
             if vn is not None:
                 v_all = vn.denormalize(ids, v_all)
             values, nxt = _vd_targets(L, b, v_all, pos, ok)
@@ -375,7 +381,7 @@ def _ind_paper(L, ids, b: _Batch):
     ev: list[float] = []
     for epoch in range(c.epochs):
         theta_a, theta_v = st.params()
-        g = _ind_returns(c, b, _ind_next_values(L, ids, theta_v.detach(), b, pos, ok, False))
+        g = _ind_returns(c, b, _ind_next_values(L, ids, [t.detach() for t in theta_v], b, pos, ok, False))
         adv = g - L.critic(theta_v, b.obs.reshape(b.P, b.TB, b.N, -1)).reshape(b.mask.shape)
         v_i = agent_mean(0.5 * adv.pow(2), present)
         if epoch == 0:
@@ -411,7 +417,7 @@ def _ind_minibatch(L, ids, b: _Batch):
     ev: list[float] = []
     for epoch in range(c.epochs):
         with torch.no_grad():
-            theta_v = L.value_flat[ids]
+            theta_v = L.value.select(ids)
             values = L.critic(theta_v, obs_r).reshape(b.mask.shape)
             if vn is not None:
                 values = vn.denormalize(ids, values)
