@@ -49,3 +49,24 @@ class DefaultsFormatter(argparse.HelpFormatter):
             return text
         shown = ",".join(map(str, d)) if isinstance(d, (list, tuple)) else d
         return f"{text} (default: {shown})" if text else f"(default: {shown})"
+
+
+def seed_list(text: str) -> list[int]:
+    """'0-9', '0,3,7' or '0-4,8' -> sorted distinct seeds (integers >= 0)."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        lo, sep, hi = part.partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if sep else a
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a seed list (write e.g. 0-9, 0,3,7 or 0-4,8)") from None
+        if a < 0 or b < a:
+            raise argparse.ArgumentTypeError(
+                f"{part!r} is invalid: a range is low-high with 0 <= low <= high")
+        seeds.extend(range(a, b + 1))
+    if len(set(seeds)) != len(seeds):
+        raise argparse.ArgumentTypeError(f"{text!r} names a seed twice")
+    return sorted(seeds)

@@ -1,4 +1,5 @@
-"""`svmix train`: one training run under the paper's protocol, into a run folder."""
+"""`svmix train`: one training run under the paper's protocol, into a run folder (or, with
+--seeds, several runs trained together as a population, one folder each)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import dataclasses
 from typing import TYPE_CHECKING
 
 from .common import CLIError, emit
-from .argtypes import DefaultsFormatter, explicit_flags, nonnegative_int, positive_int
+from .argtypes import (DefaultsFormatter, explicit_flags, nonnegative_int, positive_int,
+                       seed_list)
 from .names import PAPER_LEARNER_DEFAULTS, PRESET_NAMES, AlgoChoices
 
 if TYPE_CHECKING:  # torch-heavy: imported where a run needs them (the parser must not)
@@ -54,6 +56,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--algo", default="svmix", choices=AlgoChoices(),
                    help="method (or any other registered mixer's name)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed")
+    p.add_argument("--seeds", type=seed_list, default=None, metavar="LIST",
+                   help="train several seeds together in this process, e.g. 0-9 or 0,3,7: a "
+                        "population whose members are exactly the solo runs of those seeds "
+                        "(one run folder each; native backend)")
+    p.add_argument("--population", type=positive_int, default=None, metavar="S",
+                   help="with --seeds: at most S members per population (default: all)")
     p.add_argument("--episodes", type=nonnegative_int, default=None,
                    help="training episodes N_episode (default 300; with --resume: the run's "
                         "own, a larger value extends it)")
@@ -199,6 +207,44 @@ def _dry_run(args, pc, lc) -> int:
     return 0
 
 
+def _run_population(args, pc, lc, argv, given) -> int:
+    """--seeds: the solo run of each seed, trained together (svmix.experiments.population)."""
+    from ..experiments.population import MemberSpec, train_population
+    from .sweep import sigterm_as_interrupt
+    if args.seeds is None:
+        raise CLIError("--population S needs --seeds LIST (the members)")
+    if given is not None and "seed" in given:
+        raise CLIError("--seed and --seeds exclude each other")
+    if args.dry_run:
+        raise CLIError("--dry-run shows one run: use --seed K")
+    if pc.backend != "native":
+        raise CLIError("--seeds needs the native backend (SUMO runs one simulation per "
+                       "process): train SUMO seeds one by one with --seed")
+    if pc.algo == "idm":
+        raise CLIError("--seeds: idm has no learner to batch; run it with --seed K")
+    specs = [MemberSpec(dataclasses.replace(pc, seed=k), lc, args.runs_dir, args.resume,
+                        args.overwrite, args.episodes if args.resume else None)
+             for k in args.seeds]
+    with sigterm_as_interrupt():
+        try:
+            out = train_population(specs, runs_dir=args.runs_dir, resume=args.resume,
+                                   overwrite=args.overwrite, progress=not args.no_progress,
+                                   checkpoint_every=args.checkpoint_every, argv=argv,
+                                   population_size=args.population)
+        except (FileExistsError, FileNotFoundError, NotADirectoryError) as exc:
+            raise CLIError(str(exc)) from None
+    lines = []
+    for s in out:
+        if "failed" in s:
+            lines.append(f"FAILED {s['run_dir']}: {s['failed']}")
+        else:
+            lines.append(f"seed {s['seed']}: final test U {s['final_test_utility_mean']:.4f} "
+                         f"+- {s['final_test_utility_std']:.4f}, collision rate "
+                         f"{s['final_collision_rate']:.2f}  ({s['run_dir']})")
+    emit(out, args.json, "\n".join(lines))
+    return 1 if any("failed" in s for s in out) else 0
+
+
 def run(args: argparse.Namespace) -> int:
     import torch
     from ..experiments import protocol
@@ -211,6 +257,8 @@ def run(args: argparse.Namespace) -> int:
         sub = argv[argv.index("train") + 1:] if "train" in argv else argv
         given = explicit_flags(args._parser, sub)
     pc, lc = _checked_configs(args, given)
+    if args.seeds is not None or args.population is not None:
+        return _run_population(args, pc, lc, argv, given)
     if args.dry_run:
         return _dry_run(args, pc, lc)
     from .sweep import sigterm_as_interrupt

@@ -119,10 +119,13 @@ class PopulationLearner:
         return nets.actor_forward(self.actor.views(theta_a), self.actor_t, obs)
 
     # -- acting -------------------------------------------------------------------------
-    def act(self, obs: np.ndarray, ids: list[int], deterministic: bool = False
-            ) -> tuple[np.ndarray, np.ndarray]:
+    def act(self, obs: np.ndarray, ids: list[int], deterministic: bool = False,
+            draw: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """obs (len(ids), B, N, d) of members ``ids`` -> (samples, logp) (len(ids), B, N),
-        each member's noise from its own generator (the draw its solo run makes)."""
+        each member's noise from its own generator (the draw its solo run makes).
+        ``draw`` (len(ids),) bool: the members that act now; the others draw nothing (their
+        rows are computed, since a batched pass over every member is no dearer than over a
+        subset, and not to be used)."""
         with torch.inference_mode():
             o = torch.as_tensor(obs, dtype=torch.float32)
             idx = torch.as_tensor(ids)
@@ -130,8 +133,11 @@ class PopulationLearner:
             if deterministic:
                 mean = self.actor_t.to_env(mean)
                 return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
-            eps = torch.stack([torch.randn(mean.shape[1:], generator=self.generators[k],
-                                           dtype=mean.dtype) for k in ids])
+            eps = torch.zeros(mean.shape)
+            for j, k in enumerate(ids):
+                if draw is None or draw[j]:
+                    eps[j] = torch.randn(mean.shape[1:], generator=self.generators[k],
+                                         dtype=mean.dtype)
             a, logp = nets.sample_from(self.actor_t, mean, std, eps)
             return a.numpy().astype(np.float64), logp.numpy()
 

@@ -42,10 +42,11 @@ def population_round(L: PopulationLearner, envs: dict[int, object], members: lis
     running = np.ones(S, dtype=bool)
     while running.any():
         run = np.flatnonzero(running)
-        samples, logp = L.act(np.stack([obs[i] for i in run]), [members[i] for i in run])
+        samples, logp = L.act(np.stack(obs), members, draw=running)
         env_a = L.env_actions(samples)
         ready = []
-        for j, i in enumerate(run):
+        for i in run:
+            j = i
             env = envs[members[i]]
             nobs, nstate, reward, term, trunc, info = env.step(env_a[j])
             nmask = current_mask(env)
