@@ -14,7 +14,8 @@ from .commands.common import CLIError, emit  # noqa: F401
 # (module, subcommand) in the order `svmix --help` lists them. A module that is missing is
 # skipped, so a partial install still has a working CLI.
 _COMMANDS = [
-    "train", "eval", "baseline", "render", "bench", "sweep", "reproduce", "report", "parity",
+    "train", "population", "eval", "baseline", "render", "bench", "sweep", "reproduce", "report",
+    "parity",
 ]
 
 
