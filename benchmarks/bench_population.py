@@ -1,0 +1,96 @@
+"""Population training throughput (issue 12): env-steps/s per core, updates included, for
+S = 1, 4, 10, 32 members, next to the solo learner, on figureeight1 and merge1.
+
+Each measurement trains every member for ``--episodes`` whole episodes (the paper's
+protocol: B = 1, N_batch = 256, N_epoch = 4, the ``paper`` preset unless --preset), after
+one warm-up episode, on one thread (one core), and counts the training env steps per
+second of wall time (test episodes excluded; they are cheaper). Sizes run interleaved in
+rounds so drifting machine load hits them alike; the median of the rounds is reported.
+
+    python benchmarks/bench_population.py --algos svmix,qmix --sizes 1,4,10,32 --rounds 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from svmix.algos.population import PopulationLearner, population_round
+from svmix.algos.presets import resolve
+from svmix.algos.rollout import train_round
+from svmix.experiments.protocol import ProtocolConfig, build_env, build_policy
+
+
+def _member(scenario, algo, preset, seed):
+    pc = ProtocolConfig(scenario=scenario, algo=algo, seed=seed)
+    lc = resolve(preset, algo)
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    env = build_env(pc, 1, seed=seed)
+    lc = dataclasses.replace(lc, action_low=float(env.scenario.rl_accel_min_mps2),
+                             action_high=float(env.scenario.rl_accel_max_mps2))
+    policy = build_policy(pc, lc, env)
+    gen = torch.Generator()
+    gen.set_state(torch.get_rng_state())
+    return env, policy, gen
+
+
+def solo_rate(scenario, algo, preset, episodes) -> float:
+    env, policy, _ = _member(scenario, algo, preset, 0)
+    train_round(policy, env)  # warm-up
+    t, steps = time.perf_counter(), 0
+    for _ in range(episodes):
+        steps += train_round(policy, env)[2]
+    return steps / (time.perf_counter() - t)
+
+
+def population_rate(scenario, algo, preset, size, episodes) -> float:
+    built = [_member(scenario, algo, preset, s) for s in range(size)]
+    L = PopulationLearner([b[1] for b in built], [b[2] for b in built])
+    envs = {k: b[0] for k, b in enumerate(built)}
+    members = list(range(size))
+    population_round(L, envs, members)  # warm-up
+    t, steps = time.perf_counter(), 0
+    for _ in range(episodes):
+        steps += sum(r[2] for r in population_round(L, envs, members).values())
+    return steps / (time.perf_counter() - t)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenarios", default="figureeight1,merge1")
+    ap.add_argument("--algos", default="svmix,qmix,mgan,firl")
+    ap.add_argument("--preset", default="paper")
+    ap.add_argument("--sizes", default="1,4,10,32")
+    ap.add_argument("--episodes", type=int, default=2)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--json", default=None, help="also write the results here")
+    a = ap.parse_args()
+    torch.set_num_threads(1)
+    sizes = [int(s) for s in a.sizes.split(",")]
+    rows = []
+    for scenario in a.scenarios.split(","):
+        for algo in a.algos.split(","):
+            rates: dict[str, list[float]] = {"solo": [], **{f"S={s}": [] for s in sizes}}
+            for _ in range(a.rounds):
+                rates["solo"].append(solo_rate(scenario, algo, a.preset, a.episodes))
+                for s in sizes:
+                    rates[f"S={s}"].append(population_rate(scenario, algo, a.preset, s,
+                                                           a.episodes))
+            med = {k: statistics.median(v) for k, v in rates.items()}
+            rows.append({"scenario": scenario, "algo": algo, "preset": a.preset, **med})
+            print(f"{scenario:13s} {algo:6s} " + "  ".join(
+                f"{k} {v:7.0f} ({v / med['solo']:.1f}x)" for k, v in med.items()), flush=True)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
