@@ -14,7 +14,9 @@ import numpy as np
 from numba import njit
 
 from ..sim import threads
+from ..sim.figure_eight_jit import step_envs
 
+from .fast_step import count_episode_ends
 from .mdp import _EPS32, agent_graph
 
 
@@ -65,6 +67,28 @@ def _outputs(lo, hi, v, xy, rows, agents, lead, collided, vmax, half, vd, desire
                      v2v)
 
 
+@njit(cache=True)
+def _step(x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax, yields,
+          scratch, gap, xy, time_s, dt, rows, agents, consts, obs, state, f, flags, v2v,
+          t, acc, horizon):
+    """One VecEnv step in one call: the kernel step (FigureEightKernel.step), the MDP
+    outputs (_outputs) and the episode bookkeeping (fast_step). f rows: reward, speed
+    term, headway penalty, mean speed; flags rows: rear-end, conflict, collided,
+    terminated, truncated. Returns the number of envs whose episode ended."""
+    B = x.shape[0]
+    step_envs(0, B, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
+              amax, yields, scratch[0], scratch[1], scratch[2], scratch[3], gap, xy,
+              flags[0], flags[1])
+    for b in range(B):
+        time_s[b] += dt
+        flags[2, b] = flags[0, b] | flags[1, b]
+        flags[3, b] = flags[2, b]
+    vmax, half, vd, desired_gap, penalty_coef, comm_range = consts
+    _outputs(0, B, v, xy, rows, agents, lead, flags[2], vmax, half, vd, desired_gap,
+             penalty_coef, comm_range, obs, state, f[0], f[1], f[2], f[3], v2v)
+    return count_episode_ends(t, acc, horizon, f[0], f[3], flags[3], flags[4])
+
+
 class FigureEightFast:
     """observe(k) -> (obs, state, mask); outputs(k, collided) -> the MDP quantities of a
     step. Fresh arrays each call (callers keep them), except the constant agent graph and
@@ -87,6 +111,9 @@ class FigureEightFast:
                         float(sc.desired_speed_mps), float(sc.desired_gap_m),
                         float(sc.penalty_coef), float(sc.comm_range_m))
         self._no_collision = np.zeros(B, dtype=bool)
+        self._num_vehicles = np.full(B, M)  # every slot always holds a vehicle
+        self._num_vehicles.setflags(write=False)
+        self.fused = not self._split  # large batches split the kernel step over threads
 
     def _run(self, k, collided):
         B, N, M = k.num_envs, k.num_agents, k.num_slots
@@ -101,6 +128,36 @@ class FigureEightFast:
         else:
             _outputs(0, B, *args)
         return obs, state, reward, speed, penalty, mean_speed, v2v
+
+    def step(self, k, cmd, t, acc, horizon):
+        """The kernel step and the MDP outputs of a VecEnv step in one compiled call (small
+        batches; see VecEnv.step), drawing the kernel's noise as its step does. Returns
+        (obs, state, reward, terminated, truncated, info, mask, number of episodes ended):
+        fresh arrays (rows of a few), info as VecEnv.step's without "t" and the episode
+        entries."""
+        B, N, M = k.num_envs, k.num_agents, k.num_slots
+        sc = k.scenario
+        use_cmd = cmd is not None
+        cmd = np.ascontiguousarray(cmd) if use_cmd else k._no_cmd  # (B, N) float64, checked
+        use_noise = sc.human_noise_std > 0
+        nsub = sc.sim_substeps
+        noise = k.rng.standard_normal((nsub, B, M)) if use_noise else k._no_noise
+        obs = np.empty((B, N, 9), np.float32)
+        state = np.empty((B, 3 * M), np.float32)
+        f = np.empty((4, B))
+        flags = np.empty((5, B), bool)
+        v2v = np.empty((B, N, N), bool)
+        n_done = _step(k.x, k.v, k.committed, k.time_in_junction, cmd, use_cmd, noise,
+                       use_noise, nsub, k._params, self._lead, k._rl_cols, k._accel_max,
+                       k._yields, k._scratch, k.gap, k.xy, k.time_s, sc.dt_s, self._rows,
+                       self._agents, self._consts, obs, state, f, flags, v2v, t, acc, horizon)
+        none = k._no_events
+        info = {"reward_terms": {"speed": f[1], "headway_penalty": f[2]}, "mean_speed": f[3],
+                "num_vehicles": self._num_vehicles, "collided": flags[2],
+                "rear_end": flags[0], "conflict": flags[1], "inserted": none,
+                "exited": none, "waiting": none, "agent_graph": self._graph,
+                "v2v_graph": v2v}
+        return obs, state, f[0], flags[3], flags[4], info, self._mask, n_done
 
     def observe(self, k):
         obs, state, *_ = self._run(k, self._no_collision)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -11,6 +10,7 @@ from ..scenarios import FigureEight, Scenario, get_scenario
 from ..backends import make_kernel
 from . import mdp
 from .fast_paths import fast_path
+from .fast_step import all_finite
 
 
 class VecEnv:
@@ -55,10 +55,14 @@ class VecEnv:
         self.horizon = self.scenario.horizon_steps
         B = self.num_envs
         self._t = np.zeros(B, np.int64)
-        self._ret = np.zeros(B)
-        self._speed_sum = np.zeros(B)
+        self._acc = np.zeros((2, B))  # per env: return and speed sum of the episode so far
+        self._ret, self._speed_sum = self._acc
         self._needs_reset = True
         self._fast = fast_path(self.kernel) if backend == "native" else None
+        # one compiled call per step (kernel step, MDP outputs, bookkeeping) where it exists
+        self._fused = self._fast if getattr(self._fast, "fused", False) else None
+        self._want = (B, self.num_agents)
+        self._want1 = self._want + (1,)
         # constants of every step's info (read-only, so that sharing them is safe)
         self._nan = np.full(B, np.nan)
         self._zeros = np.zeros(B, np.int64)
@@ -118,6 +122,8 @@ class VecEnv:
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
         a = self._check_actions(actions)
+        if self._fused is not None:
+            return self._step_fused(a)
         k = self.kernel
         ev = k.step(a)
         t = self._t
@@ -173,6 +179,32 @@ class VecEnv:
             info["episode_length"] = self._zeros
         return obs, state, reward, terminated.copy(), truncated, info
 
+    def _step_fused(self, a):
+        """step() through the fast path's single compiled call: the same outputs."""
+        k, t = self.kernel, self._t
+        obs, state, reward, terminated, truncated, info, mask, n_done = \
+            self._fused.step(k, a, t, self._acc, self.horizon)
+        info["t"] = t.copy()
+        if n_done:
+            done = terminated | truncated
+            info["episode_utility"] = np.where(done, self._ret / self.horizon, np.nan)
+            info["episode_length"] = np.where(done, t, 0)
+            info["episode_mean_speed"] = np.where(done, self._speed_sum / np.maximum(t, 1),
+                                                  np.nan)
+            if self.auto_reset:
+                info["final_obs"], info["final_state"], info["final_mask"] = obs, state, mask
+                k.reset(done)
+                t[done] = 0
+                self._ret[done] = 0.0
+                self._speed_sum[done] = 0.0
+                obs, state, mask = self._observe()
+            elif done.all():
+                self._needs_reset = True
+        else:
+            info["episode_utility"] = info["episode_mean_speed"] = self._nan
+            info["episode_length"] = self._zeros
+        return obs, state, reward, terminated, truncated, info
+
     def close(self) -> None:
         self.kernel.close()
 
@@ -200,14 +232,13 @@ class VecEnv:
         except (TypeError, ValueError):
             raise ValueError(f"actions of type {type(actions).__name__} are not a numeric "
                              "array of accelerations in m/s^2") from None
-        want = (self.num_envs, self.num_agents)
-        if a.shape == want + (1,):
+        want = self._want
+        if a.shape == self._want1:
             a = a[..., 0]
         if a.shape != want:
             raise ValueError(f"actions have shape {a.shape}: expected (num_envs, num_agents) "
                              f"= {want} or {want + (1,)}, accelerations in m/s^2")
-        # max |a| is NaN or inf exactly when an entry is (one reduction, no overflow)
-        if not math.isfinite(float(np.abs(a).max())):
+        if not all_finite(a):
             bad = np.argwhere(~np.isfinite(a))[0]
             raise ValueError(f"actions contain NaN or infinite values (first at env {bad[0]}, "
                              f"agent {bad[1]})")

@@ -60,7 +60,7 @@ class FigureEightKernel(Kernel):
         self.gap = np.zeros((B, M))
         self.xy = np.zeros((B, M, 2))
         self.time_s = np.zeros(B)
-        self._scratch = [np.zeros((B, M)) for _ in range(4)]
+        self._scratch = np.zeros((4, B, M))  # d_maj, d_min, acc, lim of the step
         self._rear = np.zeros(B, dtype=bool)
         self._conflict = np.zeros(B, dtype=bool)
         self._no_cmd = np.zeros((B, N))
