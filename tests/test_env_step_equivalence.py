@@ -53,3 +53,18 @@ def test_runs_cover_the_interesting_cases(reference):
                     if k.startswith(family) and k.endswith("scalar.truncated"))
         assert trunc > 0, family
     assert sum(v.sum() for k, v in reference.items() if k.endswith("scalar.terminated")) >= 3
+
+
+def test_fused_steps_are_taken_and_their_cache_follows_the_kernels():
+    """The scenarios above run through the fused step at small B, and its numba cache goes
+    stale with the kernel files compiled into it (not only with its own file)."""
+    import svmix
+    from svmix.envs import fast_figure_eight, fast_merge
+    for preset in ("figureeight1", "figureeight2", "merge1", "merge2"):
+        assert svmix.make_vec_env(preset, num_envs=1)._fused is not None
+    for fn, dep in ((fast_figure_eight._step, "figure_eight_jit.py"),
+                    (fast_merge._step, "merge_jit.py")):
+        stamp = getattr(getattr(fn, "_cache", None), "_cache_file", None)
+        if stamp is None:
+            pytest.skip("numba's cache internals changed")
+        assert dep in [s[0] for s in stamp._source_stamp[1]]

@@ -13,10 +13,11 @@ import math
 import numpy as np
 from numba import njit
 
-from ..sim import threads
+from ..sim import figure_eight_jit, formulas, threads
 from ..sim.figure_eight_jit import step_envs
 
-from .fast_step import count_episode_ends
+from . import fast_step
+from .fast_step import cache_depends_on, count_episode_ends
 from .mdp import _EPS32, agent_graph
 
 
@@ -87,6 +88,9 @@ def _step(x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols
     _outputs(0, B, v, xy, rows, agents, lead, flags[2], vmax, half, vd, desired_gap,
              penalty_coef, comm_range, obs, state, f[0], f[1], f[2], f[3], v2v)
     return count_episode_ends(t, acc, horizon, f[0], f[3], flags[3], flags[4])
+
+
+cache_depends_on(_step, figure_eight_jit, formulas, fast_step)
 
 
 class FigureEightFast:

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim import merge_mdp
+from ..sim import formulas, merge_jit, merge_mdp, merge_params
 from ..sim.merge_jit import ALIVE, step_envs
-from . import mdp
-from .fast_step import count_episode_ends
+from . import fast_step, mdp
+from .fast_step import cache_depends_on, count_episode_ends
 from .mdp import _EPS32
 
 
@@ -35,6 +35,9 @@ def _step(F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise, h
     merge_mdp.outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, eps,
                       evb[2], obs, mask, g, close, out)
     return count_episode_ends(t, acc, horizon, out[:, 0], out[:, 3], evb[3], evb[4])
+
+
+cache_depends_on(_step, merge_jit, formulas, merge_params, merge_mdp, fast_step)
 
 
 class MergeFast:
