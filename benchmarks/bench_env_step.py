@@ -3,7 +3,9 @@
 Population training steps S per-member VecEnvs of B = 1 each in a Python loop, so the fixed
 cost of one call matters more than its cost per env. Each tree is timed in its own
 subprocess (its own import of svmix), the trees alternating round by round so that both see
-the same machine load; the median over rounds is printed. Random actions (clipped by the
+the same machine load: per round and configuration, one fresh process of each, back to back,
+the order alternating. Printed: the median over rounds of each process's median timed
+block, and in brackets the best block of all (the least disturbed by other jobs). Random actions (clipped by the
 env), auto-reset on, native backend.
 
     git worktree add /tmp/envold <old commit>
@@ -25,7 +27,8 @@ HERE = Path(__file__).resolve().parent.parent
 
 
 def _measure(scenarios: list[str], sizes: list[int], steps: int, blocks: int) -> dict:
-    """In the subprocess: {scenario/B: (us per step, us per reset)} for the svmix on the path."""
+    """In the subprocess: {scenario/B: (median, best) us per step, (median, best) us per
+    reset} over the timed blocks, for the svmix on the path."""
     import numpy as np
 
     import svmix
@@ -50,22 +53,22 @@ def _measure(scenarios: list[str], sizes: list[int], steps: int, blocks: int) ->
                 for _ in range(20):
                     env.reset()
                 per_reset.append((time.perf_counter() - t0) / 20 * 1e6)
-            out[f"{name}/{B}"] = (statistics.median(per_step), statistics.median(per_reset))
+            out[f"{name}/{B}"] = (statistics.median(per_step), min(per_step),
+                                  statistics.median(per_reset), min(per_reset))
     return {"file": svmix.__file__, "times": out}
 
 
-def _run_tree(tree: Path, args) -> dict:
+def _run_tree(tree: Path, scenario: str, B: int, args) -> list[float]:
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
     code = (f"import json, sys; sys.path.insert(0, {str(HERE / 'benchmarks')!r}); "
             f"from bench_env_step import _measure; "
-            f"print(json.dumps(_measure({args.scenarios!r}, {args.sizes!r}, {args.steps}, "
-            f"{args.blocks})))")
+            f"print(json.dumps(_measure([{scenario!r}], [{B}], {args.steps}, {args.blocks})))")
     res = subprocess.run([sys.executable, "-c", code], env=env, cwd=tree, check=True,
                          capture_output=True, text=True)
     got = json.loads(res.stdout.strip().splitlines()[-1])
     if not Path(got["file"]).resolve().is_relative_to(tree.resolve()):
         raise SystemExit(f"the subprocess imported svmix from {got['file']}, not from {tree}")
-    return got["times"]
+    return got["times"][f"{scenario}/{B}"]
 
 
 def main() -> None:
@@ -73,25 +76,30 @@ def main() -> None:
     ap.add_argument("--old", type=Path, required=True, help="checkout of the code to compare")
     ap.add_argument("--scenarios", default="figureeight1,merge1")
     ap.add_argument("--sizes", default="1,4,16")
-    ap.add_argument("--steps", type=int, default=500, help="steps per timed block")
-    ap.add_argument("--blocks", type=int, default=7, help="timed blocks per round")
+    ap.add_argument("--steps", type=int, default=300, help="steps per timed block")
+    ap.add_argument("--blocks", type=int, default=15, help="timed blocks per process")
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
-    args.scenarios = args.scenarios.split(",")
-    args.sizes = [int(s) for s in args.sizes.split(",")]
-    rounds = {"old": [], "new": []}
-    for _ in range(args.rounds):
-        rounds["old"].append(_run_tree(args.old, args))
-        rounds["new"].append(_run_tree(HERE, args))
-    print(f"{'scenario':<14}{'B':>4}{'old step us':>13}{'new step us':>13}{'ratio':>7}"
-          f"{'old reset us':>14}{'new reset us':>14}")
-    for key in rounds["old"][0]:
-        name, B = key.split("/")
-        med = {t: [statistics.median(r[key][i] for r in rounds[t]) for i in (0, 1)]
-               for t in rounds}
-        print(f"{name:<14}{B:>4}{med['old'][0]:>13.1f}{med['new'][0]:>13.1f}"
-              f"{med['old'][0] / med['new'][0]:>7.2f}{med['old'][1]:>14.1f}"
-              f"{med['new'][1]:>14.1f}")
+    configs = [(s, int(b)) for s in args.scenarios.split(",") for b in args.sizes.split(",")]
+    trees = {"old": args.old, "new": HERE}
+    res = {(c, t): [] for c in configs for t in trees}
+    for r in range(args.rounds):  # old and new back to back per configuration, order alternating
+        for c in configs:
+            for t in (("old", "new") if r % 2 == 0 else ("new", "old")):
+                res[c, t].append(_run_tree(trees[t], *c, args))
+    print("us per call: median over rounds of each process's median block (best block)")
+    print(f"{'scenario':<14}{'B':>4}{'old step':>16}{'new step':>16}{'ratio':>7}"
+          f"{'old reset':>16}{'new reset':>16}")
+
+    def cell(c, t, i):
+        med = statistics.median(x[i] for x in res[c, t])
+        return med, min(x[i + 1] for x in res[c, t])
+
+    for c in configs:
+        (os_, ob), (ns, nb) = cell(c, "old", 0), cell(c, "new", 0)
+        (orr, orb), (nr, nrb) = cell(c, "old", 2), cell(c, "new", 2)
+        print(f"{c[0]:<14}{c[1]:>4}{os_:>9.1f} ({ob:4.1f}){ns:>9.1f} ({nb:4.1f}){os_ / ns:>7.2f}"
+              f"{orr:>9.1f} ({orb:4.1f}){nr:>9.1f} ({nrb:4.1f})")
 
 
 if __name__ == "__main__":
