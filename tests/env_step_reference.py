@@ -106,14 +106,18 @@ def bad_action_messages(env) -> list[str]:
     return msgs
 
 
-def record_run(preset: str, num_envs: int, overrides: dict, steps: int = STEPS) -> dict:
-    """Run one scripted episode sequence; returns the arrays the fixture stores."""
+def record_run(preset: str, num_envs: int, overrides: dict, steps: int = STEPS,
+               fused: bool = True) -> dict:
+    """Run one scripted episode sequence; returns the arrays the fixture stores.
+    fused=False takes VecEnv's step of separate calls (large batches, other backends)."""
     import svmix
     env = svmix.make_vec_env(preset, num_envs=num_envs, seed=7, **overrides)
     rng = np.random.default_rng(11)
     returned = []  # every step's outputs, kept (and checked) until the end
     no_auto = svmix.make_vec_env(preset, num_envs=num_envs, seed=3, auto_reset=False,
                                  **overrides)
+    if not fused and hasattr(env, "_fused"):
+        env._fused = no_auto._fused = None
     returned.append({"reset": no_auto.reset(seed=5)})
     env.reset(seed=0)
     msgs = bad_action_messages(env)

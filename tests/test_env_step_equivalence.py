@@ -22,11 +22,14 @@ def reference():
         return {k: f[k] for k in f.files}
 
 
+@pytest.mark.parametrize("fused", [True, False], ids=["fused", "separate-calls"])
 @pytest.mark.parametrize("name,preset,num_envs,overrides", RUNS, ids=[r[0] for r in RUNS])
-def test_outputs_match_reference(reference, name, preset, num_envs, overrides):
+def test_outputs_match_reference(reference, name, preset, num_envs, overrides, fused):
+    """Both ways through VecEnv.step: the fused call (small B) and the separate calls
+    (large B split over threads, other backends)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", np.exceptions.ComplexWarning)  # a pinned bad action
-        got = record_run(preset, num_envs, overrides)
+        got = record_run(preset, num_envs, overrides, fused=fused)
     ref = {k.split("/", 1)[1]: v for k, v in reference.items() if k.startswith(name + "/")}
     assert sorted(got) == sorted(ref)
     assert list(got["messages"]) == list(ref["messages"])

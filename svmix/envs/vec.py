@@ -160,50 +160,41 @@ class VecEnv:
             "v2v_graph": v2v_g,
             "t": t.copy(),
         }
-        if done.any():
-            info["episode_utility"] = np.where(done, self._ret / self.horizon, np.nan)
-            info["episode_length"] = np.where(done, t, 0)
-            info["episode_mean_speed"] = np.where(done, self._speed_sum / np.maximum(t, 1),
-                                                  np.nan)
-            if self.auto_reset:
-                info["final_obs"], info["final_state"], info["final_mask"] = obs, state, mask
-                k.reset(done)
-                t[done] = 0
-                self._ret[done] = 0.0
-                self._speed_sum[done] = 0.0
-                obs, state, mask = self._observe()
-            elif done.all():
-                self._needs_reset = True
-        else:  # nobody finished: the common case, without three np.where calls
-            info["episode_utility"] = info["episode_mean_speed"] = self._nan
-            info["episode_length"] = self._zeros
+        obs, state = self._end_episodes(done.any(), terminated, truncated, obs, state, mask,
+                                        info)
         return obs, state, reward, terminated.copy(), truncated, info
 
     def _step_fused(self, a):
         """step() through the fast path's single compiled call: the same outputs."""
-        k, t = self.kernel, self._t
         obs, state, reward, terminated, truncated, info, mask, n_done = \
-            self._fused.step(k, a, t, self._acc, self.horizon)
-        info["t"] = t.copy()
-        if n_done:
-            done = terminated | truncated
-            info["episode_utility"] = np.where(done, self._ret / self.horizon, np.nan)
-            info["episode_length"] = np.where(done, t, 0)
-            info["episode_mean_speed"] = np.where(done, self._speed_sum / np.maximum(t, 1),
-                                                  np.nan)
-            if self.auto_reset:
-                info["final_obs"], info["final_state"], info["final_mask"] = obs, state, mask
-                k.reset(done)
-                t[done] = 0
-                self._ret[done] = 0.0
-                self._speed_sum[done] = 0.0
-                obs, state, mask = self._observe()
-            elif done.all():
-                self._needs_reset = True
-        else:
+            self._fused.step(self.kernel, a, self._t, self._acc, self.horizon)
+        info["t"] = self._t.copy()
+        obs, state = self._end_episodes(n_done, terminated, truncated, obs, state, mask, info)
+        return obs, state, reward, terminated, truncated, info
+
+    def _end_episodes(self, any_done, terminated, truncated, obs, state, mask, info):
+        """The episode entries of info; with auto-reset, restart the finished envs (their
+        last obs/state/mask go to info). Returns the obs and state to hand out."""
+        if not any_done:  # nobody finished: the common case, without three np.where calls
             info["episode_utility"] = info["episode_mean_speed"] = self._nan
             info["episode_length"] = self._zeros
-        return obs, state, reward, terminated, truncated, info
+            return obs, state
+        t = self._t
+        done = terminated | truncated
+        info["episode_utility"] = np.where(done, self._ret / self.horizon, np.nan)
+        info["episode_length"] = np.where(done, t, 0)
+        info["episode_mean_speed"] = np.where(done, self._speed_sum / np.maximum(t, 1),
+                                              np.nan)
+        if self.auto_reset:
+            info["final_obs"], info["final_state"], info["final_mask"] = obs, state, mask
+            self.kernel.reset(done)
+            t[done] = 0
+            self._ret[done] = 0.0
+            self._speed_sum[done] = 0.0
+            obs, state, _ = self._observe()
+        elif done.all():
+            self._needs_reset = True
+        return obs, state
 
     def close(self) -> None:
         self.kernel.close()
