@@ -1,15 +1,15 @@
 """Microseconds per VecEnv.step (and reset) at small B, this tree against another checkout.
 
 Population training steps S per-member VecEnvs of B = 1 each in a Python loop, so the fixed
-cost of one call matters more than its cost per env. Each tree is timed in its own
-subprocess (its own import of svmix), the trees alternating round by round so that both see
-the same machine load: per round and configuration, one fresh process of each, back to back,
-the order alternating. Printed: the median over rounds of each process's median timed
-block, and in brackets the best block of all (the least disturbed by other jobs). Random actions (clipped by the
-env), auto-reset on, native backend.
+cost of one call matters more than its cost per env. Each tree is timed in fresh processes
+of its own (its own import of svmix): per round and configuration one process of each, back
+to back, the order alternating, so that both see the same machine load. Printed: the median
+over rounds of each process's median timed block and, in brackets, the best block of all
+(the least disturbed by other jobs). Random actions (clipped by the env), auto-reset on,
+native backend.
 
-    git worktree add /tmp/envold <old commit>
-    nice -n 10 python benchmarks/bench_env_step.py --old /tmp/envold
+    git worktree add ../svmix-old <old commit>
+    nice -n 10 python benchmarks/bench_env_step.py --old ../svmix-old
 """
 
 from __future__ import annotations
