@@ -175,3 +175,62 @@ def test_parameters_receive_gradient():
     net(torch.randn(8, 5)).pow(2).sum().backward()
     assert net.taps.grad is not None and net.taps.grad.abs().sum() > 0
     assert net.readout_in.weight.grad.abs().sum() > 0
+
+
+def _dense_reference_forward(net, values, mask, generator):
+    """The dense formula the pair formula replaced: the same draws, (K, pairs, B, F), written to
+    (i, j) and (j, i) of a dense (K, N, N, B, F) adjacency, then per order sum_j A_ij v_j."""
+    n, f, order = net.num_agents, net.num_filters, net.order
+    b = values.shape[0]
+    pairs = torch.triu_indices(n, n, offset=1)
+    kept = torch.empty(order, pairs.shape[1], b, f, dtype=values.dtype).uniform_(generator=generator)
+    kept = (kept < net.keep_prob).to(values.dtype)
+    kept = kept * (mask[:, pairs[0]] & mask[:, pairs[1]]).to(values.dtype).t()[None, :, :, None]
+    adj = torch.zeros(order, n, n, b, f, dtype=values.dtype)
+    adj[:, pairs[0], pairs[1]] = kept
+    adj[:, pairs[1], pairs[0]] = kept
+    h = net.filter_taps()
+    vk = torch.where(mask, values, 0.0).t()[:, :, None].expand(n, b, f)
+    u = vk * h[:, 0]
+    for k in range(order):
+        av = (adj[k] * vk.unsqueeze(0)).sum(1)
+        vk = av + vk if net.shift == "adjacency" else adj[k].sum(1) * vk - av
+        if net.normalise:
+            vk = vk / mask.sum(-1).clamp(min=1).to(values.dtype)[:, None]
+        u = u + vk * h[:, k + 1]
+    features = torch.relu(u.permute(1, 0, 2)) * mask[..., None]  # (B, N, F)
+    w_in, w_out = net.readout_in.weight, net.readout_out.weight
+    if net.monotone:
+        w_in, w_out = w_in.abs(), w_out.abs()
+    hidden = torch.relu(torch.nn.functional.linear(features.reshape(b, -1), w_in, net.readout_in.bias))
+    return torch.nn.functional.linear(hidden, w_out, net.readout_out.bias) * mask
+
+
+@pytest.mark.parametrize("shift,monotone", [("adjacency", False), ("adjacency", True), ("laplacian", False)])
+@pytest.mark.parametrize("normalise", [False, True])
+@pytest.mark.parametrize("absent", [False, True])
+def test_pair_formula_equals_dense_formula(shift, monotone, normalise, absent):
+    """Same generator, same draws: outputs and gradients (values, taps, readout) of the SGNN
+    equal the dense-adjacency formula's to float32 rounding."""
+    torch.manual_seed(1)
+    n, rows = 7, 33
+    net = SGNN(n, num_filters=8, order=3, keep_prob=0.6, shift=shift, normalise=normalise,
+               monotone=monotone, readout_hidden=16)
+    values = torch.randn(rows, n)
+    mask = torch.rand(rows, n) > 0.3 if absent else torch.ones(rows, n, dtype=torch.bool)
+    if absent:
+        mask[0] = False  # a row with no agent at all
+        mask[1, 1:] = False  # a lone agent
+    results = []
+    for forward in (lambda v, g: net(v, mask, generator=g),
+                    lambda v, g: _dense_reference_forward(net, v, mask, g)):
+        net.zero_grad()
+        v = values.clone().requires_grad_(True)
+        out = forward(v, torch.Generator().manual_seed(5))
+        (out * torch.linspace(-1, 1, n)).square().sum().backward()
+        grads = [v.grad, net.taps.grad, net.readout_in.weight.grad, net.readout_out.weight.grad]
+        results.append([out.detach()] + [g.clone() for g in grads])
+    assert results[0][0].abs().max() > 0  # not a vacuous comparison
+    for new, ref in zip(*results):
+        scale = ref.abs().max().clamp(min=1e-12)
+        assert float((new - ref).abs().max() / scale) < 1e-5

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["complete_adjacency", "sample_res_adjacency", "expected_shift", "SGNN"]
+__all__ = ["complete_adjacency", "sample_res_adjacency", "expected_shift", "res_filter", "SGNN"]
 
 _SHIFTS = ("adjacency", "laplacian")
 
@@ -95,21 +95,76 @@ def _pair_tables(n: int, dtype: torch.dtype, device) -> tuple[torch.Tensor, torc
     return _PAIR_TABLES[key]
 
 
-_DENSE_INDEX: dict = {}
+_PAIR_LISTS: dict = {}
 
 
-def _dense_index(n: int, device) -> torch.Tensor:
-    """(n*n,) long: entry i*n+j is the pair index of {i, j} (upper-triangle order), and P (a
-    row of zeros) on the diagonal."""
-    key = (n, str(device))
-    if key not in _DENSE_INDEX:
-        pairs = torch.triu_indices(n, n, offset=1)
-        idx = torch.full((n * n,), pairs.shape[1], dtype=torch.long)
-        p = torch.arange(pairs.shape[1])
-        idx[pairs[0] * n + pairs[1]] = p
-        idx[pairs[1] * n + pairs[0]] = p
-        _DENSE_INDEX[key] = idx.to(device)
-    return _DENSE_INDEX[key]
+def _pair_list(n: int) -> list[tuple[int, int]]:
+    """The unordered pairs (a, b), a < b, in upper-triangle order (the order of the draws)."""
+    if n not in _PAIR_LISTS:
+        _PAIR_LISTS[n] = list(zip(*torch.triu_indices(n, n, offset=1).tolist()))
+    return _PAIR_LISTS[n]
+
+
+def _pair_shift(x: torch.Tensor, kept: torch.Tensor, kind: str) -> torch.Tensor:
+    """S x for one draw, x (N, C) contiguous, kept (pairs, C) 0/1 -> (N, C), no autograd.
+
+    Each kept pair {a, b} adds its far end into both ends (A + I) or its difference
+    (Laplacian: (L x)_a = sum_b kept_ab (x_a - x_b)), one fused multiply-add per end over the
+    long column axis. That reads each pair's row of kept and the two signals once, where a
+    dense (N, N, C) adjacency would write and re-read N*N rows, and builds no temporaries
+    bigger than one row."""
+    out = x.clone() if kind == "adjacency" else torch.zeros_like(x)
+    # Row views made once (unbind), not per use: the loop is ~2 N^2 small kernels.
+    xs, ks, outs = x.unbind(0), kept.unbind(0), out.unbind(0)
+    if kind == "adjacency":
+        for p, (a, b) in enumerate(_pair_list(x.shape[0])):
+            outs[a].addcmul_(ks[p], xs[b])
+            outs[b].addcmul_(ks[p], xs[a])
+        return out
+    for p, (a, b) in enumerate(_pair_list(x.shape[0])):
+        d = xs[a] - xs[b]
+        outs[a].addcmul_(ks[p], d)
+        outs[b].addcmul_(ks[p], d, value=-1.0)
+    return out
+
+
+class _Shift(torch.autograd.Function):
+    """y = S x with S = A + I or L of one RES draw. Both are symmetric, so the backward pass
+    is the same shift applied to the incoming gradient; kept carries no gradient."""
+
+    @staticmethod
+    def forward(ctx, x, kept, kind):
+        ctx.save_for_backward(kept)
+        ctx.kind = kind
+        return _pair_shift(x.contiguous(), kept, kind)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad):
+        (kept,) = ctx.saved_tensors
+        return _pair_shift(grad.contiguous(), kept, ctx.kind), None, None
+
+
+def res_filter(v0: torch.Tensor, kept: torch.Tensor, taps: Sequence[torch.Tensor], kind: str,
+               scale: torch.Tensor | None = None) -> torch.Tensor:
+    """u = sum_k h_k V_k, V_k = S_k V_{k-1}, computed on the unordered pairs of each draw.
+
+    v0 (N, *cols) agent-major signals; kept (K, pairs, *cols) 0/1, already zero for pairs
+    that touch an absent slot; taps K+1 tensors broadcastable against (*cols); scale: the
+    normalising divisor broadcastable against (*cols), or None. Returns u (N, *cols).
+    Differentiable in v0, taps and scale (not twice: the shifts are once-differentiable).
+    """
+    n, cols = v0.shape[0], v0.shape[1:]
+    order, n_pairs = kept.shape[0], kept.shape[1]
+    kept = kept.reshape(order, n_pairs, -1)
+    vk = v0
+    u = vk * taps[0]
+    for k in range(order):
+        vk = _Shift.apply(vk.reshape(n, -1), kept[k], kind).view(n, *cols)
+        if scale is not None:
+            vk = vk / scale
+        u = u + vk * taps[k + 1]
+    return u
 
 
 def expected_shift(adjacency: torch.Tensor, keep_prob: float, kind: str) -> torch.Tensor:
@@ -247,40 +302,24 @@ class SGNN(nn.Module):
         """u (B, F, N) with fresh RES graphs, v0 (B, N) zero at absent slots, m (B, N) bool.
 
         The same draws as :func:`sample_res_adjacency` (one Bernoulli(p) per unordered pair of
-        present slots, per sample, filter and order), laid out agent-major, (K, P, B, F) for
-        the pairs and (N, B, F) for the signals, so that every operation runs over the long
-        B*F axis: one rand for all draws, one row gather that writes each pair to (i, j) and
-        (j, i) of a dense (K, N*N, B, F) adjacency, then per order one multiply and one sum.
-        The (B, F, K, N, N) layout of batched 7x7 matrix-vector products costs ~5x more on CPU.
+        present slots, per sample, filter and order), laid out (K, pairs, B, F) with signals
+        (N, B, F), so that every operation runs over the long B*F axis (see :func:`res_filter`).
         """
         n, f, order = self.num_agents, self.num_filters, self.order
         rows = v0.shape[0]
         dt = v0.dtype
-        idx = _dense_index(n, v0.device)  # (N*N,) into P pairs + one zero row
         n_pairs = n * (n - 1) // 2
-        kept = torch.zeros((order, n_pairs + 1, rows, f), dtype=dt, device=v0.device)
+        # Drawn in place and thresholded in place: kept is the 0/1 float itself, no copies.
+        kept = torch.empty((order, n_pairs, rows, f), dtype=dt, device=v0.device)
         if order > 0:
-            draw = kept[:, :n_pairs]
-            draw.uniform_(generator=generator).lt_(self.keep_prob)
+            kept.uniform_(generator=generator).lt_(self.keep_prob)
             if not bool(m.all()):
                 pairs, _ = _pair_tables(n, dt, v0.device)
                 both = (m[:, pairs[0]] & m[:, pairs[1]]).to(dt).t()  # (P, B)
-                draw.mul_(both[None, :, :, None])
-        adj = kept.index_select(1, idx).view(order, n, n, rows, f)  # A[k, i, j, b, f]
-        if self.normalise:
-            scale = m.sum(-1).clamp(min=1).to(dt)[:, None]  # (B, 1)
+                kept.mul_(both[None, :, :, None])
+        scale = m.sum(-1).clamp(min=1).to(dt)[:, None] if self.normalise else None  # (B, 1)
         vk = v0.t()[:, :, None].expand(n, rows, f)  # (N, B, F)
-        u = vk * h[:, 0]
-        for k in range(order):
-            a = adj[k]
-            av = (a * vk.unsqueeze(0)).sum(1)  # (N, B, F): sum_j A_ij v_j
-            if self.shift == "adjacency":
-                vk = av + vk
-            else:
-                vk = a.sum(1) * vk - av
-            if self.normalise:
-                vk = vk / scale
-            u = u + vk * h[:, k + 1]
+        u = res_filter(vk, kept, [h[:, k] for k in range(order + 1)], self.shift, scale)
         return u.permute(1, 2, 0)  # (B, F, N)
 
     def forward(

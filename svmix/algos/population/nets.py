@@ -19,7 +19,7 @@ import torch
 from torch.nn import functional as F
 
 from ...nn.agents import GaussianActor, tanh_log_det_jacobian, with_agent_id
-from ...nn.sgnn import _dense_index, _pair_tables
+from ...nn.sgnn import _pair_tables, res_filter
 
 __all__ = ["linear", "agent_mlp", "actor_forward", "critic_forward", "draw_res_noise",
            "mixer_forward"]
@@ -107,48 +107,39 @@ def critic_forward(p: dict, critic, obs: torch.Tensor) -> torch.Tensor:
 # -- mixers -----------------------------------------------------------------------------
 def draw_res_noise(generators: list[torch.Generator], rows: list[int], order: int,
                    num_agents: int, num_filters: int) -> torch.Tensor:
-    """The uniforms of SGNN's RES draws for each member (P, K, pairs + 1, R_max, F).
+    """The uniforms of SGNN's RES draws for each member, laid out (K, pairs, P, R_max, F).
 
     Member k draws (K, pairs, rows[k], F) from its own generator, the draw the solo SGNN
-    makes for a forward pass over rows[k] rows; the rest (the extra "no edge" pair, rows
-    past rows[k]) is 1.0, which no keep probability p <= 1 keeps."""
+    makes for a forward pass over rows[k] rows; rows past rows[k] are 1.0, which no keep
+    probability p <= 1 keeps. The member axis sits inside the pair axis so that the filter
+    runs over one long (P*R*F) column axis, as the solo one does over (R*F)."""
     n_pairs = num_agents * (num_agents - 1) // 2
-    out = torch.ones(len(generators), order, n_pairs + 1, max(rows), num_filters)
+    out = torch.ones(order, n_pairs, len(generators), max(rows), num_filters)
     if order > 0:
         for k, (g, r) in enumerate(zip(generators, rows)):
-            out[k, :, :n_pairs, :r] = torch.rand((order, n_pairs, r, num_filters), generator=g)
+            out[:, :, k, :r] = torch.rand((order, n_pairs, r, num_filters), generator=g)
     return out
 
 
 def _sgnn(p: dict, sgnn, values: torch.Tensor, mask: torch.Tensor, noise: torch.Tensor,
           keep_prob: torch.Tensor) -> torch.Tensor:
     """SGNN.forward (sampled) of every member: values, mask (P, R, N) -> V_agg (P, R, N).
-    ``keep_prob`` (P,) may differ between members (the SGNN study's p)."""
+    ``keep_prob`` (P,) may differ between members (the SGNN study's p). ``noise`` (from
+    :func:`draw_res_noise`) is used up: it is thresholded in place into the 0/1 edges."""
     P, R, n = values.shape
     order, f = sgnn.order, sgnn.num_filters
     v0 = torch.where(mask, values, 0.0)
     h = p["sgnn.taps"].abs() if sgnn.monotone else p["sgnn.taps"]  # (P, F, K+1)
-    kept = (noise[:, :, :, :R] < keep_prob.view(P, 1, 1, 1, 1)).to(v0.dtype)
-    pairs, _ = _pair_tables(n, v0.dtype, v0.device)
-    both = (mask[..., pairs[0]] & mask[..., pairs[1]]).to(v0.dtype)  # (P, R, pairs)
-    kept[:, :, :-1] *= both.transpose(1, 2)[:, None, :, :, None]
-    idx = _dense_index(n, v0.device)
-    adj = kept.index_select(2, idx).view(P, order, n, n, R, f)
-    if sgnn.normalise:
-        scale = mask.sum(-1).clamp(min=1).to(v0.dtype)[:, None, :, None]  # (P, 1, R, 1)
-    vk = v0.transpose(1, 2)[..., None].expand(P, n, R, f)  # (P, N, R, F)
-    u = vk * h[:, None, None, :, 0]
-    for k in range(order):
-        a = adj[:, k]
-        av = (a * vk.unsqueeze(1)).sum(2)
-        if sgnn.shift == "adjacency":
-            vk = av + vk
-        else:
-            vk = a.sum(2) * vk - av
-        if sgnn.normalise:
-            vk = vk / scale
-        u = u + vk * h[:, None, None, :, k + 1]
-    features = torch.relu(u.permute(0, 2, 1, 3)) * mask[..., None]  # (P, R, N, F)
+    kept = noise if noise.shape[3] == R else noise[:, :, :, :R]
+    kept = kept.lt_(keep_prob.view(1, 1, P, 1, 1).to(kept.dtype))  # (K, pairs, P, R, F) 0/1
+    if order > 0 and not bool(mask.all()):
+        pairs, _ = _pair_tables(n, v0.dtype, v0.device)
+        both = (mask[..., pairs[0]] & mask[..., pairs[1]]).to(v0.dtype)  # (P, R, pairs)
+        kept.mul_(both.permute(2, 0, 1)[None, :, :, :, None])
+    scale = mask.sum(-1).clamp(min=1).to(v0.dtype)[:, :, None] if sgnn.normalise else None
+    vk = v0.permute(2, 0, 1)[..., None].expand(n, P, R, f)  # (N, P, R, F)
+    u = res_filter(vk, kept, [h[:, None, :, k] for k in range(order + 1)], sgnn.shift, scale)
+    features = torch.relu(u.permute(1, 2, 0, 3)) * mask[..., None]  # (P, R, N, F)
     flat = features.reshape(P, R, n * f)
     w_in, w_out = p["sgnn.readout_in.weight"], p["sgnn.readout_out.weight"]
     if sgnn.monotone:
