@@ -128,21 +128,48 @@ def _pair_shift(x: torch.Tensor, kept: torch.Tensor, kind: str) -> torch.Tensor:
     return out
 
 
-class _Shift(torch.autograd.Function):
-    """y = S x with S = A + I or L of one RES draw. Both are symmetric, so the backward pass
-    is the same shift applied to the incoming gradient; kept carries no gradient."""
+class _ResFilter(torch.autograd.Function):
+    """u = sum_k h_k V_k with V_k = S_k V_{k-1} / scale, as one autograd node.
+
+    Both shifts (A + I and L) are symmetric and the taps are per column, so the backward pass
+    is the same pair shifts applied to the gradient in reverse order (dV_{k-1} = h_{k-1} g +
+    S_k dV_k / scale), and dh_k = sum of g * V_k over the axes h_k broadcasts along. One node
+    instead of a few per order keeps autograd's temporaries out of the long column axis."""
 
     @staticmethod
-    def forward(ctx, x, kept, kind):
-        ctx.save_for_backward(kept)
-        ctx.kind = kind
-        return _pair_shift(x.contiguous(), kept, kind)
+    def forward(ctx, v0, kept, kind, scale, *taps):
+        n, cols = v0.shape[0], v0.shape[1:]
+        order = kept.shape[0]
+        kept = kept.reshape(order, kept.shape[1], -1)
+        signals = [v0]
+        u = v0 * taps[0]
+        for k in range(order):
+            vk = _pair_shift(signals[-1].reshape(n, -1).contiguous(), kept[k], kind).view(n, *cols)
+            if scale is not None:
+                vk.div_(scale)
+            signals.append(vk)
+            u.addcmul_(vk, taps[k + 1])
+        ctx.kind, ctx.order, ctx.has_scale = kind, order, scale is not None
+        ctx.save_for_backward(kept, scale if scale is not None else v0.new_empty(0),
+                              *signals, *taps)
+        return u
 
     @staticmethod
     @torch.autograd.function.once_differentiable
     def backward(ctx, grad):
-        (kept,) = ctx.saved_tensors
-        return _pair_shift(grad.contiguous(), kept, ctx.kind), None, None
+        order = ctx.order
+        kept, scale, *rest = ctx.saved_tensors
+        signals, taps = rest[:order + 1], rest[order + 1:]
+        n, cols = grad.shape[0], grad.shape[1:]
+        grad_taps = [(grad * v).sum_to_size(h.shape) if ctx.needs_input_grad[4 + k] else None
+                     for k, (v, h) in enumerate(zip(signals, taps))]
+        grad_v = grad * taps[order]
+        for k in range(order - 1, -1, -1):
+            if ctx.has_scale:
+                grad_v = grad_v / scale
+            grad_v = _pair_shift(grad_v.reshape(n, -1).contiguous(), kept[k], ctx.kind)
+            grad_v = grad_v.view(n, *cols).addcmul_(grad, taps[k])
+        return (grad_v, None, None, None, *grad_taps)
 
 
 def res_filter(v0: torch.Tensor, kept: torch.Tensor, taps: Sequence[torch.Tensor], kind: str,
@@ -151,20 +178,10 @@ def res_filter(v0: torch.Tensor, kept: torch.Tensor, taps: Sequence[torch.Tensor
 
     v0 (N, *cols) agent-major signals; kept (K, pairs, *cols) 0/1, already zero for pairs
     that touch an absent slot; taps K+1 tensors broadcastable against (*cols); scale: the
-    normalising divisor broadcastable against (*cols), or None. Returns u (N, *cols).
-    Differentiable in v0, taps and scale (not twice: the shifts are once-differentiable).
+    normalising divisor broadcastable against (*cols), or None (it gets no gradient).
+    Returns u (N, *cols). Differentiable in v0 and taps, once (no double backward).
     """
-    n, cols = v0.shape[0], v0.shape[1:]
-    order, n_pairs = kept.shape[0], kept.shape[1]
-    kept = kept.reshape(order, n_pairs, -1)
-    vk = v0
-    u = vk * taps[0]
-    for k in range(order):
-        vk = _Shift.apply(vk.reshape(n, -1), kept[k], kind).view(n, *cols)
-        if scale is not None:
-            vk = vk / scale
-        u = u + vk * taps[k + 1]
-    return u
+    return _ResFilter.apply(v0, kept, kind, scale, *taps)
 
 
 def expected_shift(adjacency: torch.Tensor, keep_prob: float, kind: str) -> torch.Tensor:
