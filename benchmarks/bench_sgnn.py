@@ -1,7 +1,7 @@
 """SGNN sampled filter: the dense-adjacency formula it replaced vs the pair formula, side by side.
 
-Times forward+backward (median of repeats, one thread) of the RES graph filter for the solo
-SGNN (R rows) and for a population of P members (P*R rows' worth of columns), with the same
+Times forward+backward (median of repeats, the two alternating, one thread) of the RES graph
+filter for the solo SGNN (R rows) and for a population of P members (P*R rows' worth of columns), with the same
 0/1 edge draws fed to both formulas, and checks they agree to float rounding.
 
     python benchmarks/bench_sgnn.py [--rows 257] [--members 10] [--repeats 15]
@@ -58,14 +58,17 @@ def run(formula, values, taps, kept, kind, f):
     return u.detach()
 
 
-def timed(formula, values, taps, kept, kind, f, repeats):
-    times = []
+def timed(formulas, values, taps, kept, kind, f, repeats):
+    """Median seconds of each formula, the formulas alternating repeat by repeat so that a
+    change in the machine's load hits them alike."""
+    times = [[] for _ in formulas]
     for _ in range(repeats):
-        values.grad = taps.grad = None
-        t = time.perf_counter()
-        run(formula, values, taps, kept, kind, f)
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+        for formula, ts in zip(formulas, times):
+            values.grad = taps.grad = None
+            t = time.perf_counter()
+            run(formula, values, taps, kept, kind, f)
+            ts.append(time.perf_counter() - t)
+    return [statistics.median(ts) for ts in times]
 
 
 def main() -> None:
@@ -91,8 +94,8 @@ def main() -> None:
                 out[name] = (u, values.grad.clone(), taps.grad.clone())
             err = max(float(((x - y).abs().max() / y.abs().max()))
                       for x, y in zip(out["pairs"], out["dense"]))
-            t_dense = timed(dense_filter, values, taps, kept, kind, a.filters, a.repeats)
-            t_pairs = timed(res_filter, values, taps, kept, kind, a.filters, a.repeats)
+            t_dense, t_pairs = timed((dense_filter, res_filter), values, taps, kept, kind,
+                                     a.filters, a.repeats)
             print(f"{label:>18} {kind:>9}: dense {t_dense * 1e3:7.2f} ms  pairs "
                   f"{t_pairs * 1e3:7.2f} ms  speed-up {t_dense / t_pairs:4.1f}x  "
                   f"max rel diff {err:.1e}")
