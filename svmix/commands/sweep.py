@@ -58,9 +58,18 @@ def add_runner_args(p: argparse.ArgumentParser) -> None:
     r.add_argument("--retries", type=int, default=1, help="retries of a failed run (default 1)")
     r.add_argument("--run-timeout", type=float, default=None, metavar="S",
                    help="kill (and count as failed) a run attempt after S seconds")
+    r.add_argument("--population", type=int, default=None, metavar="S",
+                   help="train up to S cells that differ only in seed, learning rates, clip, "
+                        "entropy coefficient or p in one `svmix population` process "
+                        "(default: the cells spread over the workers, at most 16); 1: one "
+                        "`svmix train` process per cell. SUMO and IDM cells always run alone")
     r.add_argument("--trainer-cmd", default=None,
                    help="command that trains one run (default: python -m svmix.cli train); "
                         "the cell's flags are appended")
+    r.add_argument("--population-cmd", default=None,
+                   help="command that trains a members file (default: python -m svmix.cli "
+                        "population, or none with a custom --trainer-cmd: then every cell "
+                        "runs alone); `--members FILE` is appended")
     r.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
@@ -127,6 +136,8 @@ def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None 
         raise ValueError(f"--workers must be >= 0, got {args.workers}")
     if args.retries < 0:
         raise ValueError(f"--retries must be >= 0, got {args.retries}")
+    if args.population is not None and args.population < 1:
+        raise ValueError(f"--population must be >= 1, got {args.population}")
     from ..experiments.runs import check_writable_dir
     check_writable_dir(runs_dir, "--runs-dir")
     trainer = shlex.split(args.trainer_cmd) if args.trainer_cmd else list(DEFAULT_TRAINER)
@@ -135,7 +146,10 @@ def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None 
                         use_ray=args.ray or bool(args.ray_address),
                         ray_address=args.ray_address, note=note,
                         progress=not args.no_progress,
-                        dry_run=bool(getattr(args, "dry_run", False)))
+                        dry_run=bool(getattr(args, "dry_run", False)),
+                        population=args.population,
+                        population_cmd=(shlex.split(args.population_cmd)
+                                        if args.population_cmd else None))
 
 
 @contextmanager
@@ -169,10 +183,13 @@ def run(args: argparse.Namespace) -> int:
 def _plan_text(summary: dict[str, Any]) -> str:
     lines = [f"sweep plan: {summary['total']} runs in {summary['runs_dir']} "
              f"({summary['skipped']} finished, {summary['resume']} to resume, "
-             f"{summary['fresh']} new, {summary['overwrite']} to restart)"]
+             f"{summary['fresh']} new, {summary['overwrite']} to restart; "
+             f"{summary['jobs']} jobs, populations of up to {summary['population']})"]
     for r in summary["runs"]:
         cmd = " ".join(r["argv"]) if r["argv"] else "(finished: skip)"
-        lines.append(f"  {r['state']:8s} {r['key']}: {cmd}")
+        job = (f"job {r['job']}" + (f" ({r['members']} members)" if r["members"] > 1 else "")
+               if r["job"] is not None else "")
+        lines.append(f"  {r['state']:8s} {r['key']} {job}: {cmd}")
     return "\n".join(lines)
 
 

@@ -27,12 +27,14 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .sweep_grid import RunSpec
-from .sweep_progress import Progress
+from .sweep_pack import Job, default_population, member_argv, pack
+from .sweep_progress import Progress, RunWatcher
 
 MANIFEST = "sweep-manifest.json"
 SWEEP_DIR = "_sweep"          # logs and the last summary, next to the run folders
 VARIANTS_DIR = "variants"     # hyperparameter cells when the trainer has no --run-name
 DEFAULT_TRAINER = [sys.executable, "-m", "svmix.cli", "train"]
+DEFAULT_POPULATION = [sys.executable, "-m", "svmix.cli", "population"]
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,100 @@ def run_cell(spec_dict: dict[str, Any], run_dir: str, trainer_argv_by_state: dic
     return result
 
 
+def member_status(run_dir: Path) -> tuple[str, str | None]:
+    """('done', None) | ('failed', reason) | ('unfinished', None), from the folder alone."""
+    if (run_dir / "checkpoints" / "final.pt").is_file():
+        return "done", None
+    failed = run_dir / "failed.json"
+    if failed.is_file():
+        try:
+            reason = json.loads(failed.read_text()).get("reason")
+        except (OSError, ValueError, AttributeError):
+            reason = None
+        return "failed", f"member stopped: {reason or 'see failed.json'}"
+    return "unfinished", None
+
+
+def _mtime(path: Path) -> int | None:
+    try:
+        return path.stat().st_mtime_ns
+    except OSError:
+        return None
+
+
+def run_population_job(cells: list[dict[str, Any]], pop_cmd: list[str], members_path: str,
+                       log_path: str, env: dict[str, str] | None, retries: int = 1,
+                       timeout_s: float | None = None) -> list[dict[str, Any]]:
+    """Run the cells of one population job (`svmix population --members FILE`) to completion;
+    returns one result per cell, in the format of :func:`run_cell`.
+
+    `cells`: [{"key", "run_dir", "argv": {state: member train args}}]. Each attempt writes the
+    members file from the folders' states (finished members left out, unfinished ones
+    resumed), so a retry after a crash or a kill continues every member where its last
+    checkpoint is. A member that stopped itself during this job (failed.json: its numbers
+    went non-finite) is not retried: it would fail the same way. Plain data in and out, as
+    for run_cell, so that it runs in a thread or as a Ray task."""
+    log = Path(log_path)
+    log.parent.mkdir(parents=True, exist_ok=True)
+    mfile = Path(members_path)
+    mfile.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    res = {c["key"]: {"key": c["key"], "run_dir": c["run_dir"], "attempts": 0, "modes": [],
+                      "status": "failed", "error": None, "wall_s": 0.0,
+                      "job": mfile.stem, "job_size": len(cells)} for c in cells}
+    stopped: set[str] = set()   # members that wrote failed.json in this job
+    err = None
+    for attempt in range(1 + retries):
+        if _STOP.is_set():
+            break
+        todo, argvs = [], []
+        for c in cells:
+            rd = Path(c["run_dir"])
+            state = cell_state(rd)
+            if state == "final" or c["key"] in stopped:
+                continue
+            todo.append(c)
+            argvs.append(c["argv"][state])
+            r = res[c["key"]]
+            r["attempts"] += 1
+            r["modes"].append({"partial": "resume", "stale": "overwrite"}.get(state, "fresh"))
+        if not todo:
+            break
+        mfile.write_text(json.dumps({"members": argvs}, indent=1))
+        before = {c["key"]: _mtime(Path(c["run_dir"]) / "failed.json") for c in todo}
+        rc, err = _attempt([*pop_cmd, "--members", str(mfile)], log, env, timeout_s, attempt)
+        err = err or (f"population exit {rc}" if rc != 0 else None)
+        for c in todo:
+            now = _mtime(Path(c["run_dir"]) / "failed.json")
+            if now is not None and now != before[c["key"]]:
+                stopped.add(c["key"])
+        if rc == 0 and all(cell_state(Path(c["run_dir"])) == "final" for c in todo):
+            break
+    wall = round(time.monotonic() - t0, 3)
+    tail = None
+    for c in cells:
+        r = res[c["key"]]
+        r["wall_s"] = wall
+        status, reason = member_status(Path(c["run_dir"]))
+        if status == "done":
+            r["status"], r["error"] = "done", None
+        elif _STOP.is_set():
+            r["status"], r["error"] = "interrupted", "sweep stopped"
+        elif status == "failed":
+            r["status"], r["error"] = "failed", reason
+        else:
+            r["status"] = "failed"
+            r["error"] = err or "population exited 0 without this member's checkpoints/final.pt"
+            tail = _tail(log) if tail is None else tail
+            r["log_tail"] = tail
+    return [res[c["key"]] for c in cells]
+
+
+def run_cell_job(*args) -> list[dict[str, Any]]:
+    """run_cell as a job: a list of one result (every job returns a list)."""
+    return [run_cell(*args)]
+
+
 def _attempt(argv: list[str], log: Path, env: dict[str, str] | None,
              timeout_s: float | None, attempt: int) -> tuple[int, str | None]:
     with open(log, "a") as fh:
@@ -255,6 +351,17 @@ class SweepOptions:
     run_name_flag: bool | None = None   # None: ask `trainer --help`
     progress: bool = True
     dry_run: bool = False
+    #: members per population job; None: spread the cells over the workers (at most 16);
+    #: 1: one `svmix train` process per cell
+    population: int | None = None
+    #: the command that trains a members file; None: `svmix population` when the trainer is
+    #: the default one, else no populations (a custom trainer has no population command)
+    population_cmd: list[str] | None = None
+
+    def resolved_population_cmd(self) -> list[str] | None:
+        if self.population_cmd:
+            return list(self.population_cmd)
+        return list(DEFAULT_POPULATION) if self.trainer_cmd == DEFAULT_TRAINER else None
 
 
 def plan(cells: list[RunSpec], opts: SweepOptions) -> tuple[Layout, list[dict[str, Any]]]:
@@ -268,8 +375,27 @@ def plan(cells: list[RunSpec], opts: SweepOptions) -> tuple[Layout, list[dict[st
         rd = layout.run_dir(c)
         rows.append({"spec": c, "run_dir": rd, "state": cell_state(rd),
                      "argv": {s: [*opts.trainer_cmd, *train_argv(c, layout, s)]
-                              for s in ("partial", "stale", "new")}})
+                              for s in ("partial", "stale", "new")},
+                     "member_argv": {s: member_argv(train_argv(c, layout, s))
+                                     for s in ("partial", "stale", "new")}})
     return layout, rows
+
+
+def population_size(opts: SweepOptions, n_cells: int, workers: int) -> int:
+    """The members per job this sweep uses (1 when there is no population command)."""
+    if opts.population is not None and opts.population < 1:
+        raise ValueError(f"--population must be >= 1, got {opts.population}")
+    if opts.resolved_population_cmd() is None:
+        return 1
+    if opts.population is not None:
+        return opts.population
+    return default_population(n_cells, workers)
+
+
+def plan_jobs(rows: list[dict[str, Any]], opts: SweepOptions, workers: int) -> list[Job]:
+    """The jobs for the unfinished rows."""
+    todo = [r for r in rows if r["state"] != "final"]
+    return pack(todo, population_size(opts, len(todo), workers))
 
 
 def _child_env(workers: int) -> dict[str, str]:
@@ -290,40 +416,66 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
     runs_dir = Path(opts.runs_dir)
     workers = opts.workers or (os.cpu_count() or 1)
     layout, rows = plan(cells, opts)
+    jobs = plan_jobs(rows, opts, workers)
+    size = population_size(opts, sum(r["state"] != "final" for r in rows), workers)
     summary: dict[str, Any] = {"runs_dir": str(runs_dir), "total": len(rows),
                                "workers": workers, "backend": "ray" if opts.use_ray else "local",
-                               "run_name_flag": layout.run_name_flag, "runs": []}
+                               "run_name_flag": layout.run_name_flag, "population": size,
+                               "jobs": len(jobs), "runs": []}
     if opts.dry_run:
-        summary["runs"] = [{"key": r["spec"].key, "run_dir": str(r["run_dir"]),
-                            "state": r["state"], "argv": r["argv"][r["state"]]
-                            if r["state"] != "final" else None} for r in rows]
+        job_of = {r["spec"].key: (i, j) for i, j in enumerate(jobs) for r in j.rows}
+        summary["runs"] = []
+        for r in rows:
+            i, j = job_of.get(r["spec"].key, (None, None))
+            argv = None
+            if r["state"] != "final":
+                argv = r["argv"][r["state"]] if not j.population else [
+                    *opts.resolved_population_cmd(), *j.extra, "--members",
+                    f"<{j.name}.json>", "...", *r["member_argv"][r["state"]]]
+            summary["runs"].append({"key": r["spec"].key, "run_dir": str(r["run_dir"]),
+                                    "state": r["state"], "job": i,
+                                    "members": len(j.rows) if j and j.population else 1,
+                                    "argv": argv})
         return _count(summary)
     if opts.use_ray:
         _import_ray()  # fail before anything is written
     write_manifest(runs_dir, layout, cells, opts.note)
     logs = runs_dir / SWEEP_DIR / "logs"
-    prog = Progress(len(rows), workers=workers, enabled=opts.progress)
-    todo = []
+    todo = [r for r in rows if r["state"] != "final"]
+    prog = Progress(len(rows), workers=workers, enabled=opts.progress,
+                    watcher=RunWatcher({str(r["run_dir"]): r["spec"].episodes for r in todo}))
     for r in rows:
         if r["state"] == "final":
             res = {"key": r["spec"].key, "run_dir": str(r["run_dir"]), "status": "skipped",
                    "attempts": 0, "modes": [], "error": None, "wall_s": 0.0}
             summary["runs"].append(res)
             prog.update(res)
-        else:
-            todo.append(r)
     env = _child_env(workers)
-    jobs = [(r["spec"].to_dict(), str(r["run_dir"]), r["argv"],
-             str(logs / (r["spec"].key.replace("/", "__") + ".log")), env, opts.retries,
-             opts.run_timeout_s) for r in todo]
+    pop_cmd = opts.resolved_population_cmd()
+    calls = []
+    for j in jobs:
+        if j.population:
+            members = [{"key": r["spec"].key, "run_dir": str(r["run_dir"]),
+                        "argv": r["member_argv"]} for r in j.rows]
+            cmd = [*pop_cmd, *j.extra, "--no-progress"]
+            calls.append((run_population_job, (
+                members, cmd, str(runs_dir / SWEEP_DIR / "members" / f"{j.name}.json"),
+                str(logs / f"{j.name}.log"), env, opts.retries, opts.run_timeout_s)))
+        else:
+            r = j.rows[0]
+            calls.append((run_cell_job, (
+                r["spec"].to_dict(), str(r["run_dir"]), r["argv"],
+                str(logs / (r["spec"].key.replace("/", "__") + ".log")), env, opts.retries,
+                opts.run_timeout_s)))
     _STOP.clear()
     runner = _run_ray if opts.use_ray else _run_local
     try:
-        for res in runner(jobs, workers, opts.ray_address):
-            summary["runs"].append(res)
-            prog.update(res)
-            if on_result:
-                on_result(res)
+        for results in runner(calls, workers, opts.ray_address):
+            for res in results:
+                summary["runs"].append(res)
+                prog.update(res)
+                if on_result:
+                    on_result(res)
     except KeyboardInterrupt:
         stop_children()
         summary["interrupted_by_user"] = True
@@ -353,13 +505,14 @@ def _count(summary: dict[str, Any]) -> dict[str, Any]:
 
 
 def _run_local(jobs: list[tuple], workers: int, _address: str | None):
-    """Threads that each wait on one trainer process: the work is in the processes."""
+    """Threads that each wait on one trainer process: the work is in the processes. `jobs`:
+    (function, args) pairs; each yields its list of results."""
     if not jobs:
         return
     pool = ThreadPoolExecutor(max_workers=min(workers, len(jobs)),
                               thread_name_prefix="svmix-sweep")
     try:
-        pending = {pool.submit(run_cell, *j) for j in jobs}
+        pending = {pool.submit(fn, *a) for fn, a in jobs}
         while pending:
             # A timeout keeps the main thread responsive to Ctrl-C / SIGTERM.
             finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
@@ -380,7 +533,7 @@ def _import_ray():
 
 
 def _run_ray(jobs: list[tuple], workers: int, address: str | None):
-    """One Ray task per cell (1 CPU each); run folders must be on a filesystem every node
+    """One Ray task per job (1 CPU each); run folders must be on a filesystem every node
     sees, since the trainer writes them where it runs."""
     ray = _import_ray()
     if not ray.is_initialized():
@@ -391,28 +544,34 @@ def _run_ray(jobs: list[tuple], workers: int, address: str | None):
             kw["num_cpus"] = workers
             kw["include_dashboard"] = False
         ray.init(**kw)
-    # Ray retries a task whose worker died (node lost); run_cell retries a failed run.
-    task = ray.remote(num_cpus=1, max_retries=1)(run_cell)
-    refs = {task.remote(*j): j for j in jobs}
+    # Ray retries a task whose worker died (node lost); the job retries a failed run.
+    tasks = {fn: ray.remote(num_cpus=1, max_retries=1)(fn) for fn in {fn for fn, _ in jobs}}
+    refs = {tasks[fn].remote(*a): (fn, a) for fn, a in jobs}
     try:
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
             for ref in ready:
-                job = refs.pop(ref)
+                fn, a = refs.pop(ref)
                 try:
                     yield ray.get(ref)
                 except Exception as exc:  # the task itself crashed, not the trainer
-                    yield {"key": job[0]["key"], "run_dir": job[1], "status": "failed",
-                           "attempts": 1, "modes": [], "wall_s": 0.0,
-                           "error": f"ray task failed: {type(exc).__name__}: {exc}"}
+                    cells = (a[0] if fn is run_population_job
+                             else [{"key": a[0]["key"], "run_dir": a[1]}])
+                    yield [{"key": c["key"], "run_dir": c["run_dir"], "status": "failed",
+                            "attempts": 1, "modes": [], "wall_s": 0.0,
+                            "error": f"ray task failed: {type(exc).__name__}: {exc}"}
+                           for c in cells]
     finally:
         for ref in refs:
             ray.cancel(ref)
 
 
 def format_summary(summary: dict[str, Any]) -> str:
+    pop = summary.get("population", 1)
     lines = [f"sweep: {summary['total']} runs in {summary['runs_dir']} "
-             f"({summary['backend']}, {summary['workers']} workers): "
+             f"({summary['backend']}, {summary['workers']} workers"
+             + (f", {summary.get('jobs')} jobs of up to {pop} runs" if pop > 1 else "")
+             + "): "
              f"{summary['done']} done, {summary['failed']} failed, "
              f"{summary['skipped']} skipped (already finished)"
              + (f", {summary['interrupted']} interrupted" if summary["interrupted"] else "")]
