@@ -484,9 +484,14 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
     done_keys = {r["key"] for r in summary["runs"]}
     for r in todo:
         if r["spec"].key not in done_keys:
+            # A population stopped mid-way may hold members that finished before the stop:
+            # their folders say so.
+            fin = cell_state(r["run_dir"]) == "final"
             summary["runs"].append({"key": r["spec"].key, "run_dir": str(r["run_dir"]),
-                                    "status": "interrupted", "attempts": 0, "modes": [],
-                                    "error": "sweep stopped before this run finished",
+                                    "status": "done" if fin else "interrupted",
+                                    "attempts": 0, "modes": [],
+                                    "error": None if fin else
+                                    "sweep stopped before this run finished",
                                     "wall_s": 0.0})
     _count(summary)
     (runs_dir / SWEEP_DIR).mkdir(parents=True, exist_ok=True)
