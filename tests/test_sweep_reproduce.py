@@ -47,3 +47,25 @@ def test_reproduce_study_dry_run_lists_the_cells(tmp_path, capsys):
     plan = json.loads(capsys.readouterr().out)["sweep"]
     assert plan["total"] == 13 * 5 and plan["fresh"] == 65
     assert not (tmp_path / "sweep-manifest.json").exists()  # a dry run writes nothing
+
+
+def test_reproduce_packs_the_seeds_of_each_learner_into_populations(tmp_path, capsys):
+    """Default trainer: each learner's 10 seeds are one population job, IDM runs alone;
+    --population 1 is one `svmix train` per run."""
+    args = _parse(["--scenario", "figureeight1", "--dry-run", "--runs-dir", str(tmp_path),
+                   "--workers", "2", "--json"])
+    assert reproduce_cmd.run(args) == 0
+    plan = json.loads(capsys.readouterr().out)["sweep"]
+    assert plan["population"] == 16 and plan["jobs"] == 4 + 10
+    members = {}
+    for r in plan["runs"]:
+        members.setdefault(r["key"].split("/")[1], set()).add(r["members"])
+        if r["members"] > 1:
+            assert "population" in r["argv"] and "--no-progress" not in r["argv"][
+                r["argv"].index("--members"):]
+    assert members == {"svmix": {10}, "qmix": {10}, "mgan": {10}, "firl": {10}, "idm": {1}}
+    args = _parse(["--scenario", "figureeight1", "--dry-run", "--runs-dir", str(tmp_path),
+                   "--workers", "2", "--json", "--population", "1"])
+    assert reproduce_cmd.run(args) == 0
+    plan = json.loads(capsys.readouterr().out)["sweep"]
+    assert plan["jobs"] == 50 and all("train" in r["argv"] for r in plan["runs"])

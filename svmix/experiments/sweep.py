@@ -430,7 +430,7 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
             argv = None
             if r["state"] != "final":
                 argv = r["argv"][r["state"]] if not j.population else [
-                    *opts.resolved_population_cmd(), *j.extra, "--members",
+                    *opts.resolved_population_cmd(), *j.extra, "--no-progress", "--members",
                     f"<{j.name}.json>", "...", *r["member_argv"][r["state"]]]
             summary["runs"].append({"key": r["spec"].key, "run_dir": str(r["run_dir"]),
                                     "state": r["state"], "job": i,
