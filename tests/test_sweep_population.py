@@ -341,3 +341,18 @@ def test_real_population_sweep_equals_one_process_per_cell_and_resumes(tmp_path)
     assert {p: p.stat().st_mtime_ns for o in others for p in o.rglob("*")} == mtimes
     _assert_same_metrics(d / "metrics.csv", tmp_path / "p1" / "figureeight1" / "qmix" /
                          "seed1" / "metrics.csv")
+
+
+def test_ray_runs_a_population_job(tmp_path, fake_env):
+    ray = pytest.importorskip(
+        "ray", reason="Ray is not installed: pip install 'svmix[ray]' to test --ray")
+    cells = sg.Grid(["figureeight1"], ["svmix"], [0, 1, 2], 10).cells()
+    try:
+        summary = sw.run_sweep(cells, _opts(tmp_path, use_ray=True, population=3))
+    finally:
+        ray.shutdown()
+    assert summary["backend"] == "ray" and summary["done"] == 3, summary
+    pops = [c["population"] for c in _calls(fake_env) if "population" in c]
+    assert [len(p) for p in pops] == [3]
+    assert all((tmp_path / "runs" / c.key / "checkpoints" / "final.pt").is_file()
+               for c in cells)

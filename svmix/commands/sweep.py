@@ -57,7 +57,8 @@ def add_runner_args(p: argparse.ArgumentParser) -> None:
                         "start a local Ray instance")
     r.add_argument("--retries", type=int, default=1, help="retries of a failed run (default 1)")
     r.add_argument("--run-timeout", type=float, default=None, metavar="S",
-                   help="kill (and count as failed) a run attempt after S seconds")
+                   help="kill (and count as failed) a run attempt after S seconds (a "
+                        "population job's attempt is one attempt of all its runs)")
     r.add_argument("--population", type=int, default=None, metavar="S",
                    help="train up to S cells that differ only in seed, learning rates, clip, "
                         "entropy coefficient or p in one `svmix population` process "

@@ -236,7 +236,7 @@ def run_population_job(cells: list[dict[str, Any]], pop_cmd: list[str], members_
             r["status"], r["error"] = "done", None
         elif _STOP.is_set():
             r["status"], r["error"] = "interrupted", "sweep stopped"
-        elif status == "failed":
+        elif status == "failed" and c["key"] in stopped:  # not a failed.json of an old sweep
             r["status"], r["error"] = "failed", reason
         else:
             r["status"] = "failed"
