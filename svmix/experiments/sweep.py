@@ -1,32 +1,34 @@
-"""Run the cells of a sweep as `svmix train` subprocesses, on local workers or on Ray.
+"""Run the cells of a sweep as `svmix train` / `svmix population` subprocesses, on local
+workers or on Ray.
 
-Why subprocesses: each cell is exactly the run a user gets from `svmix train`, a crash or a
-leak in one run cannot take the others down, and the trainer can change without the sweep
-changing. The command that starts a run is injectable (`trainer_cmd`), which is how the tests
+Why subprocesses: each cell is exactly the run a user gets from `svmix train` (or, packed
+with cells that differ only in per-member fields, the member `svmix population` trains to
+the same numbers; see sweep_pack.py), a crash or a leak in one job cannot take the others
+down, and the trainer can change without the sweep changing. The commands that start a run
+or a population are injectable (`trainer_cmd`, `population_cmd`), which is how the tests
 drive the sweep with a tiny fake trainer.
 
 State lives only in the run folders, so a sweep that is stopped and started again decides per
 cell: `checkpoints/final.pt` present -> skip; `checkpoints/latest.pt` present -> `--resume`;
 a folder with files but no checkpoint -> `--overwrite` (it died before its first save);
 otherwise a fresh run. A failed run is retried once (with the same rule, so a run that saved a
-checkpoint before failing resumes) and then reported; it never stops the others.
+checkpoint before failing resumes) and then reported; it never stops the others. A
+population job does the same per member (sweep_jobs.py).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import threading
-import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .sweep_grid import RunSpec
+from .sweep_jobs import _STOP, cell_state, run_cell_job, run_population_job, stop_children
 from .sweep_pack import Job, default_population, member_argv, pack
 from .sweep_progress import Progress, RunWatcher
 
@@ -67,18 +69,6 @@ def trainer_supports(trainer_cmd: Sequence[str], flag: str, timeout_s: float = 6
     return flag in (out.stdout + out.stderr)
 
 
-def cell_state(run_dir: Path) -> str:
-    """'final' | 'partial' (resumable) | 'stale' (files, no checkpoint) | 'new'."""
-    ck = run_dir / "checkpoints"
-    if (ck / "final.pt").is_file():
-        return "final"
-    if (ck / "latest.pt").is_file():
-        return "partial"
-    if run_dir.is_dir() and any(run_dir.iterdir()):
-        return "stale"
-    return "new"
-
-
 def flag_args(params: dict[str, Any]) -> list[str]:
     """{'keep_prob': 0.5, 'tb': True, 'x': False} -> ['--keep-prob', '0.5', '--tb']: a True
     boolean is a bare switch, a False one is left out (the trainer's default)."""
@@ -105,212 +95,6 @@ def train_argv(spec: RunSpec, layout: Layout, state: str) -> list[str]:
     elif state == "stale":
         args.append("--overwrite")
     return args
-
-
-# Live child processes, so that an interrupted sweep can stop them (threads cannot be killed).
-_LIVE: set[subprocess.Popen] = set()
-_LIVE_LOCK = threading.Lock()
-_STOP = threading.Event()
-
-
-def run_cell(spec_dict: dict[str, Any], run_dir: str, trainer_argv_by_state: dict[str, list[str]],
-             log_path: str, env: dict[str, str] | None, retries: int = 1,
-             timeout_s: float | None = None) -> dict[str, Any]:
-    """Run one cell to completion (up to 1 + retries attempts); returns a result dict.
-
-    Plain data in and out so that the same function runs in a local thread and as a Ray task.
-    `trainer_argv_by_state` maps a cell state ('partial', 'stale', 'new') to the full argv.
-    """
-    rd = Path(run_dir)
-    log = Path(log_path)
-    log.parent.mkdir(parents=True, exist_ok=True)
-    result: dict[str, Any] = {"key": spec_dict["key"], "run_dir": run_dir, "attempts": 0,
-                              "modes": [], "status": "failed", "error": None, "wall_s": 0.0}
-    t0 = time.monotonic()
-    for attempt in range(1 + retries):
-        if _STOP.is_set():
-            result["status"], result["error"] = "interrupted", "sweep stopped"
-            break
-        state = cell_state(rd)
-        if state == "final":
-            result["status"] = "done"
-            break
-        argv = trainer_argv_by_state[state]
-        result["attempts"] += 1
-        result["modes"].append({"partial": "resume", "stale": "overwrite"}.get(state, "fresh"))
-        rc, err = _attempt(argv, log, env, timeout_s, attempt)
-        if cell_state(rd) == "final":
-            # final.pt is the contract's "finished" (the next sweep would skip this run), so
-            # a trainer that fails after writing it is done, with the exit code noted.
-            result["status"], result["error"] = "done", None
-            if rc != 0:
-                result["warning"] = f"exit {rc} after checkpoints/final.pt was written"
-            break
-        result["error"] = err or (f"exit {rc}" if rc != 0 else
-                                  "trainer exited 0 without checkpoints/final.pt")
-        if _STOP.is_set():
-            result["status"] = "interrupted"
-            break
-    result["wall_s"] = round(time.monotonic() - t0, 3)
-    if result["status"] == "failed":
-        result["log_tail"] = _tail(log)
-    return result
-
-
-def member_status(run_dir: Path) -> tuple[str, str | None]:
-    """('done', None) | ('failed', reason) | ('unfinished', None), from the folder alone."""
-    if (run_dir / "checkpoints" / "final.pt").is_file():
-        return "done", None
-    failed = run_dir / "failed.json"
-    if failed.is_file():
-        try:
-            reason = json.loads(failed.read_text()).get("reason")
-        except (OSError, ValueError, AttributeError):
-            reason = None
-        return "failed", f"member stopped: {reason or 'see failed.json'}"
-    return "unfinished", None
-
-
-def _mtime(path: Path) -> int | None:
-    try:
-        return path.stat().st_mtime_ns
-    except OSError:
-        return None
-
-
-def run_population_job(cells: list[dict[str, Any]], pop_cmd: list[str], members_path: str,
-                       log_path: str, env: dict[str, str] | None, retries: int = 1,
-                       timeout_s: float | None = None) -> list[dict[str, Any]]:
-    """Run the cells of one population job (`svmix population --members FILE`) to completion;
-    returns one result per cell, in the format of :func:`run_cell`.
-
-    `cells`: [{"key", "run_dir", "argv": {state: member train args}}]. Each attempt writes the
-    members file from the folders' states (finished members left out, unfinished ones
-    resumed), so a retry after a crash or a kill continues every member where its last
-    checkpoint is. A member that stopped itself during this job (failed.json: its numbers
-    went non-finite) is not retried: it would fail the same way. Plain data in and out, as
-    for run_cell, so that it runs in a thread or as a Ray task."""
-    log = Path(log_path)
-    log.parent.mkdir(parents=True, exist_ok=True)
-    mfile = Path(members_path)
-    mfile.parent.mkdir(parents=True, exist_ok=True)
-    t0 = time.monotonic()
-    res = {c["key"]: {"key": c["key"], "run_dir": c["run_dir"], "attempts": 0, "modes": [],
-                      "status": "failed", "error": None, "wall_s": 0.0,
-                      "job": mfile.stem, "job_size": len(cells)} for c in cells}
-    stopped: set[str] = set()   # members that wrote failed.json in this job
-    err = None
-    for attempt in range(1 + retries):
-        if _STOP.is_set():
-            break
-        todo, argvs = [], []
-        for c in cells:
-            rd = Path(c["run_dir"])
-            state = cell_state(rd)
-            if state == "final" or c["key"] in stopped:
-                continue
-            todo.append(c)
-            argvs.append(c["argv"][state])
-            r = res[c["key"]]
-            r["attempts"] += 1
-            r["modes"].append({"partial": "resume", "stale": "overwrite"}.get(state, "fresh"))
-        if not todo:
-            break
-        mfile.write_text(json.dumps({"members": argvs}, indent=1))
-        before = {c["key"]: _mtime(Path(c["run_dir"]) / "failed.json") for c in todo}
-        rc, err = _attempt([*pop_cmd, "--members", str(mfile)], log, env, timeout_s, attempt)
-        err = err or (f"population exit {rc}" if rc != 0 else None)
-        for c in todo:
-            now = _mtime(Path(c["run_dir"]) / "failed.json")
-            if now is not None and now != before[c["key"]]:
-                stopped.add(c["key"])
-        if rc == 0 and all(cell_state(Path(c["run_dir"])) == "final" for c in todo):
-            break
-    wall = round(time.monotonic() - t0, 3)
-    tail = None
-    for c in cells:
-        r = res[c["key"]]
-        r["wall_s"] = wall
-        status, reason = member_status(Path(c["run_dir"]))
-        if status == "done":
-            r["status"], r["error"] = "done", None
-        elif _STOP.is_set():
-            r["status"], r["error"] = "interrupted", "sweep stopped"
-        elif status == "failed" and c["key"] in stopped:  # not a failed.json of an old sweep
-            r["status"], r["error"] = "failed", reason
-        else:
-            r["status"] = "failed"
-            r["error"] = err or "population exited 0 without this member's checkpoints/final.pt"
-            tail = _tail(log) if tail is None else tail
-            r["log_tail"] = tail
-    return [res[c["key"]] for c in cells]
-
-
-def run_cell_job(*args) -> list[dict[str, Any]]:
-    """run_cell as a job: a list of one result (every job returns a list)."""
-    return [run_cell(*args)]
-
-
-def _attempt(argv: list[str], log: Path, env: dict[str, str] | None,
-             timeout_s: float | None, attempt: int) -> tuple[int, str | None]:
-    with open(log, "a") as fh:
-        fh.write(f"\n=== attempt {attempt + 1} {time.strftime('%Y-%m-%dT%H:%M:%S')}: "
-                 f"{' '.join(argv)}\n")
-        fh.flush()
-        try:
-            # Own session: the sweep decides when its children stop (see stop_children),
-            # and a terminal's Ctrl-C reaches them only through it.
-            proc = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                    start_new_session=True)
-        except OSError as exc:
-            fh.write(f"cannot start trainer: {exc}\n")
-            return 127, f"cannot start trainer: {exc}"
-        with _LIVE_LOCK:
-            _LIVE.add(proc)
-        try:
-            rc = proc.wait(timeout=timeout_s)
-            return rc, None
-        except subprocess.TimeoutExpired:
-            _stop_proc(proc)
-            return -1, f"timed out after {timeout_s:g} s"
-        finally:
-            if proc.poll() is None:  # an exception (Ray cancel) while waiting
-                _stop_proc(proc)
-            with _LIVE_LOCK:
-                _LIVE.discard(proc)
-
-
-def _stop_proc(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
-    """SIGINT first (a trainer treats it like Ctrl-C and may save latest.pt), then SIGKILL."""
-    for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, 5.0)):
-        if proc.poll() is not None:
-            return
-        try:
-            os.killpg(proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            return
-        try:
-            proc.wait(timeout=wait_s)
-        except subprocess.TimeoutExpired:
-            pass
-
-
-def stop_children() -> None:
-    _STOP.set()
-    with _LIVE_LOCK:
-        procs = list(_LIVE)
-    threads = [threading.Thread(target=_stop_proc, args=(p,)) for p in procs]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-
-
-def _tail(path: Path, n: int = 15) -> str:
-    try:
-        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
-    except OSError:
-        return ""
 
 
 def write_manifest(runs_dir: Path, layout: Layout, cells: list[RunSpec],
