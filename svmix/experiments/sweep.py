@@ -1,38 +1,42 @@
-"""Run the cells of a sweep as `svmix train` subprocesses, on local workers or on Ray.
+"""Run the cells of a sweep as `svmix train` / `svmix population` subprocesses, on local
+workers or on Ray.
 
-Why subprocesses: each cell is exactly the run a user gets from `svmix train`, a crash or a
-leak in one run cannot take the others down, and the trainer can change without the sweep
-changing. The command that starts a run is injectable (`trainer_cmd`), which is how the tests
+Why subprocesses: each cell is exactly the run a user gets from `svmix train` (or, packed
+with cells that differ only in per-member fields, the member `svmix population` trains to
+the same numbers; see sweep_pack.py), a crash or a leak in one job cannot take the others
+down, and the trainer can change without the sweep changing. The commands that start a run
+or a population are injectable (`trainer_cmd`, `population_cmd`), which is how the tests
 drive the sweep with a tiny fake trainer.
 
 State lives only in the run folders, so a sweep that is stopped and started again decides per
 cell: `checkpoints/final.pt` present -> skip; `checkpoints/latest.pt` present -> `--resume`;
 a folder with files but no checkpoint -> `--overwrite` (it died before its first save);
 otherwise a fresh run. A failed run is retried once (with the same rule, so a run that saved a
-checkpoint before failing resumes) and then reported; it never stops the others.
+checkpoint before failing resumes) and then reported; it never stops the others. A
+population job does the same per member (sweep_jobs.py).
 """
 
 from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import threading
-import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .sweep_grid import RunSpec
-from .sweep_progress import Progress
+from .sweep_jobs import _STOP, cell_state, run_cell_job, run_population_job, stop_children
+from .sweep_pack import Job, default_population, member_argv, pack
+from .sweep_progress import Progress, RunWatcher
 
 MANIFEST = "sweep-manifest.json"
 SWEEP_DIR = "_sweep"          # logs and the last summary, next to the run folders
 VARIANTS_DIR = "variants"     # hyperparameter cells when the trainer has no --run-name
 DEFAULT_TRAINER = [sys.executable, "-m", "svmix.cli", "train"]
+DEFAULT_POPULATION = [sys.executable, "-m", "svmix.cli", "population"]
 
 
 @dataclass(frozen=True)
@@ -65,18 +69,6 @@ def trainer_supports(trainer_cmd: Sequence[str], flag: str, timeout_s: float = 6
     return flag in (out.stdout + out.stderr)
 
 
-def cell_state(run_dir: Path) -> str:
-    """'final' | 'partial' (resumable) | 'stale' (files, no checkpoint) | 'new'."""
-    ck = run_dir / "checkpoints"
-    if (ck / "final.pt").is_file():
-        return "final"
-    if (ck / "latest.pt").is_file():
-        return "partial"
-    if run_dir.is_dir() and any(run_dir.iterdir()):
-        return "stale"
-    return "new"
-
-
 def flag_args(params: dict[str, Any]) -> list[str]:
     """{'keep_prob': 0.5, 'tb': True, 'x': False} -> ['--keep-prob', '0.5', '--tb']: a True
     boolean is a bare switch, a False one is left out (the trainer's default)."""
@@ -103,118 +95,6 @@ def train_argv(spec: RunSpec, layout: Layout, state: str) -> list[str]:
     elif state == "stale":
         args.append("--overwrite")
     return args
-
-
-# Live child processes, so that an interrupted sweep can stop them (threads cannot be killed).
-_LIVE: set[subprocess.Popen] = set()
-_LIVE_LOCK = threading.Lock()
-_STOP = threading.Event()
-
-
-def run_cell(spec_dict: dict[str, Any], run_dir: str, trainer_argv_by_state: dict[str, list[str]],
-             log_path: str, env: dict[str, str] | None, retries: int = 1,
-             timeout_s: float | None = None) -> dict[str, Any]:
-    """Run one cell to completion (up to 1 + retries attempts); returns a result dict.
-
-    Plain data in and out so that the same function runs in a local thread and as a Ray task.
-    `trainer_argv_by_state` maps a cell state ('partial', 'stale', 'new') to the full argv.
-    """
-    rd = Path(run_dir)
-    log = Path(log_path)
-    log.parent.mkdir(parents=True, exist_ok=True)
-    result: dict[str, Any] = {"key": spec_dict["key"], "run_dir": run_dir, "attempts": 0,
-                              "modes": [], "status": "failed", "error": None, "wall_s": 0.0}
-    t0 = time.monotonic()
-    for attempt in range(1 + retries):
-        if _STOP.is_set():
-            result["status"], result["error"] = "interrupted", "sweep stopped"
-            break
-        state = cell_state(rd)
-        if state == "final":
-            result["status"] = "done"
-            break
-        argv = trainer_argv_by_state[state]
-        result["attempts"] += 1
-        result["modes"].append({"partial": "resume", "stale": "overwrite"}.get(state, "fresh"))
-        rc, err = _attempt(argv, log, env, timeout_s, attempt)
-        if cell_state(rd) == "final":
-            # final.pt is the contract's "finished" (the next sweep would skip this run), so
-            # a trainer that fails after writing it is done, with the exit code noted.
-            result["status"], result["error"] = "done", None
-            if rc != 0:
-                result["warning"] = f"exit {rc} after checkpoints/final.pt was written"
-            break
-        result["error"] = err or (f"exit {rc}" if rc != 0 else
-                                  "trainer exited 0 without checkpoints/final.pt")
-        if _STOP.is_set():
-            result["status"] = "interrupted"
-            break
-    result["wall_s"] = round(time.monotonic() - t0, 3)
-    if result["status"] == "failed":
-        result["log_tail"] = _tail(log)
-    return result
-
-
-def _attempt(argv: list[str], log: Path, env: dict[str, str] | None,
-             timeout_s: float | None, attempt: int) -> tuple[int, str | None]:
-    with open(log, "a") as fh:
-        fh.write(f"\n=== attempt {attempt + 1} {time.strftime('%Y-%m-%dT%H:%M:%S')}: "
-                 f"{' '.join(argv)}\n")
-        fh.flush()
-        try:
-            # Own session: the sweep decides when its children stop (see stop_children),
-            # and a terminal's Ctrl-C reaches them only through it.
-            proc = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, env=env,
-                                    start_new_session=True)
-        except OSError as exc:
-            fh.write(f"cannot start trainer: {exc}\n")
-            return 127, f"cannot start trainer: {exc}"
-        with _LIVE_LOCK:
-            _LIVE.add(proc)
-        try:
-            rc = proc.wait(timeout=timeout_s)
-            return rc, None
-        except subprocess.TimeoutExpired:
-            _stop_proc(proc)
-            return -1, f"timed out after {timeout_s:g} s"
-        finally:
-            if proc.poll() is None:  # an exception (Ray cancel) while waiting
-                _stop_proc(proc)
-            with _LIVE_LOCK:
-                _LIVE.discard(proc)
-
-
-def _stop_proc(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
-    """SIGINT first (a trainer treats it like Ctrl-C and may save latest.pt), then SIGKILL."""
-    for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGKILL, 5.0)):
-        if proc.poll() is not None:
-            return
-        try:
-            os.killpg(proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            return
-        try:
-            proc.wait(timeout=wait_s)
-        except subprocess.TimeoutExpired:
-            pass
-
-
-def stop_children() -> None:
-    _STOP.set()
-    with _LIVE_LOCK:
-        procs = list(_LIVE)
-    threads = [threading.Thread(target=_stop_proc, args=(p,)) for p in procs]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-
-
-def _tail(path: Path, n: int = 15) -> str:
-    try:
-        return "\n".join(path.read_text(errors="replace").splitlines()[-n:])
-    except OSError:
-        return ""
 
 
 def write_manifest(runs_dir: Path, layout: Layout, cells: list[RunSpec],
@@ -255,6 +135,17 @@ class SweepOptions:
     run_name_flag: bool | None = None   # None: ask `trainer --help`
     progress: bool = True
     dry_run: bool = False
+    #: members per population job; None: spread the cells over the workers (at most 16);
+    #: 1: one `svmix train` process per cell
+    population: int | None = None
+    #: the command that trains a members file; None: `svmix population` when the trainer is
+    #: the default one, else no populations (a custom trainer has no population command)
+    population_cmd: list[str] | None = None
+
+    def resolved_population_cmd(self) -> list[str] | None:
+        if self.population_cmd:
+            return list(self.population_cmd)
+        return list(DEFAULT_POPULATION) if self.trainer_cmd == DEFAULT_TRAINER else None
 
 
 def plan(cells: list[RunSpec], opts: SweepOptions) -> tuple[Layout, list[dict[str, Any]]]:
@@ -268,8 +159,27 @@ def plan(cells: list[RunSpec], opts: SweepOptions) -> tuple[Layout, list[dict[st
         rd = layout.run_dir(c)
         rows.append({"spec": c, "run_dir": rd, "state": cell_state(rd),
                      "argv": {s: [*opts.trainer_cmd, *train_argv(c, layout, s)]
-                              for s in ("partial", "stale", "new")}})
+                              for s in ("partial", "stale", "new")},
+                     "member_argv": {s: member_argv(train_argv(c, layout, s))
+                                     for s in ("partial", "stale", "new")}})
     return layout, rows
+
+
+def population_size(opts: SweepOptions, n_cells: int, workers: int) -> int:
+    """The members per job this sweep uses (1 when there is no population command)."""
+    if opts.population is not None and opts.population < 1:
+        raise ValueError(f"--population must be >= 1, got {opts.population}")
+    if opts.resolved_population_cmd() is None:
+        return 1
+    if opts.population is not None:
+        return opts.population
+    return default_population(n_cells, workers)
+
+
+def plan_jobs(rows: list[dict[str, Any]], opts: SweepOptions, workers: int) -> list[Job]:
+    """The jobs for the unfinished rows."""
+    todo = [r for r in rows if r["state"] != "final"]
+    return pack(todo, population_size(opts, len(todo), workers))
 
 
 def _child_env(workers: int) -> dict[str, str]:
@@ -290,40 +200,66 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
     runs_dir = Path(opts.runs_dir)
     workers = opts.workers or (os.cpu_count() or 1)
     layout, rows = plan(cells, opts)
+    jobs = plan_jobs(rows, opts, workers)
+    size = population_size(opts, sum(r["state"] != "final" for r in rows), workers)
     summary: dict[str, Any] = {"runs_dir": str(runs_dir), "total": len(rows),
                                "workers": workers, "backend": "ray" if opts.use_ray else "local",
-                               "run_name_flag": layout.run_name_flag, "runs": []}
+                               "run_name_flag": layout.run_name_flag, "population": size,
+                               "jobs": len(jobs), "runs": []}
     if opts.dry_run:
-        summary["runs"] = [{"key": r["spec"].key, "run_dir": str(r["run_dir"]),
-                            "state": r["state"], "argv": r["argv"][r["state"]]
-                            if r["state"] != "final" else None} for r in rows]
+        job_of = {r["spec"].key: (i, j) for i, j in enumerate(jobs) for r in j.rows}
+        summary["runs"] = []
+        for r in rows:
+            i, j = job_of.get(r["spec"].key, (None, None))
+            argv = None
+            if r["state"] != "final":
+                argv = r["argv"][r["state"]] if not j.population else [
+                    *opts.resolved_population_cmd(), *j.extra, "--no-progress", "--members",
+                    f"<{j.name}.json>", "...", *r["member_argv"][r["state"]]]
+            summary["runs"].append({"key": r["spec"].key, "run_dir": str(r["run_dir"]),
+                                    "state": r["state"], "job": i,
+                                    "members": len(j.rows) if j and j.population else 1,
+                                    "argv": argv})
         return _count(summary)
     if opts.use_ray:
         _import_ray()  # fail before anything is written
     write_manifest(runs_dir, layout, cells, opts.note)
     logs = runs_dir / SWEEP_DIR / "logs"
-    prog = Progress(len(rows), workers=workers, enabled=opts.progress)
-    todo = []
+    todo = [r for r in rows if r["state"] != "final"]
+    prog = Progress(len(rows), workers=workers, enabled=opts.progress,
+                    watcher=RunWatcher({str(r["run_dir"]): r["spec"].episodes for r in todo}))
     for r in rows:
         if r["state"] == "final":
             res = {"key": r["spec"].key, "run_dir": str(r["run_dir"]), "status": "skipped",
                    "attempts": 0, "modes": [], "error": None, "wall_s": 0.0}
             summary["runs"].append(res)
             prog.update(res)
-        else:
-            todo.append(r)
     env = _child_env(workers)
-    jobs = [(r["spec"].to_dict(), str(r["run_dir"]), r["argv"],
-             str(logs / (r["spec"].key.replace("/", "__") + ".log")), env, opts.retries,
-             opts.run_timeout_s) for r in todo]
+    pop_cmd = opts.resolved_population_cmd()
+    calls = []
+    for j in jobs:
+        if j.population:
+            members = [{"key": r["spec"].key, "run_dir": str(r["run_dir"]),
+                        "argv": r["member_argv"]} for r in j.rows]
+            cmd = [*pop_cmd, *j.extra, "--no-progress"]
+            calls.append((run_population_job, (
+                members, cmd, str(runs_dir / SWEEP_DIR / "members" / f"{j.name}.json"),
+                str(logs / f"{j.name}.log"), env, opts.retries, opts.run_timeout_s)))
+        else:
+            r = j.rows[0]
+            calls.append((run_cell_job, (
+                r["spec"].to_dict(), str(r["run_dir"]), r["argv"],
+                str(logs / (r["spec"].key.replace("/", "__") + ".log")), env, opts.retries,
+                opts.run_timeout_s)))
     _STOP.clear()
     runner = _run_ray if opts.use_ray else _run_local
     try:
-        for res in runner(jobs, workers, opts.ray_address):
-            summary["runs"].append(res)
-            prog.update(res)
-            if on_result:
-                on_result(res)
+        for results in runner(calls, workers, opts.ray_address):
+            for res in results:
+                summary["runs"].append(res)
+                prog.update(res)
+                if on_result:
+                    on_result(res)
     except KeyboardInterrupt:
         stop_children()
         summary["interrupted_by_user"] = True
@@ -332,9 +268,14 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
     done_keys = {r["key"] for r in summary["runs"]}
     for r in todo:
         if r["spec"].key not in done_keys:
+            # A population stopped mid-way may hold members that finished before the stop:
+            # their folders say so.
+            fin = cell_state(r["run_dir"]) == "final"
             summary["runs"].append({"key": r["spec"].key, "run_dir": str(r["run_dir"]),
-                                    "status": "interrupted", "attempts": 0, "modes": [],
-                                    "error": "sweep stopped before this run finished",
+                                    "status": "done" if fin else "interrupted",
+                                    "attempts": 0, "modes": [],
+                                    "error": None if fin else
+                                    "sweep stopped before this run finished",
                                     "wall_s": 0.0})
     _count(summary)
     (runs_dir / SWEEP_DIR).mkdir(parents=True, exist_ok=True)
@@ -353,13 +294,14 @@ def _count(summary: dict[str, Any]) -> dict[str, Any]:
 
 
 def _run_local(jobs: list[tuple], workers: int, _address: str | None):
-    """Threads that each wait on one trainer process: the work is in the processes."""
+    """Threads that each wait on one trainer process: the work is in the processes. `jobs`:
+    (function, args) pairs; each yields its list of results."""
     if not jobs:
         return
     pool = ThreadPoolExecutor(max_workers=min(workers, len(jobs)),
                               thread_name_prefix="svmix-sweep")
     try:
-        pending = {pool.submit(run_cell, *j) for j in jobs}
+        pending = {pool.submit(fn, *a) for fn, a in jobs}
         while pending:
             # A timeout keeps the main thread responsive to Ctrl-C / SIGTERM.
             finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
@@ -380,7 +322,7 @@ def _import_ray():
 
 
 def _run_ray(jobs: list[tuple], workers: int, address: str | None):
-    """One Ray task per cell (1 CPU each); run folders must be on a filesystem every node
+    """One Ray task per job (1 CPU each); run folders must be on a filesystem every node
     sees, since the trainer writes them where it runs."""
     ray = _import_ray()
     if not ray.is_initialized():
@@ -391,28 +333,34 @@ def _run_ray(jobs: list[tuple], workers: int, address: str | None):
             kw["num_cpus"] = workers
             kw["include_dashboard"] = False
         ray.init(**kw)
-    # Ray retries a task whose worker died (node lost); run_cell retries a failed run.
-    task = ray.remote(num_cpus=1, max_retries=1)(run_cell)
-    refs = {task.remote(*j): j for j in jobs}
+    # Ray retries a task whose worker died (node lost); the job retries a failed run.
+    tasks = {fn: ray.remote(num_cpus=1, max_retries=1)(fn) for fn in {fn for fn, _ in jobs}}
+    refs = {tasks[fn].remote(*a): (fn, a) for fn, a in jobs}
     try:
         while refs:
             ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
             for ref in ready:
-                job = refs.pop(ref)
+                fn, a = refs.pop(ref)
                 try:
                     yield ray.get(ref)
                 except Exception as exc:  # the task itself crashed, not the trainer
-                    yield {"key": job[0]["key"], "run_dir": job[1], "status": "failed",
-                           "attempts": 1, "modes": [], "wall_s": 0.0,
-                           "error": f"ray task failed: {type(exc).__name__}: {exc}"}
+                    cells = (a[0] if fn is run_population_job
+                             else [{"key": a[0]["key"], "run_dir": a[1]}])
+                    yield [{"key": c["key"], "run_dir": c["run_dir"], "status": "failed",
+                            "attempts": 1, "modes": [], "wall_s": 0.0,
+                            "error": f"ray task failed: {type(exc).__name__}: {exc}"}
+                           for c in cells]
     finally:
         for ref in refs:
             ray.cancel(ref)
 
 
 def format_summary(summary: dict[str, Any]) -> str:
+    pop = summary.get("population", 1)
     lines = [f"sweep: {summary['total']} runs in {summary['runs_dir']} "
-             f"({summary['backend']}, {summary['workers']} workers): "
+             f"({summary['backend']}, {summary['workers']} workers"
+             + (f", {summary.get('jobs')} jobs of up to {pop} runs" if pop > 1 else "")
+             + "): "
              f"{summary['done']} done, {summary['failed']} failed, "
              f"{summary['skipped']} skipped (already finished)"
              + (f", {summary['interrupted']} interrupted" if summary["interrupted"] else "")]
