@@ -9,7 +9,7 @@ import sys
 
 # Re-exported for callers of svmix.cli; subcommands import them from svmix.commands.common,
 # which does not import this module back.
-from .commands.common import CLIError, emit  # noqa: F401
+from .commands.common import CLIError, OneLineParser, emit  # noqa: F401
 
 # (module, subcommand) in the order `svmix --help` lists them. A module that is missing is
 # skipped, so a partial install still has a working CLI.
@@ -17,14 +17,6 @@ _COMMANDS = [
     "train", "population", "eval", "baseline", "render", "bench", "sweep", "reproduce", "report",
     "parity",
 ]
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse's errors as one line, ``svmix <command>: error: ...``, exit status 2 (the
-    usage block it prints by default buries the message; --help still shows it)."""
-
-    def error(self, message: str):  # noqa: D401 - argparse's hook
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:

@@ -1,5 +1,5 @@
 """argparse types and helpers shared by the subcommands: a bad value becomes argparse's own
-one-line error naming the flag (see svmix.cli.OneLineParser)."""
+one-line error naming the flag (see svmix.commands.common.OneLineParser)."""
 
 from __future__ import annotations
 

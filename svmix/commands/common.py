@@ -2,8 +2,17 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from typing import Any
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse's errors as one line, ``svmix <command>: error: ...``, exit status 2 (the
+    usage block it prints by default buries the message; --help still shows it)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 class CLIError(Exception):

@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 from .argtypes import DefaultsFormatter, positive_int
-from .common import CLIError, emit
+from .common import CLIError, OneLineParser, emit
 
 #: `svmix train` options a member may not use (they concern the whole process)
 _PROCESS_FLAGS = ("seeds", "population", "dry_run", "threads", "no_progress", "json",
@@ -60,7 +60,6 @@ def _member_argvs(path: str) -> list[list[str]]:
 
 def member_specs(argvs: list[list[str]]):
     """Each member's train arguments -> MemberSpec, checked as `svmix train` checks them."""
-    from ..cli import OneLineParser
     from ..experiments.population import MemberSpec
     from . import train
 
