@@ -13,31 +13,22 @@ rounds so drifting machine load hits them alike; the median of the rounds is rep
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import statistics
 import time
 
-import numpy as np
 import torch
 
 from svmix.algos.population import PopulationLearner, population_round
 from svmix.algos.presets import resolve
 from svmix.algos.rollout import train_round
-from svmix.experiments.protocol import ProtocolConfig, build_env, build_policy
+from svmix.experiments.population import build_member
+from svmix.experiments.protocol import ProtocolConfig
 
 
 def _member(scenario, algo, preset, seed):
-    pc = ProtocolConfig(scenario=scenario, algo=algo, seed=seed)
-    lc = resolve(preset, algo)
-    torch.manual_seed(seed)
-    np.random.seed(seed)
-    env = build_env(pc, 1, seed=seed)
-    lc = dataclasses.replace(lc, action_low=float(env.scenario.rl_accel_min_mps2),
-                             action_high=float(env.scenario.rl_accel_max_mps2))
-    policy = build_policy(pc, lc, env)
-    gen = torch.Generator()
-    gen.set_state(torch.get_rng_state())
+    env, _, policy, gen = build_member(ProtocolConfig(scenario=scenario, algo=algo, seed=seed),
+                                       resolve(preset, algo))
     return env, policy, gen
 
 

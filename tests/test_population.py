@@ -17,7 +17,7 @@ from svmix.algos.population.flat import StackedAdam
 from svmix.algos.presets import resolve
 from svmix.algos.rollout import train_round
 from svmix.experiments import population as pop
-from svmix.experiments.protocol import ProtocolConfig, build_env, build_policy, train
+from svmix.experiments.protocol import ProtocolConfig, train
 
 ALGOS = ("svmix", "qmix", "vdn", "mgan", "mappo", "ippo", "firl")
 SEEDS = (0, 1, 2, 3)
@@ -27,15 +27,8 @@ BATCH = 32  # N_batch small enough for two updates in the first round
 
 def _build(algo, preset, seed, **over):
     pc = ProtocolConfig(scenario="figureeight1", algo=algo, seed=seed, horizon=H)
-    lc = resolve(preset, algo, {"batch_size": BATCH, **over})
-    torch.manual_seed(seed)
-    np.random.seed(seed)
-    env = build_env(pc, 1, seed=seed)
-    lc = dataclasses.replace(lc, action_low=float(env.scenario.rl_accel_min_mps2),
-                             action_high=float(env.scenario.rl_accel_max_mps2))
-    policy = build_policy(pc, lc, env)
-    gen = torch.Generator()
-    gen.set_state(torch.get_rng_state())
+    env, _, policy, gen = pop.build_member(pc, resolve(preset, algo, {"batch_size": BATCH,
+                                                                      **over}))
     return env, policy, gen
 
 

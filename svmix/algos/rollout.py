@@ -18,7 +18,7 @@ import torch
 
 from .vd_ppo import VDPPO, Segment
 
-__all__ = ["train_round", "evaluate", "episode_record", "current_mask"]
+__all__ = ["train_round", "evaluate", "episode_record", "current_mask", "successor"]
 
 
 def current_mask(env) -> np.ndarray:
@@ -28,6 +28,17 @@ def current_mask(env) -> np.ndarray:
     slot assignment, exactly what VecEnv._observe returns.
     """
     return env.kernel.agent_vehicle >= 0
+
+
+def successor(done: np.ndarray, obs: np.ndarray, state: np.ndarray, mask: np.ndarray,
+              info: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """o_{t+1} (obs, state, mask) of each env's transition: where an episode ended (``done``),
+    its final observation, not the first one of the episode the VecEnv auto-reset into."""
+    if not done.any():
+        return obs, state, mask
+    d2 = done[:, None]
+    return (np.where(done[:, None, None], info["final_obs"], obs),
+            np.where(d2, info["final_state"], state), np.where(d2, info["final_mask"], mask))
 
 
 def episode_record(info: dict, b: int, terminated: np.ndarray) -> dict:
@@ -83,13 +94,7 @@ def train_round(learner: VDPPO, env) -> tuple[list[dict], list[dict], int]:
         nmask = current_mask(env)
         steps += B
         done = term | trunc
-        next_obs, next_state, next_mask = nobs, nstate, nmask
-        if done.any():
-            # o_{t+1} of the episode that ended, not the first one of the auto-reset episode.
-            d2 = done[:, None]
-            next_obs = np.where(done[:, None, None], info["final_obs"], nobs)
-            next_state = np.where(d2, info["final_state"], nstate)
-            next_mask = np.where(d2, info["final_mask"], nmask)
+        next_obs, next_state, next_mask = successor(done, nobs, nstate, nmask, info)
         buf.add(obs=obs, state=state, mask=mask, actions=actions, logp=logp, rewards=reward,
                 terminated=term, truncated=trunc, next_obs=next_obs, next_state=next_state,
                 next_mask=next_mask, valid=active.copy())

@@ -30,7 +30,7 @@ from .protocol import (Interrupted, ProtocolConfig, _load_checkpoint, _summary, 
                        build_policy, configs_from_dict, eval_seed, idm_reference,
                        resolved_config)
 
-__all__ = ["MemberSpec", "group_members", "train_population", "MemberFailed"]
+__all__ = ["MemberSpec", "build_member", "group_members", "train_population", "MemberFailed"]
 
 _PROTOCOL_SHAPE = ("scenario", "algo", "num_envs", "test_episodes", "horizon", "backend")
 
@@ -51,6 +51,22 @@ class MemberSpec:
 
 class MemberFailed(RuntimeError):
     """A member's numbers stopped being finite."""
+
+
+def build_member(pc: ProtocolConfig, lc) -> tuple[Any, Any, Any, torch.Generator]:
+    """(env, learner config, solo learner, generator) of a member, seeded and built exactly
+    as protocol.train builds the solo run of ``pc.seed``: the generator holds the torch
+    stream the solo run continues with once its learner is built."""
+    torch.manual_seed(pc.seed)
+    np.random.seed(pc.seed % 2**32)
+    env = build_env(pc, pc.num_envs, seed=pc.seed)
+    lc = dataclasses.replace(registry.as_learner_config(lc), algo=pc.algo,
+                             action_low=float(env.scenario.rl_accel_min_mps2),
+                             action_high=float(env.scenario.rl_accel_max_mps2))
+    policy = build_policy(pc, lc, env)
+    gen = torch.Generator()
+    gen.set_state(torch.get_rng_state())
+    return env, lc, policy, gen
 
 
 def group_members(specs: list[tuple[ProtocolConfig, Any]]) -> list[list[int]]:
@@ -104,17 +120,9 @@ class _Member:
     def build(self) -> tuple[Any, torch.Generator]:
         """Envs and the solo learner, seeded as protocol.train seeds a solo run; returns
         (solo learner, the generator that carries its torch stream from here on)."""
-        pc = self.pc
-        torch.manual_seed(pc.seed)
-        np.random.seed(pc.seed % 2**32)
-        self.env = build_env(pc, pc.num_envs, seed=pc.seed)
-        self.lc = dataclasses.replace(self.lc, action_low=float(self.env.scenario.rl_accel_min_mps2),
-                                      action_high=float(self.env.scenario.rl_accel_max_mps2))
-        self.eval_env = build_env(pc, pc.test_episodes, seed=None)
-        policy = build_policy(pc, self.lc, self.env)
-        gen = torch.Generator()
-        gen.set_state(torch.get_rng_state())
+        self.env, self.lc, policy, gen = build_member(self.pc, self.lc)
         self.np_state = np.random.get_state()
+        self.eval_env = build_env(self.pc, self.pc.test_episodes, seed=None)
         return policy, gen
 
     def open(self, policy, population: dict) -> None:

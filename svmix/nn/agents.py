@@ -300,6 +300,12 @@ class GaussianActor(nn.Module):
         so no subtraction or division is needed."""
         mean, std = self(obs)
         eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        return self.sample_with(mean, std, eps)
+
+    def sample_with(self, mean: torch.Tensor, std: torch.Tensor, eps: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`sample` with the Gaussian's (mean, std) and the standard normal draws
+        ``eps`` given (population training draws each member's eps from its own stream)."""
         a = torch.addcmul(mean, std, eps)
         logp = torch.addcmul(std.log().neg_().sub_(_HALF_LOG_2PI), eps, eps, value=-0.5)
         if self.squash is not None:

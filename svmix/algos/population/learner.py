@@ -138,7 +138,7 @@ class PopulationLearner:
                 if draw is None or draw[j]:
                     eps[j] = torch.randn(mean.shape[1:], generator=self.generators[k],
                                          dtype=mean.dtype)
-            a, logp = nets.sample_from(self.actor_t, mean, std, eps)
+            a, logp = self.actor_t.sample_with(mean, std, eps)
             return a.numpy().astype(np.float64), logp.numpy()
 
     def env_actions(self, samples: np.ndarray) -> np.ndarray:

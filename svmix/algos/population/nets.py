@@ -18,14 +18,11 @@ import math
 import torch
 from torch.nn import functional as F
 
-from ...nn.agents import GaussianActor, tanh_log_det_jacobian, with_agent_id
+from ...nn.agents import GaussianActor, with_agent_id
 from ...nn.sgnn import _pair_tables, res_filter
 
 __all__ = ["linear", "agent_mlp", "actor_forward", "critic_forward", "draw_res_noise",
            "mixer_forward"]
-
-_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
-
 
 def linear(p: dict, name: str, x: torch.Tensor) -> torch.Tensor:
     """nn.Linear ``name`` of every member: x (P, ..., in) -> (P, ..., out)."""
@@ -85,17 +82,6 @@ def actor_forward(p: dict, actor: GaussianActor, obs: torch.Tensor
         raw = p["std_param"][:, None, :, 0].expand(mean.shape)
     std = actor.min_std + F.softplus(raw + actor._std_offset)
     return mean, std
-
-
-def sample_from(actor: GaussianActor, mean: torch.Tensor, std: torch.Tensor, eps: torch.Tensor
-                ) -> tuple[torch.Tensor, torch.Tensor]:
-    """GaussianActor.sample's arithmetic with the standard normal draws ``eps`` given."""
-    a = torch.addcmul(mean, std, eps)
-    logp = torch.addcmul(std.log().neg_().sub_(_HALF_LOG_2PI), eps, eps, value=-0.5)
-    if actor.squash is not None:
-        half = 0.5 * (actor.squash[1] - actor.squash[0])
-        logp = logp - math.log(half) - tanh_log_det_jacobian(a)
-    return a, logp
 
 
 def critic_forward(p: dict, critic, obs: torch.Tensor) -> torch.Tensor:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..rollout import _Buffer, current_mask, episode_record
+from ..rollout import _Buffer, current_mask, episode_record, successor
 from .learner import PopulationLearner
 
 __all__ = ["population_round", "population_evaluate"]
@@ -52,12 +52,7 @@ def population_round(L: PopulationLearner, envs: dict[int, object], members: lis
             nmask = current_mask(env)
             steps[i] += B
             done = term | trunc
-            next_obs, next_state, next_mask = nobs, nstate, nmask
-            if done.any():
-                d2 = done[:, None]
-                next_obs = np.where(done[:, None, None], info["final_obs"], nobs)
-                next_state = np.where(d2, info["final_state"], nstate)
-                next_mask = np.where(d2, info["final_mask"], nmask)
+            next_obs, next_state, next_mask = successor(done, nobs, nstate, nmask, info)
             bufs[i].add(obs=obs[i], state=state[i], mask=mask[i], actions=samples[j],
                         logp=logp[j], rewards=reward, terminated=term, truncated=trunc,
                         next_obs=next_obs, next_state=next_state, next_mask=next_mask,
