@@ -14,6 +14,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+from . import claims as claims_mod
+from . import report_compare as cmp
 from . import report_figures as figs
 from . import report_tables as tabs
 from .paper_numbers import PAPER_OVERHEAD, paper_family
@@ -50,9 +52,11 @@ def reduced_note(runs: list[Run], override: str | None) -> str | None:
 
 def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = None,
                  bootstrap_reps: int = 2000, seed: int = 0, title: str | None = None,
-                 command: str | None = None) -> dict[str, Any]:
-    """Write out/report.md, out/results.csv and out/*.png|svg; returns what was written and
-    the incomplete runs."""
+                 command: str | None = None, claims: bool = False,
+                 claims_label: str | None = None) -> dict[str, Any]:
+    """Write out/report.md, out/results.csv and out/*.png|svg (and, with claims, the claims
+    table at the top of report.md and in out/claims.md); returns what was written, the
+    incomplete runs and, with claims, the verdicts."""
     root, out = Path(runs_dir), Path(out)
     runs = discover(root)
     if not runs:
@@ -74,6 +78,15 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     elif red:
         md += [f"> **{red}.** The numbers below are not comparable with the paper's "
                "tables.", ""]
+    verdicts = (claims_mod.evaluate_all(runs, reps=bootstrap_reps, seed=seed) if claims
+                else None)
+    if verdicts is not None:
+        claims_md = claims_mod.claims_markdown([(claims_label or root.resolve().name,
+                                                  verdicts)], note=red)
+        md += claims_md
+        (out / "claims.md").write_text(_no_absolute_paths(
+            "\n".join(["# The paper's claims against our runs", ""] + claims_md[2:]) + "\n",
+            root, out))
     md += [f"Built from {sum(1 for r in runs if r.exists)} run folders under "
            f"`{_rel(root, out)}` (relative to this report) on "
            f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC"
@@ -121,6 +134,7 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
             if agg:
                 figures += figs.aggregate_plot(scen, agg, out, "final test utility U", red)
                 md += _aggregate_section(scen, agg, bootstrap_reps, cap)
+            md += _compare_sections(plain, bootstrap_reps, seed, cap)
             idm = tabs.idm_baseline(plain)
             if idm is not None and math.isfinite(idm[0]) and idm[0] != 0:
                 for v, rs in plain.items():
@@ -146,7 +160,10 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
             "results_csv": str(out / "results.csv"), "figures": figures,
             "runs": sum(1 for r in runs if r.exists), "scenarios": list(groups),
             "reduced": red,
-            "incomplete": [{"run": r.rel, "problems": p} for r, p in incomplete]}
+            "incomplete": [{"run": r.rel, "problems": p} for r, p in incomplete],
+            **({"claims": [{"scenario": c.scenario, "claim": c.text, "verdict": o.verdict,
+                            "figure": o.figure} for c, o in verdicts],
+                "claims_md": str(out / "claims.md")} if verdicts is not None else {})}
 
 
 def departure_note(departing: list[tuple[Run, list[str]]], runs: list[Run]) -> str | None:
@@ -203,6 +220,20 @@ def _aggregate_section(scen: str, agg: list[dict[str, Any]], reps: int, cap: str
     lines += [f"| {a['label']} | {a['n']} | {a['iqm']:.3f} | {_ci(a)} |" for a in agg]
     lines += ["", f"![aggregate, {scen}](aggregate_{scen}.png)", ""]
     return lines
+
+
+def _compare_sections(plain: dict[str, list[Run]], reps: int, seed: int,
+                      cap: str) -> list[str]:
+    return ["### Probability of improvement", "",
+            "P(A > B): the chance that a run of A ends with a higher final test U than a run "
+            "of B (ties count 1/2; 0.5 = no difference), as in rliable / marl-eval; 95 % CI "
+            f"from a bootstrap resampling runs within each method ({reps} resamples). *CI "
+            f"says* names a method only when the CI excludes 0.5.{cap}", "",
+            cmp.md_pairwise_table(cmp.pairwise_rows(plain, reps=reps, seed=seed)), "",
+            "### Run summaries", "",
+            "From each run's summary.json (its last evaluation and the trainer's count of "
+            "the numbers exchanged per update): mean ± std across runs; n/a where no run "
+            f"records it.{cap}", "", cmp.md_summary_table(cmp.summary_rows(plain)), ""]
 
 
 def _ci(row: dict[str, Any]) -> str:
