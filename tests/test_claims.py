@@ -256,7 +256,7 @@ def test_report_claims_on_top_and_in_claims_md(tmp_path):
     assert "“SVMIX reduces 12.13% of the communication overheads compared to FIRL”" in claims_md
     assert "confirmed if the CI of P(SVMIX > X) lies above 0.5" in claims_md
     assert "### Probability of improvement" in md and "### Run summaries" in md
-    assert [c["verdict"] for c in res["claims"]].count(cl.NOT_RUN) == 3  # merge1 rows
+    assert [c["verdict"] for c in res["claims"]["runs"]].count(cl.NOT_RUN) == 3  # merge1
     assert "## The paper's claims" not in Path(
         build_report(root, tmp_path / "plain", bootstrap_reps=20)["report"]).read_text()
 
@@ -324,3 +324,26 @@ def test_report_cli_claims_and_labels(tmp_path, capsys):
                              "--out", str(tmp_path / "z")])
     with pytest.raises(ValueError, match="--label given 2 times for 1 runs dir"):
         report_cmd.run(bad)
+
+
+def test_preset_named_runs_are_the_method_and_presets_never_mix(tmp_path):
+    """A sweep with --preset tuned names its cells svmix-preset=tuned: they are SVMIX in
+    the report's tables and claims; a dir with both presets gets a claims column each."""
+    root = tmp_path / "runs"
+    for algo, finals in (("svmix", [0.5, 0.51, 0.52]), ("qmix", [0.1, 0.11, 0.12])):
+        for k, u in enumerate(finals):  # tuned: SVMIX better
+            make_run(root, f"variants/{algo}-preset=tuned/{F8}/{algo}/seed{k}", F8, algo, k,
+                     _curve(0.3, u))
+    _learners(root, F8, "svmix", 0.3, [0.1, 0.11, 0.12])  # paper: SVMIX worse
+    _learners(root, F8, "qmix", 0.3, [0.5, 0.51, 0.52])
+    cols = dict(cl.columns_for(discover(root), "runs", reps=100))
+    assert set(cols) == {"runs, preset paper", "runs, preset tuned"}
+    better = lambda col: next(o for c, o in cols[col] if c.kind == "better"
+                              and c.other == "qmix" and c.scenario == F8)
+    assert better("runs, preset tuned").verdict == cl.CONFIRMED
+    assert better("runs, preset paper").verdict == cl.REFUTED
+    assert "3 vs 3 runs" in better("runs, preset tuned").figure  # not pooled with paper's
+    md = Path(build_report(root, tmp_path / "r", bootstrap_reps=50)["report"]).read_text()
+    poi = md.split("### Probability of improvement")[1].split("###")[0]
+    assert "| SVMIX (preset=tuned) | QMIX (preset=tuned) | 3 / 3 | 1.00 |" in poi
+    assert "### Hyperparameter variants" not in md

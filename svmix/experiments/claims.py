@@ -47,7 +47,7 @@ import numpy as np
 from .report_compare import final_scores
 from .report_data import Run
 from .report_figures import BOX_EPISODES, MIN_RUNS_FOR_CI, study_groups
-from .report_tables import label, overhead_row, seed_value
+from .report_tables import is_plain, label, overhead_row, preset_of, seed_value
 from .stats import (iqm, kruskal_wallis_permutation, probability_of_improvement_ci,
                     std_difference_ci)
 
@@ -110,6 +110,18 @@ class Outcome:
     figure: str
 
 
+def columns_for(runs: list[Run], name: str, reps: int = 2000, seed: int = 0
+                ) -> list[tuple[str, list[tuple[Claim, Outcome]]]]:
+    """The claims columns of one runs dir: one, labelled `name`, or one per learner preset
+    when the dir holds several (a comparison never mixes presets)."""
+    presets = sorted({preset_of(r.variant) for r in runs if r.algo != "idm"}) or ["paper"]
+    if len(presets) == 1:
+        return [(name, evaluate_all(runs, reps, seed))]
+    return [(f"{name}, preset {p}", evaluate_all(
+        [r for r in runs if preset_of(r.variant) == p or r.algo == "idm"], reps, seed))
+        for p in presets]
+
+
 def evaluate_all(runs: list[Run], reps: int = 2000, seed: int = 0,
                  claims: Sequence[Claim] | None = None) -> list[tuple[Claim, Outcome]]:
     return [(c, evaluate(c, runs, reps, seed)) for c in (claims or paper_claims())]
@@ -133,8 +145,10 @@ def evaluate(claim: Claim, runs: list[Run], reps: int = 2000, seed: int = 0) -> 
     return Outcome(o.verdict, o.figure + left)
 
 
-def _complete(runs: list[Run], variant: str) -> tuple[list[Run], int]:
-    rs = [r for r in runs if r.variant == variant]
+def _complete(runs: list[Run], algo: str) -> tuple[list[Run], int]:
+    """The method's runs (its preset in the name allowed, no other hyperparameter): the
+    complete ones, and how many others there are."""
+    rs = [r for r in runs if r.algo == algo and is_plain(r.variant)]
     ok = [r for r in rs if r.exists and r.metrics and not r.problems()]
     return ok, len(rs) - len(ok)
 
@@ -344,6 +358,13 @@ def md_claims_table(columns: list[tuple[str, list[tuple[Claim, Outcome]]]]) -> s
         lines.append(f"| {i + 1} | {c.scenario} | {c.text} | {quote} | "
                      + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def claims_json(columns: list[tuple[str, list[tuple[Claim, Outcome]]]]
+                ) -> dict[str, list[dict[str, str]]]:
+    """{column label: [{scenario, claim, verdict, figure}, ...]} for --json."""
+    return {lab: [{"scenario": c.scenario, "claim": c.text, "verdict": o.verdict,
+                   "figure": o.figure} for c, o in outs] for lab, outs in columns}
 
 
 def claims_markdown(columns: list[tuple[str, list[tuple[Claim, Outcome]]]],

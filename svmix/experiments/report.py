@@ -78,11 +78,10 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     elif red:
         md += [f"> **{red}.** The numbers below are not comparable with the paper's "
                "tables.", ""]
-    verdicts = (claims_mod.evaluate_all(runs, reps=bootstrap_reps, seed=seed) if claims
-                else None)
+    verdicts = (claims_mod.columns_for(runs, claims_label or root.resolve().name,
+                                       reps=bootstrap_reps, seed=seed) if claims else None)
     if verdicts is not None:
-        claims_md = claims_mod.claims_markdown([(claims_label or root.resolve().name,
-                                                  verdicts)], note=red)
+        claims_md = claims_mod.claims_markdown(verdicts, note=red)
         md += claims_md
         (out / "claims.md").write_text(_no_absolute_paths(
             "\n".join(["# The paper's claims against our runs", ""] + claims_md[2:]) + "\n",
@@ -111,8 +110,8 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
 
     agg_all: dict[str, dict[str, list[float]]] = {}
     for scen, g in groups.items():
-        plain = {v: rs for v, rs in g.items() if "-" not in v}
-        variants = {v: rs for v, rs in g.items() if "-" in v}
+        plain = {v: rs for v, rs in g.items() if tabs.is_plain(v)}
+        variants = {v: rs for v, rs in g.items() if not tabs.is_plain(v)}
         md += [f"## {scen}", ""]
         if plain:
             md += _utility_section(scen, plain, cap)
@@ -161,8 +160,7 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
             "runs": sum(1 for r in runs if r.exists), "scenarios": list(groups),
             "reduced": red,
             "incomplete": [{"run": r.rel, "problems": p} for r, p in incomplete],
-            **({"claims": [{"scenario": c.scenario, "claim": c.text, "verdict": o.verdict,
-                            "figure": o.figure} for c, o in verdicts],
+            **({"claims": claims_mod.claims_json(verdicts),
                 "claims_md": str(out / "claims.md")} if verdicts is not None else {})}
 
 

@@ -16,7 +16,7 @@ from typing import Any
 
 from .report_data import Run
 from .report_figures import MIN_RUNS_FOR_CI, run_score
-from .report_tables import fmt_ms, label
+from .report_tables import fmt_ms, label, preset_of
 from .stats import mean_std, probability_of_improvement_ci
 
 # Methods that do not learn are a baseline line, not a contender.
@@ -34,11 +34,14 @@ def final_scores(runs: list[Run]) -> list[float]:
 
 def pairwise_rows(groups: dict[str, list[Run]], reps: int = 2000, seed: int = 0
                   ) -> list[dict[str, Any]]:
-    """One row per pair (A, B) of learning methods, A before B in the report's method
-    order: P(A > B) with its CI (nan bounds when a side has < MIN_RUNS_FOR_CI runs)."""
+    """One row per pair (A, B) of learning methods of the same preset, A before B in the
+    report's method order: P(A > B) with its CI (nan bounds when a side has fewer than
+    MIN_RUNS_FOR_CI runs)."""
     learners = [v for v in groups if v.split("-", 1)[0] not in NOT_LEARNING]
     rows = []
     for a, b in combinations(learners, 2):
+        if preset_of(a) != preset_of(b):
+            continue
         xa, xb = final_scores(groups[a]), final_scores(groups[b])
         if not xa or not xb:
             continue

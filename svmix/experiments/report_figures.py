@@ -56,7 +56,7 @@ def curves(scenario: str, groups: dict[str, list[Run]], out: Path,
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for variant, runs in groups.items():
-        if variant == "idm":
+        if variant.split("-", 1)[0] == "idm":
             continue
         eps = sorted({e for r in runs for e in r.evaluations})
         per_seed = np.array([[seed_value(r, e) if seed_value(r, e) is not None else np.nan

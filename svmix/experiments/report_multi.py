@@ -47,8 +47,7 @@ def build_reports(runs_dirs: list[str | Path], out: str | Path,
         subs.append(build_report(d, out / lab, reduced=reduced, bootstrap_reps=bootstrap_reps,
                                  seed=seed, title=f"svmix reproduction report: {lab}",
                                  command=command, claims=True))
-        columns.append((lab, claims_mod.evaluate_all(discover(d), reps=bootstrap_reps,
-                                                     seed=seed)))
+        columns += claims_mod.columns_for(discover(d), lab, reps=bootstrap_reps, seed=seed)
     notes = [f"{lab}: {r['reduced']}" for lab, r in zip(labels, subs) if r["reduced"]]
     table = claims_mod.claims_markdown(columns, note="; ".join(notes) or None)
     md = ["# The paper's claims against our runs", "",
@@ -67,8 +66,7 @@ def build_reports(runs_dirs: list[str | Path], out: str | Path,
     (out / "claims.md").write_text(claims_text)
     return {"out": str(out), "report": str(out / "report.md"),
             "claims_md": str(out / "claims.md"), "labels": labels, "reports": subs,
-            "claims": {lab: [{"scenario": c.scenario, "claim": c.text, "verdict": o.verdict,
-                              "figure": o.figure} for c, o in cols] for lab, cols in columns}}
+            "claims": claims_mod.claims_json(columns)}
 
 
 def _first_dup(xs: list[str]) -> str:

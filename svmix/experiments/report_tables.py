@@ -29,6 +29,25 @@ def label(variant: str) -> str:
     return variant.upper()
 
 
+def variant_params(variant: str) -> dict[str, str]:
+    """'svmix-keep_prob=0.5+preset=tuned' -> {'keep_prob': '0.5', 'preset': 'tuned'}."""
+    _, _, rest = variant.partition("-")
+    return dict(kv.split("=", 1) for kv in rest.split("+") if "=" in kv)
+
+
+def preset_of(variant: str) -> str:
+    """The learner preset a run folder name carries ('qmix-preset=tuned'); 'paper', the
+    default, is never written into a name."""
+    return variant_params(variant).get("preset", "paper")
+
+
+def is_plain(variant: str) -> bool:
+    """A method as such: no hyperparameter but, at most, its preset (a sweep with
+    --preset tuned names its cells qmix-preset=tuned; they are still the method)."""
+    return not (set(variant_params(variant)) - {"preset"}) and (
+        "-" not in variant or bool(variant_params(variant)))
+
+
 def method_sort_key(variant: str) -> tuple:
     algo = variant.split("-", 1)[0]
     rank = METHOD_ORDER.index(algo) if algo in METHOD_ORDER else len(METHOD_ORDER)
@@ -167,7 +186,8 @@ def md_safety_table(rows: list[dict[str, Any]]) -> str:
 def idm_baseline(groups: dict[str, list[Run]]) -> tuple[float, float, int] | None:
     """IDM's test U: per seed the mean over all its tests (it does not learn), then
     mean +- std across seeds."""
-    runs = groups.get("idm")
+    runs = [r for v, rs in groups.items() if v.split("-", 1)[0] == "idm" and is_plain(v)
+            for r in rs]
     if not runs:
         return None
     return mean_std([_mean(m["utility"] for m in r.metrics) for r in runs])
@@ -237,17 +257,19 @@ def overhead_row(variant: str, runs: list[Run]) -> dict[str, Any]:
 def md_overhead_table(groups: dict[str, list[Run]]) -> str:
     rows = [overhead_row(v, rs) for v, rs in groups.items()
             if v.split("-", 1)[0] in (*VALUE_DECOMPOSITION, "firl", "mappo", "ippo")
-            and "-" not in v]
-    firl = next((r["overhead"] for r in rows if r["variant"] == "firl"), None)
+            and is_plain(v)]
+    firl = next((r["overhead"] for r in rows if r["variant"].split("-", 1)[0] == "firl"),
+                None)
+    algo = lambda row: row["variant"].split("-", 1)[0]
     na = lambda v: "n/a" if v is None else (f"{v:g}" if isinstance(v, (int, float)) else str(v))
     lines = ["| method | formula | N | N_epoch | N_batch | N_para | τ | per update | vs FIRL | "
              "paper |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         vs = (f"{100 * (r['overhead'] - firl) / firl:+.2f} %"
-              if firl and r["overhead"] is not None and r["variant"] != "firl" else "—")
-        paper = (PAPER_OVERHEAD["FIRL"] if r["variant"] == "firl"
+              if firl and r["overhead"] is not None and algo(r) != "firl" else "—")
+        paper = (PAPER_OVERHEAD["FIRL"] if algo(r) == "firl"
                  else PAPER_OVERHEAD["value decomposition"]
-                 if r["variant"] in VALUE_DECOMPOSITION else None)
+                 if algo(r) in VALUE_DECOMPOSITION else None)
         ov = "n/a" if r["overhead"] is None else f"{r['overhead']:,.1f}"
         lines.append(f"| {r['label']} | {_cell(r['formula'])} | {na(r['N'])} | {na(r['N_epoch'])} | "
                      f"{na(r['N_batch'])} | {na(r['N_para'])} | {na(r['tau'])} | {ov} | {vs} | "
