@@ -33,7 +33,9 @@ naming what is missing.
   below EQUIVALENCE_MARGIN (0.02 U: the settings are practically equal); inconclusive
   otherwise (no significant difference is not evidence of none).
 
-Several runs dirs (e.g. one per preset) give one figure/verdict column pair each.
+Several runs dirs (e.g. one per preset) give one figure/verdict column pair each; a dir
+that holds runs of several presets (folders named <algo>-preset=tuned) gives one per preset,
+so that no comparison mixes presets.
 """
 
 from __future__ import annotations
