@@ -85,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
                         f"--study {args.study}" if args.study else ""] if x)
         title = ("svmix reproduction: " + (", ".join(scenarios) or "SGNN study")
                  + (" (REDUCED)" if reduced else ""))
-        rep = build_report(runs_dir, out, reduced=reduced, title=title, command=cmd)
+        rep = build_report(runs_dir, out, reduced=reduced, title=title, command=cmd,
+                           claims=True)
         result["report"] = rep
         text.append(format_result(rep))
     text.append(f"wall time: {result['wall_s']:.0f} s")
