@@ -61,8 +61,11 @@ def main() -> None:
     for e in solo[0]:
         diffs = [abs(p[e] - s[e]) for p, s in zip(pop, solo)]
         spread = float(np.std([s[e] for s in solo]))
+        lo, hi = min(s[e] for s in solo), max(s[e] for s in solo)
         rows.append({"episode": e, "max_abs_diff": max(diffs), "seed_spread_std": spread,
-                     "within_spread": max(diffs) <= spread})
+                     "within_spread": max(diffs) <= spread,
+                     "solo_u": [s[e] for s in solo], "member_u": [p[e] for p in pop],
+                     "members_within_solo_range": all(lo <= p[e] <= hi for p in pop)})
         print(f"episode {e:4d}: max |U_member - U_solo| {max(diffs):.2e}   seed-to-seed std "
               f"{spread:.2e}   {'within' if max(diffs) <= spread else 'OUTSIDE'} the spread")
     if a.out:
