@@ -267,7 +267,11 @@ def test_a_column_per_runs_dir(tmp_path):
     _learners(tuned, F8, "svmix", 0.3, [0.1, 0.2, 0.3])
     _learners(tuned, F8, "qmix", 0.3, [0.5, 0.6, 0.7])
     res = build_reports([paper, tuned], tmp_path / "out", labels=["paper", "tuned"],
-                        bootstrap_reps=100)
+                        bootstrap_reps=100,
+                        command=f"svmix report {paper.resolve()} {tuned.resolve()}")
+    for lab in ("paper", "tuned"):  # the command names both dirs, each made relative
+        sub = (tmp_path / "out" / lab / "report.md").read_text()
+        assert str(tmp_path) not in sub and "../../runs-tuned" in sub
     text = (tmp_path / "out" / "claims.md").read_text()
     head = next(ln for ln in text.splitlines() if ln.startswith("| # |"))
     assert "verdict (paper) | figure (tuned) | verdict (tuned) |" in head

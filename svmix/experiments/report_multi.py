@@ -44,9 +44,13 @@ def build_reports(runs_dirs: list[str | Path], out: str | Path,
     out = Path(out)
     subs, columns = [], []
     for d, lab in zip(dirs, labels):
+        sub_cmd = command
+        if sub_cmd:  # every runs dir in it relative to this sub-report, not just its own
+            for other in dirs:
+                sub_cmd = _no_absolute_paths(sub_cmd, other, out / lab)
         subs.append(build_report(d, out / lab, reduced=reduced, bootstrap_reps=bootstrap_reps,
                                  seed=seed, title=f"svmix reproduction report: {lab}",
-                                 command=command, claims=True))
+                                 command=sub_cmd, claims=True))
         columns += claims_mod.columns_for(discover(d), lab, reps=bootstrap_reps, seed=seed)
     notes = [f"{lab}: {r['reduced']}" for lab, r in zip(labels, subs) if r["reduced"]]
     table = claims_mod.claims_markdown(columns, note="; ".join(notes) or None)
