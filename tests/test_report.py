@@ -319,3 +319,29 @@ def test_paths_outside_the_report_folder_are_made_relative_once(tmp_path):
     text = f"runs under `{rel}`, by `svmix report {root} --out {out}`"
     assert _no_absolute_paths(text, root, out) == \
         f"runs under `{rel}`, by `svmix report {rel} --out .`"
+
+
+def test_seeds_short_of_the_protocol_are_named(runs_dir, tmp_path):
+    """Without a sweep manifest nothing else says that seeds are missing: the report lists,
+    per scenario and method, the seeds of the paper's protocol (10 on Figure Eight) that have
+    no run folder; a study's hyperparameter cells are not methods and are left out."""
+    res = build_report(runs_dir, tmp_path / "report", bootstrap_reps=50)
+    short = {m["variant"]: m for m in res["missing_seeds"]}
+    assert set(short) == {"svmix", "qmix", "idm", "firl"}
+    assert short["svmix"]["missing"] == list(range(2, 10))  # seed2 is only in the manifest
+    assert short["qmix"]["have"] == 3 and short["qmix"]["missing"] == list(range(3, 10))
+    assert short["firl"]["want"] == 10
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "| figureeight1 | QMIX | 3 of 10 | seeds 3–9 |" in md
+    # a complete set of seeds is not listed
+    root = tmp_path / "full"
+    for k in range(5):
+        make_run(root, f"merge1/qmix/seed{k}", "merge1", "qmix", k,
+                 {0: _u(0, 0), 30: _u(0.1, 0.1), 60: _u(0.2, 0.2)}, learner=VD)
+    assert build_report(root, tmp_path / "r2", bootstrap_reps=50)["missing_seeds"] == []
+
+
+def test_seed_ranges_are_compact():
+    from svmix.experiments.report import _seed_ranges
+    assert _seed_ranges([5, 6, 7, 9]) == "seeds 5–7, 9"
+    assert _seed_ranges([3]) == "seed 3"

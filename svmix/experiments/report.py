@@ -18,7 +18,7 @@ from . import claims as claims_mod
 from . import report_compare as cmp
 from . import report_figures as figs
 from . import report_tables as tabs
-from .paper_numbers import PAPER_OVERHEAD, paper_family
+from .paper_numbers import PAPER_OVERHEAD, PAPER_SEEDS, paper_family
 from .report_data import Run, discover
 from .stats import iqm, stratified_bootstrap_ci
 
@@ -69,6 +69,7 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     cap = f" *{red}.*" if red else ""
     groups = tabs.group_runs(runs)
     incomplete = [(r, r.problems()) for r in runs if r.problems()]
+    short = seeds_short_of_protocol(runs)
     figures: list[str] = []
     md: list[str] = [f"# {title or 'svmix reproduction report'}", ""]
     if explicit:
@@ -107,6 +108,14 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     else:
         md.append("None: every run has its final checkpoint and all its evaluations.")
     md.append("")
+    if short:
+        md += ["Seeds the paper's protocol has and these runs lack (SPEC 5: "
+               + ", ".join(f"{n} on {fam}" for fam, n in PAPER_SEEDS.items())
+               + "; seeds are counted from 0):", "",
+               "| scenario | method | seeds run | not run |", "|---|---|---:|---|"]
+        md += [f"| {m['scenario']} | {tabs.label(m['variant'])} | {m['have']} of "
+               f"{m['want']} | {_seed_ranges(m['missing'])} |" for m in short]
+        md.append("")
 
     agg_all: dict[str, dict[str, list[float]]] = {}
     for scen, g in groups.items():
@@ -160,8 +169,43 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
             "runs": sum(1 for r in runs if r.exists), "scenarios": list(groups),
             "reduced": red,
             "incomplete": [{"run": r.rel, "problems": p} for r, p in incomplete],
+            "missing_seeds": short,
             **({"claims": claims_mod.claims_json(verdicts),
                 "claims_md": str(out / "claims.md")} if verdicts is not None else {})}
+
+
+def seeds_short_of_protocol(runs: list[Run]) -> list[dict[str, Any]]:
+    """Per scenario and method (hyperparameter cells left out: a study sets its own seed
+    count), the seeds 0..n-1 of the paper's protocol with no run folder here."""
+    have: dict[tuple[str, str], set[int]] = {}
+    for r in runs:
+        if r.exists and r.seed is not None and tabs.is_plain(r.variant):
+            have.setdefault((r.scenario, r.variant), set()).add(r.seed)
+    out = []
+    for (scen, variant), seeds in sorted(have.items(),
+                                         key=lambda kv: (kv[0][0],
+                                                         tabs.method_sort_key(kv[0][1]))):
+        fam = paper_family(scen)
+        want = PAPER_SEEDS.get(fam) if fam else None
+        if want is None:
+            continue
+        missing = [s for s in range(want) if s not in seeds]
+        if missing:
+            out.append({"scenario": scen, "variant": variant, "have": len(seeds & set(
+                range(want))), "want": want, "missing": missing})
+    return out
+
+
+def _seed_ranges(seeds: list[int]) -> str:
+    """[5, 6, 7, 9] -> 'seeds 5-7, 9'."""
+    parts, start = [], None
+    for i, s in enumerate(seeds):
+        if start is None:
+            start = s
+        if i + 1 == len(seeds) or seeds[i + 1] != s + 1:
+            parts.append(f"{start}" if start == s else f"{start}–{s}")
+            start = None
+    return ("seed " if len(seeds) == 1 else "seeds ") + ", ".join(parts)
 
 
 def departure_note(departing: list[tuple[Run, list[str]]], runs: list[Run]) -> str | None:
@@ -309,4 +353,7 @@ def format_result(res: dict[str, Any]) -> str:
         lines.append(f"  marked reduced: {res['reduced']}")
     for inc in res["incomplete"]:
         lines.append(f"  incomplete: {inc['run']}: {'; '.join(inc['problems'])}")
+    for m in res.get("missing_seeds", []):
+        lines.append(f"  short of the protocol: {m['scenario']}/{m['variant']}: "
+                     f"{m['have']} of {m['want']} seeds, {_seed_ranges(m['missing'])} not run")
     return "\n".join(lines)
