@@ -403,10 +403,22 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
                 what = ("stopped before the first checkpoint: nothing was kept"
                         + (" (the replaced run is back in place)" if overwrite else ""))
                 raise Interrupted(what) from None
+            # the signal may land between the checkpoint's rename and kept's update: name
+            # the episode of the file that is actually on disk
+            episode = _episode_on_disk(path / "checkpoints" / "latest.pt", kept["episode"])
             raise Interrupted(
-                f"kept {path / 'checkpoints' / 'latest.pt'} (after {kept['episode']} training "
+                f"kept {path / 'checkpoints' / 'latest.pt'} (after {episode} training "
                 f"episodes); resume with: {resume_command(pc, runs_dir)}") from None
         raise
+
+
+def _episode_on_disk(latest: Path, fallback: int) -> int:
+    """Training episodes recorded in the checkpoint file `latest` (fallback if unreadable)."""
+    try:
+        return int(torch.load(latest, map_location="cpu", weights_only=False)
+                   ["counters"]["episodes"])
+    except Exception:  # noqa: BLE001 - a message detail, never worth a second error
+        return fallback
 
 
 def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
