@@ -227,10 +227,12 @@ def summarise(out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "curves.png", dpi=90)
     cmds = sorted({r["provenance"]["command"] for r in runs})
-    note = ("", "The y axis leaves out the untrained policy's U on merge1 (-13.8, from the "
-            "headway penalty of its bunched traffic).", "",
-            "Commands (each under `nice -n 10 env OMP_NUM_THREADS=1`, several at once on the "
-            "shared 2-core machine):", "", "```", *cmds, "```")
+    # Only say what these runs did: the merge note only when merge1 ran, and the commands
+    # exactly as each run recorded them (how they were scheduled is not recorded).
+    merge_note = (["", "The y axis leaves out the untrained policy's U on merge1 (-13.8, from "
+                   "the headway penalty of its bunched traffic)."]
+                  if any(r["scenario"] == "merge1" for r in runs) else [])
+    note = (*merge_note, "", "Commands, as each run recorded them:", "", "```", *cmds, "```")
     (out / "summary.md").write_text("\n".join(lines + agg + list(note)) +
                                     "\n\n![curves](curves.png)\n")
     print("\n".join(lines + agg))

@@ -435,3 +435,18 @@ def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
     assert rows["qmix-preset=tuned"]["iqm"] == pytest.approx(0.5)
     assert table_rows(groups, 10, 30) == []  # no run reached episode 30: nothing reported
     assert "qmix-preset=tuned" in markdown(list(rows.values()), 10, 20)
+
+
+def test_ablation_collect_follows_symlinked_run_folders(tmp_path):
+    from svmix.experiments.ablation import collect
+    real = tmp_path / "elsewhere" / "figureeight1" / "qmix-preset=tuned" / "seed0"
+    real.mkdir(parents=True)
+    (real / "metrics.csv").write_text("episode,test_index,utility,mean_speed,collided,length\n")
+    linked = tmp_path / "table" / "figureeight1" / "qmix-preset=tuned"
+    linked.mkdir(parents=True)
+    (linked / "seed0").symlink_to(real, target_is_directory=True)
+    (tmp_path / "table" / "base").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
+    groups = collect([tmp_path / "table"])
+    # the linked seed folder and the seed folder inside the linked tree are both found
+    assert sorted(str(p.relative_to(tmp_path / "table")) for p in groups["qmix-preset=tuned"]) == [
+        "base/figureeight1/qmix-preset=tuned/seed0", "figureeight1/qmix-preset=tuned/seed0"]

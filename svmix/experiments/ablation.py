@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 from collections import defaultdict
 from pathlib import Path
 
@@ -32,12 +33,22 @@ def _read(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def _run_folders(root: Path) -> list[Path]:
+    """Every folder under root that holds a metrics.csv. Symlinked folders are followed
+    (pathlib's rglob does not follow them on Python 3.11), so a results folder can link the
+    base runs in instead of copying them."""
+    found = [root] if (root / "metrics.csv").is_file() else []
+    for here, _dirs, files in os.walk(root, followlinks=True):
+        if "metrics.csv" in files and Path(here) != root:
+            found.append(Path(here))
+    return sorted(found)
+
+
 def collect(roots: list[Path]) -> dict[str, list[Path]]:
     """variant -> run folders (sorted by seed), from every metrics.csv under the roots."""
     out: dict[str, list[Path]] = defaultdict(list)
     for root in roots:
-        for m in sorted(Path(root).rglob("metrics.csv")):
-            run = m.parent
+        for run in _run_folders(Path(root)):
             # <root>/<scenario>/<variant>/seed<k>, or a sweep's hyperparameter cell
             # <root>/variants/<variant>/<scenario>/<algo>/seed<k>
             parents = run.parents
