@@ -84,25 +84,24 @@ class SumoSim:
         for lane, length in chain:
             self.offset[lane] = acc
             acc += length
-        # sumo_mode="flow": Flow's "uniform" start, k L / M from the start of the bottom edge;
-        # otherwise the native kernel's (evenly spaced, clear of the crossing). A start
-        # inside a junction moves to the next edge's start (as Flow does).
+        # sumo_mode="flow": Flow's "uniform" start, computed as Flow computes it (its own edge
+        # bookkeeping); otherwise the native kernel's (evenly spaced, clear of the crossing;
+        # a start inside a junction moves to the next edge's start).
         if self.flow:
-            starts_native = np.arange(self.M) * (self.sumo_length / self.M) * self.scale
+            starts = network.flow_even_start(sc)
         else:
-            starts_native = self.road.start_positions(sc)
-        starts = []
-        for s in starts_native:
-            s_sumo = s / self.scale
-            lane = max((ln for ln, _ in chain if self.offset[ln] <= s_sumo + 1e-9),
-                       key=lambda ln: self.offset[ln])
-            if lane.startswith(":"):
-                k = [ln for ln, _ in chain].index(lane)
-                lane = next(ln for ln, _ in chain[k:] if not ln.startswith(":"))
-                pos = 0.0
-            else:
-                pos = s_sumo - self.offset[lane]
-            starts.append((lane[:-2], max(pos, sc.vehicle_length_m)))
+            starts = []
+            for s in self.road.start_positions(sc):
+                s_sumo = s / self.scale
+                lane = max((ln for ln, _ in chain if self.offset[ln] <= s_sumo + 1e-9),
+                           key=lambda ln: self.offset[ln])
+                if lane.startswith(":"):
+                    k = [ln for ln, _ in chain].index(lane)
+                    lane = next(ln for ln, _ in chain[k:] if not ln.startswith(":"))
+                    pos = 0.0
+                else:
+                    pos = s_sumo - self.offset[lane]
+                starts.append((lane[:-2], max(pos, sc.vehicle_length_m)))
         rl = np.zeros(self.M, bool)
         rl[sc.rl_indices()] = True
         self.rl_mask = rl

@@ -1,0 +1,46 @@
+"""Flow's "uniform" start for figureeight1, as Flow's last commit computes it (the SUMO
+backend's sumo_mode="flow" start). Needs no SUMO: the positions come from Flow's own edge
+bookkeeping, worked by hand below."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from svmix.scenarios import PRESETS
+from svmix.sumo.network import flow_even_start
+
+
+def test_flow_even_start_figureeight1_by_hand():
+    sc = PRESETS["figureeight1"]
+    # Flow: spacing = (4 x 30 + 2 x 141.37 - 14 x 5) / 14 + 5 = 28.767 m over its edge
+    # starts (bottom 0.28, top 36.48, upper_ring 66.76, right 208.41, left 244.61,
+    # lower_ring 274.89); 7.04-30.28 counts as internal ("right_to_left", for aimsun), so
+    # the second vehicle moves to the start of `top`, and the walk goes on from 36.48.
+    step = (4 * 30 + 2 * 1.5 * math.pi * 30 - 14 * 5) / 14 + 5
+    assert step == pytest.approx(28.767, abs=1e-3)
+    x = [0.28, 36.48] + [36.48 + k * step for k in range(1, 13)]
+    starts = {"top": 36.48, "upper_ring": 66.76, "right": 208.41, "left": 244.61,
+              "lower_ring": 274.89}
+    expected = [("bottom", 0.0), ("top", 0.0)]
+    for xi in x[2:]:
+        edge = max((e for e in starts if starts[e] <= xi), key=starts.get)
+        expected.append((edge, xi - starts[edge]))
+    got = flow_even_start(sc)
+    assert [e for e, _ in got] == [e for e, _ in expected]
+    assert [p for _, p in got] == pytest.approx([p for _, p in expected], abs=0.01)
+    # the two vehicles at the junction's doors: `right` 0.67 m and 29.44 m in (0.56 m before
+    # the junction); in Flow's order the 8th and 9th vehicle
+    assert got[7] == ("right", pytest.approx(0.67, abs=0.01))
+    assert got[8] == ("right", pytest.approx(29.44, abs=0.01))
+
+
+def test_flow_even_start_never_places_a_vehicle_on_a_junction_or_off_its_edge():
+    sc = PRESETS["figureeight1"]
+    lengths = {"bottom": 30.0, "top": 30.0, "right": 30.0, "left": 30.0,
+               "upper_ring": sc.ring_length_m, "lower_ring": sc.ring_length_m}
+    got = flow_even_start(sc)
+    assert len(got) == sc.num_vehicles
+    for edge, pos in got:
+        assert edge in lengths and 0.0 <= pos <= lengths[edge]
