@@ -44,7 +44,10 @@ def _native(scenario: Scenario, num_envs: int, seed: int | None):
 
 
 def _sumo_installed() -> bool:
-    return all(importlib.util.find_spec(m) is not None for m in ("libsumo", "sumo"))
+    # SUMO itself (the eclipse-sumo wheel) and a client: libsumo, or traci alone (SUMO 1.8.0
+    # ships no libsumo; svmix.sumo.client then speaks TraCI)
+    have = lambda m: importlib.util.find_spec(m) is not None  # noqa: E731
+    return have("sumo") and (have("libsumo") or have("traci"))
 
 
 def _sumo(scenario: Scenario, num_envs: int, seed: int | None):

@@ -149,6 +149,10 @@ class FigureEight(Scenario):
     junction_entry_m: float = 9.4
     #: the human driver while its front is on a crossing's internal lane (fcfs only; no noise)
     junction_human: IDMParams = FLOW_JUNCTION_IDM
+    #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
+    #: loop, shifted clear of the crossing; the default, on which the committed results ran)
+    #: or "flow" (where Flow's last commit places them, its "uniform" start)
+    start: str = "clear"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -157,6 +161,8 @@ class FigureEight(Scenario):
                  "one of 'fcfs', 'priority'", self.crossing)
         _require(isinstance(self.rl_protected, bool), "rl_protected", "a bool",
                  self.rl_protected)
+        _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
+                 self.start)
         for name in ("junction_length_m", "joint_length_m"):
             _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
         if not isinstance(self.junction_human, IDMParams):

@@ -126,3 +126,23 @@ def test_old_options_reproduce_the_earlier_kernel_exactly():
             k.step(None if t % 4 == 0 else a)
         assert float(k.x.sum()) == pytest.approx(xs, rel=1e-12)
         assert float(k.v.sum()) == pytest.approx(vs, rel=1e-12)
+
+
+def test_vehicles_that_start_inside_the_junction_are_first_come_first_served():
+    """Flow's start (start="flow") puts an RL car just past the major conflict point, its rear
+    still in the conflict zone, and a human at the minor approach's door: both start inside a
+    junction region. The one further in counts as having entered first, so with the RL cars
+    standing still the human waits at the door instead of driving into the RL car's rear."""
+    sc = svmix.get_scenario("figureeight1", start="flow")
+    k = make_kernel(sc, 1, seed=0)
+    inside = np.flatnonzero(k.in_junction()[0])
+    assert len(inside) == 2 and k.is_rl[0, inside].tolist() == [True, False]
+    rl_car, human = inside
+    assert k.time_in_junction[0, rl_car] > k.time_in_junction[0, human] > 0
+    stand = np.zeros((1, sc.num_agents))
+    for _ in range(300):
+        ev = k.step(stand)
+        assert not ev.collided.any()
+    _, _, minor_start = k.road.crossing_zone(sc)
+    wait = np.mod(minor_start - k.x[0, human], k.road.length)  # front to the conflict zone
+    assert 0.0 < wait < 4.0 and k.v[0, human] < 0.1  # stopped at the zone, not in it

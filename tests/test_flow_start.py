@@ -1,15 +1,18 @@
-"""Flow's "uniform" start for figureeight1, as Flow's last commit computes it (the SUMO
-backend's sumo_mode="flow" start). Needs no SUMO: the positions come from Flow's own edge
+"""Flow's "uniform" start for figureeight1, as Flow's last commit computes it (the scenario's
+start="flow", on both backends). Needs no SUMO: the positions come from Flow's own edge
 bookkeeping, worked by hand below."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 from svmix.scenarios import PRESETS
-from svmix.sumo.network import flow_even_start
+from svmix.sim.flow_start import flow_even_start
+from svmix.sim.road import FigureEightRoad
 
 
 def test_flow_even_start_figureeight1_by_hand():
@@ -44,3 +47,18 @@ def test_flow_even_start_never_places_a_vehicle_on_a_junction_or_off_its_edge():
     assert len(got) == sc.num_vehicles
     for edge, pos in got:
         assert edge in lengths and 0.0 <= pos <= lengths[edge]
+
+
+def test_native_flow_start_is_flows_positions_on_the_loop():
+    """start="flow" puts each vehicle at its Flow edge start plus position: bottom 0, top
+    r + 9.4, upper_ring after the 0.1 m joint, right after the ring and its joints."""
+    sc = dataclasses.replace(PRESETS["figureeight1"], start="flow")
+    x = FigureEightRoad(sc).start_positions(sc)
+    assert x[:3] == pytest.approx([0.0, 39.4, 39.4 + 28.767], abs=1e-3)
+    assert x[7] == pytest.approx(39.4 + 30 + 0.1 + 141.372 + 0.1 + 0.67, abs=0.01)
+    assert (np.diff(x) > sc.vehicle_length_m).all()  # loop order, no overlap
+
+
+def test_start_option_is_checked():
+    with pytest.raises(ValueError, match="start='random' is invalid: must be one of 'clear', 'flow'"):
+        dataclasses.replace(PRESETS["figureeight1"], start="random")

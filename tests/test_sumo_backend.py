@@ -173,20 +173,15 @@ def test_vec_env_runs_on_sumo():
         env.close()
 
 
-def test_flow_mode_starts_where_flow_places_its_vehicles():
-    """sumo_mode="flow" (the default) inserts the vehicles at Flow's uniform start."""
-    sc = PRESETS["figureeight1"]
-    d = network.network_dir(sc)
-    chain = network.lane_chain(d / "net.net.xml", network.FIGURE_EIGHT_EDGES + ("bottom",))[:-1]
-    offset, acc = {}, 0.0
-    for lane, length in chain:
-        offset[lane] = acc
-        acc += length
-    want = [offset[f"{edge}_0"] + pos for edge, pos in network.flow_even_start(sc)]
+@pytest.mark.parametrize("start", ["clear", "flow"])
+def test_sumo_starts_where_the_native_kernel_does(start):
+    """Both backends put the vehicles at the same loop coordinates at reset, for either start
+    (start="flow": where Flow places them, on SUMO's lanes)."""
+    sc = dataclasses.replace(PRESETS["figureeight1"], start=start)
     k = make_kernel(sc, 1, 0, "sumo")
     try:
-        np.testing.assert_allclose(k.x[0], np.array(want) * FigureEightRoad(sc).length / acc,
-                                   atol=0.05)
+        native = make_kernel(sc, 1, 0, "native")
+        np.testing.assert_allclose(k.x, native.x, atol=0.05)
         assert (k.v == 0).all() and k.alive.all()
     finally:
         k.close()

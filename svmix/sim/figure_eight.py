@@ -110,23 +110,34 @@ class FigureEightKernel(Kernel):
         self.time_in_junction[idx] = 0.0
         self._refresh()
 
-    def in_junction(self) -> np.ndarray:
-        """(B, M) bool: the front is past a junction entry and the rear not yet out of the
-        conflict zone (the fcfs regions)."""
+    def _region_progress(self) -> np.ndarray:
+        """(B, M): how far the front is into the fcfs junction region it is in, in metres
+        (the region: from a junction entry until the rear is out of the conflict zone);
+        -1 outside both."""
         pre, L = self._params[jit.P_PRE], self.road.length
         span = pre + self._zone_len
         rel_maj = np.mod(self.x - (self._maj_start - pre), L)
         rel_min = np.mod(self.x - (self._min_start - pre), L)
-        return (rel_maj < span) | (rel_min < span)
+        return np.where(rel_maj < span, rel_maj, np.where(rel_min < span, rel_min, -1.0))
+
+    def in_junction(self) -> np.ndarray:
+        """(B, M) bool: the front is past a junction entry and the rear not yet out of the
+        conflict zone (the fcfs regions)."""
+        return self._region_progress() >= 0.0
 
     def _refresh(self) -> None:
-        """Recompute everything derived from x: gaps and positions; a vehicle written into a
-        junction region counts as having entered it one step ago (unless it was inside)."""
+        """Recompute everything derived from x: gaps and positions. A vehicle written into a
+        junction region (unless it was inside) counts as having entered it one to two steps
+        ago, the deeper in the earlier: two vehicles that start inside (Flow's start puts
+        one just past the crossing and a foe at its door) are then first come, first served
+        instead of a same-step tie."""
         self.x %= self.road.length  # positions written from outside may be unwrapped
-        inside = self.in_junction()
+        progress = self._region_progress()
+        span = self._params[jit.P_PRE] + self._zone_len
+        placed = self.scenario.sim_dt_s * (1.0 + progress / span)
         self.time_in_junction[:] = np.where(
-            inside, np.where(self.time_in_junction > 0, self.time_in_junction,
-                             self.scenario.sim_dt_s), 0.0)
+            progress >= 0.0, np.where(self.time_in_junction > 0, self.time_in_junction,
+                                      placed), 0.0)
         jit.geometry(self.x, self._lead_cols, self.gap, self.xy, self._rear, self._conflict,
                      self._params)
 

@@ -75,10 +75,27 @@ class FigureEightRoad:
         return (2 * hw + sc.vehicle_length_m, self.major_conflict - hw,
                 self.minor_conflict - hw)
 
+    def edge_start(self, edge: str, sc: FigureEight) -> float:
+        """Loop coordinate of the start of one of Flow's edges (SUMO's lane starts: the
+        crossing's internal lane lies between bottom and top and between right and left, a
+        joint before and after each ring)."""
+        r, j, joint = sc.radius_m, sc.junction_length_m, sc.joint_length_m
+        e = self.edges
+        starts = {"bottom": 0.0, "top": r + j, "upper_ring": e[1] + joint, "right": e[2],
+                  "left": e[2] + r + j, "lower_ring": e[3] + joint}
+        if edge not in starts:
+            raise ValueError(f"edge={edge!r} is not an edge of the figure eight: must be one "
+                             f"of {', '.join(starts)}")
+        return starts[edge]
+
     def start_positions(self, sc: FigureEight) -> np.ndarray:
-        """(M,) front-bumper coordinates at reset, for both backends: evenly spaced along
-        the loop (Flow's 'uniform' start), shifted so that no vehicle starts inside or right
-        at the crossing (fcfs: inside a junction region)."""
+        """(M,) front-bumper coordinates at reset, for both backends. start="clear": evenly
+        spaced along the loop, shifted so that no vehicle starts inside or right at the
+        crossing (fcfs: inside a junction region). start="flow": where Flow places them."""
+        if sc.start == "flow":
+            from .flow_start import flow_even_start
+            return np.array([self.edge_start(edge, sc) + pos
+                             for edge, pos in flow_even_start(sc)])
         L, M = self.length, sc.num_vehicles
         zone_len, maj_start, min_start = self.crossing_zone(sc)
         spacing = L / M

@@ -84,10 +84,10 @@ class SumoSim:
         for lane, length in chain:
             self.offset[lane] = acc
             acc += length
-        # sumo_mode="flow": Flow's "uniform" start, computed as Flow computes it (its own edge
-        # bookkeeping); otherwise the native kernel's (evenly spaced, clear of the crossing;
-        # a start inside a junction moves to the next edge's start).
-        if self.flow:
+        # start="flow": Flow's "uniform" start, computed as Flow computes it (its own edge
+        # bookkeeping); start="clear": the native kernel's (evenly spaced, clear of the
+        # crossing; a start inside a junction moves to the next edge's start).
+        if sc.start == "flow":
             starts = network.flow_even_start(sc)
         else:
             starts = []
