@@ -20,7 +20,7 @@ import numpy as np
 
 from .paper_numbers import PAPER_TABLES, paper_family
 from .report_data import Run, discover
-from .report_tables import idm_reference
+from .report_tables import idm_reference, seed_value
 from .stats import iqm, stratified_bootstrap_ci
 
 __all__ = ["headline_rows", "markdown", "main"]
@@ -31,8 +31,8 @@ METHODS = {"svmix": "SVMIX", "qmix": "QMIX", "mgan": "MGAN", "firl": "FIRL (v2v 
 
 
 def _final(run: Run, key: str) -> float:
-    last = max(m["episode"] for m in run.metrics)
-    return float(np.mean([m[key] for m in run.metrics if m["episode"] == last]))
+    """The run's mean of `key` over the tests of its last evaluation."""
+    return seed_value(run, max(m["episode"] for m in run.metrics), key)
 
 
 def headline_rows(runs_dirs: Sequence[str | Path], labels: Sequence[str], scenario: str,
