@@ -149,6 +149,12 @@ class FigureEight(Scenario):
     junction_entry_m: float = 9.4
     #: the human driver while its front is on a crossing's internal lane (fcfs only; no noise)
     junction_human: IDMParams = FLOW_JUNCTION_IDM
+    #: fcfs: a foe inside the conflict zone makes a vehicle wait even when the two entered
+    #: their junction regions in the same step (True: the tie lasts only until one of them
+    #: reaches the zone, as SUMO's link leader is whoever is on the crossing). False: such a
+    #: pair ignores each other until both have left, the model every committed result ran on.
+    #: Native only: on the SUMO backend SUMO's junction model decides
+    occupied_zone_blocks: bool = False
     #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
     #: loop, shifted clear of the crossing; the default, on which the committed results ran)
     #: or "flow" (where Flow's last commit places them, its "uniform" start)
@@ -161,6 +167,8 @@ class FigureEight(Scenario):
                  "one of 'fcfs', 'priority'", self.crossing)
         _require(isinstance(self.rl_protected, bool), "rl_protected", "a bool",
                  self.rl_protected)
+        _require(isinstance(self.occupied_zone_blocks, bool), "occupied_zone_blocks",
+                 "a bool", self.occupied_zone_blocks)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
         for name in ("junction_length_m", "joint_length_m"):

@@ -147,6 +147,9 @@ class ReferenceFigureEight:
             d = d_next[i]
             look = v[i] ** 2 / (2 * p.decel_mps2) + v[i] * dt + p.min_gap_m + 5.0
             earlier = any(reg[f] == foe_of[i] and self.t_in[f] > self.t_in[i] for f in range(M))
+            if sc.occupied_zone_blocks:  # a foe on the crossing blocks, tie or not
+                foe_start = self.min_start if foe_of[i] else self.maj_start
+                earlier |= any(self.zone(x[f], foe_start)[1] == 0.0 for f in range(M))
             stop = d != 0.0 and (d < look or d <= self.pre) and earlier
             self.n_foe_brake += stop
             internal = self.on_internal_lane(x[i], self.maj_start) or \

@@ -146,3 +146,50 @@ def test_vehicles_that_start_inside_the_junction_are_first_come_first_served():
     _, _, minor_start = k.road.crossing_zone(sc)
     wait = np.mod(minor_start - k.x[0, human], k.road.length)  # front to the conflict zone
     assert 0.0 < wait < 4.0 and k.v[0, human] < 0.1  # stopped at the zone, not in it
+
+
+def _tie_through_a_waiting_car(blocks: bool, steps: int = 300):
+    """Three humans: C crawls (1 m/s) through the major zone; A (4 m/s) follows it into the
+    major region in the same step as B (4 m/s) enters the minor one, so A and B tie. B waits
+    for C; A follows C into the zone. Returns (kernel, tin after one step, collision step or
+    None, per-step positions)."""
+    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, num_vehicles=3, num_rl=0,
+                            occupied_zone_blocks=blocks)
+    k = make_kernel(sc, 1, seed=0)
+    hw = 0.5 * sc.lane_width_m
+    pre = sc.junction_entry_m - hw
+    step_m = 4.0 * sc.sim_dt_s  # both cross their region's start during the first step
+    k.x[0, 0] = k.road.major_conflict - hw - pre - 0.5 * step_m      # A
+    k.x[0, 1] = k.x[0, 0] + 8.0                                      # C
+    k.x[0, 2] = k.road.minor_conflict - hw - pre - 0.5 * step_m      # B
+    k.v[0] = [4.0, 1.0, 4.0]
+    k._refresh()
+    k.step(None)
+    tin = k.time_in_junction[0].copy()
+    xs, hit = [], None
+    for t in range(steps):
+        ev = k.step(None)
+        xs.append(k.x[0].copy())
+        if ev.collided[0]:
+            hit = (t, bool(ev.conflict[0]))
+            break
+    return k, tin, hit, np.array(xs)
+
+
+def test_a_same_step_tie_ends_when_one_of_the_pair_is_on_the_crossing():
+    """occupied_zone_blocks=True: the waiting car of a tie does not drive into its partner,
+    which has reached the conflict zone meanwhile; False (every committed result) keeps the
+    tie until both have left, and the two collide on the crossing."""
+    k, tin, hit, _ = _tie_through_a_waiting_car(False)
+    assert tin[0] == tin[2] > 0 and tin[1] > tin[0]  # A and B tie; C came first
+    assert hit is not None and hit[1], hit  # a crossing collision
+    k, tin, hit, xs = _tie_through_a_waiting_car(True)
+    assert tin[0] == tin[2] > 0 and tin[1] > tin[0]
+    assert hit is None
+    assert _passed(k, xs, 0, k.road.major_conflict) and _passed(k, xs, 2, k.road.minor_conflict)
+
+
+def test_occupied_zone_blocks_is_validated_and_in_the_run_config():
+    assert svmix.get_scenario("figureeight1").to_dict()["occupied_zone_blocks"] is False
+    with pytest.raises(ValueError, match="occupied_zone_blocks"):
+        FigureEight(occupied_zone_blocks="yes")

@@ -27,8 +27,9 @@ from .formulas import idm_free, idm_inter, safe_speed, time_to_cover
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
- P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ) = range(34)
-NUM_PARAMS = 34
+ P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ,
+ P_OCC) = range(35)
+NUM_PARAMS = 35
 
 
 @njit(cache=True, inline="always")
@@ -223,10 +224,14 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     # over foes), and who is on an internal lane (kept in lim until lim is written below)
     t_maj = -1.0
     t_min = -1.0
+    occ_maj = False
+    occ_min = False
     for m in range(M):
         s = x[b, m]
         d_maj[b, m] = _to_zone(s, P[P_MAJ], P)
         d_min[b, m] = _to_zone(s, P[P_MIN], P)
+        occ_maj |= d_maj[b, m] == 0.0
+        occ_min |= d_min[b, m] == 0.0
         if _region(s, P[P_MAJ], P) >= 0.0:
             t_maj = max(t_maj, tin[b, m])
         elif _region(s, P[P_MIN], P) >= 0.0:
@@ -241,10 +246,14 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
         # the conflict zone reached next, and the latest entry into the foes' region
         d = dj if dj <= dn else dn
         t_foe = t_min if dj <= dn else t_maj
+        # with P_OCC a foe inside the conflict zone blocks whenever it entered its region:
+        # a same-step tie lasts only until one of the pair reaches the zone (SUMO's link
+        # leader is whoever is on the crossing, not whoever came first)
+        occ_foe = P[P_OCC] != 0.0 and (occ_min if dj <= dn else occ_maj)
         look = w * w / P[P_TWO_B] + w * dt + s0 + 5.0  # junction.brake_lookahead
         # brake to wait before the zone while a foe that entered its region earlier has
         # not left the conflict zone (SUMO's link leader: no guess of when it will have)
-        stop = d != 0.0 and (d < look or d <= P[P_PRE]) and t_foe > tin[b, m]
+        stop = d != 0.0 and (d < look or d <= P[P_PRE]) and (t_foe > tin[b, m] or occ_foe)
         internal = lim[b, m] != 0.0
         if internal:
             ia, is0, ith, isq = P[P_JA], P[P_JS0], P[P_JT], P[P_JSQ]
