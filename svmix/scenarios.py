@@ -151,10 +151,12 @@ class FigureEight(Scenario):
     junction_human: IDMParams = FLOW_JUNCTION_IDM
     #: fcfs: a foe inside the conflict zone makes a vehicle wait even when the two entered
     #: their junction regions in the same step (True: the tie lasts only until one of them
-    #: reaches the zone, as SUMO's link leader is whoever is on the crossing). False: such a
-    #: pair ignores each other until both have left, the model every committed result ran on.
-    #: Native only: on the SUMO backend SUMO's junction model decides
-    occupied_zone_blocks: bool = False
+    #: reaches the zone, as SUMO's link leader is whoever is on the crossing; a crossing
+    #: collision then needs both to reach their zones in the same step). False: such a pair
+    #: ignores each other until both have left (the model before 2026-12-16; runs whose
+    #: config lacks the field are re-evaluated with it). Native only: on the SUMO backend
+    #: SUMO's junction model decides
+    occupied_zone_blocks: bool = True
     #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
     #: loop, shifted clear of the crossing; the default, on which the committed results ran)
     #: or "flow" (where Flow's last commit places them, its "uniform" start)

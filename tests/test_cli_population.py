@@ -57,3 +57,27 @@ def test_population_members_file_errors_name_the_problem(tmp_path, capsys):
     f.write_text(json.dumps({"members": "x"}))
     assert main(["population", "--members", str(f)]) == 2
     assert "expected" in capsys.readouterr().err
+
+
+def test_train_set_changes_the_scenario_and_is_recorded(tmp_path):
+    """--set FIELD=VALUE reaches the env, the config and a re-evaluation; members that
+    differ only in it are not batched into one population."""
+    import yaml
+
+    from svmix.experiments.population import group_members
+    from svmix.experiments.protocol import ProtocolConfig, load_run
+    argv = ["train", "--algo", "qmix", "--episodes", "1", "--horizon", "20", "--no-progress",
+            "--test-episodes", "2", "--no-tensorboard", "--set", "occupied_zone_blocks=true",
+            "--set", "num_rl=3", "--runs-dir", str(tmp_path)]
+    assert main(argv) == 0
+    run = tmp_path / "figureeight1" / "qmix" / "seed0"
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    assert cfg["protocol"]["scenario_overrides"] == {"occupied_zone_blocks": True, "num_rl": 3}
+    assert cfg["scenario"]["occupied_zone_blocks"] is True and cfg["env"]["num_agents"] == 3
+    pc, env, _, _ = load_run(run)
+    assert env.scenario.occupied_zone_blocks is True and env.num_agents == 3
+    env.close()
+    specs = [(ProtocolConfig(algo="idm"), None),
+             (ProtocolConfig(algo="idm", scenario_overrides={"occupied_zone_blocks": True}),
+              None), (ProtocolConfig(algo="idm"), None)]
+    assert group_members(specs) == [[0, 2], [1]]

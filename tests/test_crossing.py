@@ -190,6 +190,6 @@ def test_a_same_step_tie_ends_when_one_of_the_pair_is_on_the_crossing():
 
 
 def test_occupied_zone_blocks_is_validated_and_in_the_run_config():
-    assert svmix.get_scenario("figureeight1").to_dict()["occupied_zone_blocks"] is False
+    assert svmix.get_scenario("figureeight1").to_dict()["occupied_zone_blocks"] is True
     with pytest.raises(ValueError, match="occupied_zone_blocks"):
         FigureEight(occupied_zone_blocks="yes")

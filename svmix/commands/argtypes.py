@@ -4,6 +4,8 @@ one-line error naming the flag (see svmix.commands.common.OneLineParser)."""
 from __future__ import annotations
 
 import argparse
+import json
+from typing import Any
 
 
 def _int_at_least(low: int):
@@ -70,3 +72,18 @@ def seed_list(text: str) -> list[int]:
     if len(set(seeds)) != len(seeds):
         raise argparse.ArgumentTypeError(f"{text!r} names a seed twice")
     return sorted(seeds)
+
+
+def field_overrides(items: list[str]) -> dict[str, Any]:
+    """--set FIELD=VALUE items as a dict; each VALUE is read as JSON (true, 9.4, "x"), or
+    kept as text where it is not JSON."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, val = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set {item!r} is invalid: expected FIELD=VALUE")
+        try:
+            out[key] = json.loads(val)
+        except json.JSONDecodeError:
+            out[key] = val
+    return out

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
+from .argtypes import DefaultsFormatter, field_overrides, nonnegative_int, positive_int
 
 POLICIES = ("idm", "const", "random")
 #: figures of each scenario kind, in table order
@@ -275,20 +275,6 @@ def _table(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _overrides(items: list[str]) -> dict[str, Any]:
-    import json
-    out = {}
-    for item in items:
-        if "=" not in item:
-            raise ValueError(f"--set {item!r} is invalid: expected FIELD=VALUE")
-        key, val = item.split("=", 1)
-        try:
-            out[key] = json.loads(val)
-        except json.JSONDecodeError:
-            out[key] = val
-    return out
-
-
 def run(args) -> int:
     import svmix
     from .common import emit
@@ -314,7 +300,7 @@ def run(args) -> int:
     if bad:
         raise ValueError(f"--policies {','.join(bad)} is invalid: must be from "
                          f"{', '.join(POLICIES)}")
-    overrides = _overrides(args.set)
+    overrides = field_overrides(args.set)
     if args.horizon is not None:
         overrides["horizon_steps"] = int(args.horizon)
     sc = svmix.get_scenario(args.scenario, **overrides)

@@ -8,8 +8,8 @@ import dataclasses
 from typing import TYPE_CHECKING
 
 from .common import CLIError, emit
-from .argtypes import (DefaultsFormatter, explicit_flags, nonnegative_int, positive_int,
-                       seed_list)
+from .argtypes import (DefaultsFormatter, explicit_flags, field_overrides, nonnegative_int,
+                       positive_int, seed_list)
 from .names import PAPER_LEARNER_DEFAULTS, PRESET_NAMES, AlgoChoices
 
 if TYPE_CHECKING:  # torch-heavy: imported where a run needs them (the parser must not)
@@ -76,6 +76,11 @@ def add_parser(subparsers) -> None:
                    help="override the scenario horizon L")
     p.add_argument("--backend", choices=("native", "sumo"), default="native",
                    help="simulator (sumo needs svmix[sumo])")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   dest="scenario_set",
+                   help="change a scenario field for this run, e.g. --set "
+                        "occupied_zone_blocks=true (repeatable; recorded in config.yaml; the "
+                        "run folder is the preset's, so give such runs their own --runs-dir)")
     p.add_argument("--resume", action="store_true", help="continue from checkpoints/latest.pt")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing run folder (the old run is deleted only once the "
@@ -136,11 +141,13 @@ def _from_file(path: str) -> dict:
 def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
     from ..algos.presets import resolve
     from ..experiments import protocol
+    _check_scenario_set(args.scenario, field_overrides(args.scenario_set))
     pc = protocol.ProtocolConfig(
         scenario=args.scenario, algo=args.algo, seed=args.seed,
         episodes=_DEFAULT_EPISODES if args.episodes is None else args.episodes,
         num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
-        horizon=args.horizon, backend=args.backend)
+        horizon=args.horizon, backend=args.backend,
+        scenario_overrides=field_overrides(args.scenario_set))
     lc = resolve(args.preset, args.algo, _learner_flags(args))
     return pc, lc
 
@@ -159,13 +166,17 @@ def _configs_from_file(args, given: set[str]) -> tuple[protocol.ProtocolConfig, 
     from ..algos.registry import LearnerConfig
     from ..experiments import protocol
     cfg = _from_file(args.config)
-    proto = dict(cfg["protocol"])
+    proto = protocol.protocol_with_legacy_fields(cfg)
     learner = dict(cfg.get("learner") or {})
     for f in _PROTOCOL_FLAGS:
         if f in given or f not in proto:
             proto[f] = getattr(args, f)
     if proto.get("episodes") is None:
         proto["episodes"] = _DEFAULT_EPISODES
+    if "scenario_set" in given:  # --set on top of the file's own overrides
+        proto["scenario_overrides"] = {**(proto.get("scenario_overrides") or {}),
+                                       **field_overrides(args.scenario_set)}
+        _check_scenario_set(proto["scenario"], proto["scenario_overrides"])
     if "preset" in given:  # a preset named on the command line replaces the file's values
         learner = dataclasses.asdict(resolve(args.preset, proto["algo"], _learner_flags(args)))
     learner.update(_learner_flags(args))
@@ -185,6 +196,17 @@ def _checked_configs(args, given: set[str] | None):
         return _configs(args)
     except (TypeError, ValueError) as exc:
         raise CLIError(_flag_message(str(exc))) from None
+
+
+def _check_scenario_set(scenario: str, overrides: dict) -> None:
+    """A bad --set names --set, not a flag of the field's name."""
+    from ..scenarios import get_scenario
+    if not overrides:
+        return
+    try:
+        get_scenario(scenario, **overrides)
+    except (TypeError, ValueError) as exc:
+        raise CLIError(f"--set: {exc}") from None
 
 
 def _flag_message(msg: str) -> str:

@@ -71,12 +71,13 @@ def build_member(pc: ProtocolConfig, lc) -> tuple[Any, Any, Any, torch.Generator
 
 def group_members(specs: list[tuple[ProtocolConfig, Any]]) -> list[list[int]]:
     """Indices of ``specs`` grouped so that each group can share one population: the same
-    scenario, algo, env width, test episodes, horizon, and every learner setting that fixes
+    scenario (and scenario overrides), algo, env width, test episodes, horizon, and every learner setting that fixes
     a shape or the update's control flow (``shape_key``; learning rates, clip, entropy
     coefficient and the SGNN's p may differ). Order is kept within and across groups."""
     groups: dict[tuple, list[int]] = {}
     for i, (pc, lc) in enumerate(specs):
         key = (tuple(getattr(pc, f) for f in _PROTOCOL_SHAPE),
+               tuple(sorted((k, repr(v)) for k, v in pc.scenario_overrides.items())),
                shape_key(registry.as_learner_config(lc)) if pc.algo != "idm" else ())
         groups.setdefault(key, []).append(i)
     return list(groups.values())

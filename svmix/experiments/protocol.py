@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,7 @@ from ..algos import registry
 from ..algos.registry import LearnerConfig
 from ..algos.vd_ppo import VDPPOConfig
 from ..envs.vec import make_vec_env
+from ..scenarios import get_scenario
 from . import provenance, runs
 
 __all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "train",
@@ -50,6 +51,8 @@ class ProtocolConfig:
     test_episodes: int = 5  #: test episodes per evaluation (actions mu_i)
     horizon: int | None = None  #: override the scenario's horizon L (quick runs)
     backend: str = "native"  #: simulator: "native" or "sumo" (svmix[sumo])
+    #: scenario fields that differ from the preset's (``svmix train --set FIELD=VALUE``)
+    scenario_overrides: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
@@ -66,9 +69,17 @@ class ProtocolConfig:
             raise ValueError(f"backend={self.backend!r} is invalid: must be 'native' or 'sumo'")
         if self.horizon is not None and self.horizon < 1:
             raise ValueError(f"horizon={self.horizon!r} is invalid: must be >= 1")
+        if not isinstance(self.scenario_overrides, dict):
+            raise ValueError(f"scenario_overrides={self.scenario_overrides!r} is invalid: "
+                             "must be a mapping of scenario fields to values")
+        get_scenario(self.scenario, **self.overrides())  # a bad field fails here, by name
 
     def overrides(self) -> dict[str, Any]:
-        return {} if self.horizon is None else {"horizon_steps": int(self.horizon)}
+        """The scenario fields this run changes (the horizon last: --horizon wins)."""
+        out = dict(self.scenario_overrides)
+        if self.horizon is not None:
+            out["horizon_steps"] = int(self.horizon)
+        return out
 
 
 def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None, **kw: Any):
@@ -126,8 +137,28 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
     return cfg
 
 
+#: scenario fields added after runs had been made, with the value those runs had: a run whose
+#: config.yaml does not record the field is rebuilt (eval, --resume, --config) with it
+LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False}
+
+
+def protocol_with_legacy_fields(cfg: dict) -> dict:
+    """The protocol section of a run config, with LEGACY_SCENARIO_FIELDS that its recorded
+    scenario lacks added to its scenario overrides (the run's own overrides win)."""
+    proto = dict(cfg["protocol"])
+    recorded = cfg.get("scenario")
+    if not isinstance(recorded, dict):
+        return proto
+    sc = get_scenario(proto.get("scenario", "figureeight1"))
+    legacy = {k: v for k, v in LEGACY_SCENARIO_FIELDS.items()
+              if k not in recorded and hasattr(sc, k)}
+    if legacy:
+        proto["scenario_overrides"] = {**legacy, **(proto.get("scenario_overrides") or {})}
+    return proto
+
+
 def configs_from_dict(cfg: dict) -> tuple[ProtocolConfig, LearnerConfig]:
-    pc = ProtocolConfig(**cfg["protocol"])
+    pc = ProtocolConfig(**protocol_with_legacy_fields(cfg))
     lc = LearnerConfig.from_dict(cfg.get("learner", {"algo": "svmix"}))
     return pc, lc
 
