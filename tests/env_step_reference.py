@@ -25,14 +25,18 @@ import sys
 import numpy as np
 
 #: (run name, preset, num_envs, overrides); figureeight "unprotected" lets RL commands
-#: through the crossing, so that random actions cause crossing collisions there too
+#: through the crossing, so that random actions cause crossing collisions there too. The
+#: figure-eight runs were recorded before occupied_zone_blocks existed: they pin its False
+#: (the fcfs rule with True is checked against tests/reference_sim.py instead)
+_FE = {"occupied_zone_blocks": False}
 RUNS = [
-    ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70}),
-    ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70}),
-    ("fe2_b1", "figureeight2", 1, {"horizon_steps": 90}),
+    ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70, **_FE}),
+    ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70, **_FE}),
+    ("fe2_b1", "figureeight2", 1, {"horizon_steps": 90, **_FE}),
     ("fe2_b3_unprotected", "figureeight2", 3,
-     {"horizon_steps": 90, "rl_protected": False, "crossing": "priority"}),
-    ("fe1_b3_unprotected", "figureeight1", 3, {"horizon_steps": 300, "rl_protected": False}),
+     {"horizon_steps": 90, "rl_protected": False, "crossing": "priority", **_FE}),
+    ("fe1_b3_unprotected", "figureeight1", 3,
+     {"horizon_steps": 300, "rl_protected": False, **_FE}),
     ("m1_b1", "merge1", 1, {"horizon_steps": 100}),
     ("m1_b3", "merge1", 3, {"horizon_steps": 100}),
     ("m2_b1", "merge2", 1, {"horizon_steps": 110}),

@@ -214,7 +214,8 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     """One simulation step of env b under first come, first served (Flow's speed mode 1; the
     rules of tests/reference_sim.py's substep_fcfs, in its order). tin (B, M): time since the
     vehicle entered the junction region it is in (0 outside; the same value for vehicles that
-    entered in the same step, which therefore ignore each other). d_maj, d_min, acc, lim:
+    entered in the same step, which therefore ignore each other, with P_OCC until one of
+    them is in the conflict zone). d_maj, d_min, acc, lim:
     (B, M) scratch rows."""
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
