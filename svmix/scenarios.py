@@ -158,6 +158,11 @@ class FigureEight(Scenario):
     #: config lacks the field are re-evaluated with it). Native only: on the SUMO backend
     #: SUMO's junction model decides
     occupied_zone_blocks: bool = True
+    #: fcfs: how a same-step pair resolves before either is in the zone. "none": both go
+    #: (they collide if they reach their zones in the same step); "nearer_first": the one
+    #: farther from its zone waits (the major approach goes on equal distances), so that
+    #: protected vehicles never collide on the crossing. Native only
+    tie_break: str = "none"
     #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
     #: loop, shifted clear of the crossing; the default, on which the committed results ran)
     #: or "flow" (where Flow's last commit places them, its "uniform" start)
@@ -172,6 +177,8 @@ class FigureEight(Scenario):
                  self.rl_protected)
         _require(isinstance(self.occupied_zone_blocks, bool), "occupied_zone_blocks",
                  "a bool", self.occupied_zone_blocks)
+        _require(self.tie_break in ("none", "nearer_first"), "tie_break",
+                 "one of 'none', 'nearer_first'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
         for name in ("junction_length_m", "joint_length_m"):

@@ -151,6 +151,15 @@ class ReferenceFigureEight:
                 foe_start = self.min_start if foe_of[i] else self.maj_start
                 earlier |= any(self.zone(x[f], foe_start)[1] == 0.0 for f in range(M))
             stop = d != 0.0 and (d < look or d <= self.pre) and earlier
+            if sc.tie_break == "nearer_first" and not stop and d != 0.0 and self.t_in[i] > 0:
+                # a same-step pair: the farther one waits (the minor approach on a draw)
+                to_major = foe_of[i] == 1
+                foe_start = self.min_start if to_major else self.maj_start
+                for f in range(M):
+                    if reg[f] != foe_of[i] or self.t_in[f] != self.t_in[i]:
+                        continue
+                    df = self.zone(x[f], foe_start)[1]
+                    stop |= df < d if to_major else df <= d
             self.n_foe_brake += stop
             internal = self.on_internal_lane(x[i], self.maj_start) or \
                 self.on_internal_lane(x[i], self.min_start)

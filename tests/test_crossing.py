@@ -193,3 +193,22 @@ def test_occupied_zone_blocks_is_validated_and_in_the_run_config():
     assert svmix.get_scenario("figureeight1").to_dict()["occupied_zone_blocks"] is True
     with pytest.raises(ValueError, match="occupied_zone_blocks"):
         FigureEight(occupied_zone_blocks="yes")
+
+
+def test_nearer_first_resolves_a_same_step_pair_without_a_collision():
+    """tie_break="nearer_first": of two cars entering in the same step, the one farther from
+    its zone (on equal distances the minor approach) waits and the other crosses; with the
+    default "none" both go and collide."""
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0)
+    _, evs, _, _ = _duel(sc, lead_s=0.0)
+    assert any(e.conflict[0] for e in evs)
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="nearer_first")
+    k, evs, vs, xs = _duel(sc, lead_s=0.0)
+    assert not any(e.collided[0] for e in evs)
+    assert _passed(k, xs, 0, k.road.major_conflict) and _passed(k, xs, 1, k.road.minor_conflict)
+    assert vs[:, 1].min() < 0.5 and vs[:, 0].min() > 1.0  # slot 1 (minor, farther) waited
+
+
+def test_tie_break_is_validated():
+    with pytest.raises(ValueError, match="tie_break='first'"):
+        FigureEight(tie_break="first")

@@ -47,14 +47,27 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-@pytest.mark.parametrize("blocks", [False, True])
-def test_kernel_matches_reference_from_reset_fcfs(name, blocks):
+@pytest.mark.parametrize("blocks,tie", [(False, "none"), (True, "none"), (True, "nearer_first")])
+def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie):
     """Flow's first come, first served crossing (the default), with and without
     occupied_zone_blocks: the same trajectories, and the braking for a foe inside the
     junction was exercised."""
-    sc = svmix.get_scenario(name, human_noise_std=0.0, occupied_zone_blocks=blocks)
+    sc = svmix.get_scenario(name, human_noise_std=0.0, occupied_zone_blocks=blocks,
+                            tie_break=tie)
     k = make_kernel(sc, 3, seed=0)
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
+    assert ev["foe_brake"] > 0
+
+
+@pytest.mark.parametrize("tie", ["none", "nearer_first"])
+def test_kernel_matches_reference_through_a_same_step_tie(tie):
+    """The clear start, human-only without noise: the first cars of both approaches reach
+    the crossing in the same step. tie_break="none" collides there, "nearer_first" lets one
+    wait; the kernel follows the reference through either."""
+    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, tie_break=tie)
+    k = make_kernel(sc, 1, seed=0)
+    ev = _compare(sc, k, 120, np.random.default_rng(0), all_human_every=1)
+    assert (ev["conflict"] > 0) == (tie == "none"), ev
     assert ev["foe_brake"] > 0
 
 

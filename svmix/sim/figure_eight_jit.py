@@ -28,8 +28,8 @@ from .formulas import idm_free, idm_inter, safe_speed, time_to_cover
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
  P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ,
- P_OCC) = range(35)
-NUM_PARAMS = 35
+ P_OCC, P_TIE) = range(36)
+NUM_PARAMS = 36
 
 
 @njit(cache=True, inline="always")
@@ -255,6 +255,26 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
         # brake to wait before the zone while a foe that entered its region earlier has
         # not left the conflict zone (SUMO's link leader: no guess of when it will have)
         stop = d != 0.0 and (d < look or d <= P[P_PRE]) and (t_foe > tin[b, m] or occ_foe)
+        if P[P_TIE] != 0.0 and not stop and d != 0.0 and tin[b, m] > 0.0 and \
+                t_foe == tin[b, m]:
+            # a same-step tie: the one nearer its zone goes first, the major approach on
+            # equal distances (the scan runs only while such a tie lasts)
+            to_major = dj <= dn
+            for f in range(M):
+                if tin[b, f] != tin[b, m]:
+                    continue
+                if to_major:
+                    if _region(x[b, f], P[P_MIN], P) < 0.0:
+                        continue
+                    df = d_min[b, f]
+                    if df < d:
+                        stop = True
+                else:
+                    if _region(x[b, f], P[P_MAJ], P) < 0.0:
+                        continue
+                    df = d_maj[b, f]
+                    if df <= d:
+                        stop = True
         internal = lim[b, m] != 0.0
         if internal:
             ia, is0, ith, isq = P[P_JA], P[P_JS0], P[P_JT], P[P_JSQ]
