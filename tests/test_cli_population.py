@@ -77,6 +77,9 @@ def test_train_set_changes_the_scenario_and_is_recorded(tmp_path):
     pc, env, _, _ = load_run(run)
     assert env.scenario.occupied_zone_blocks is True and env.num_agents == 3
     env.close()
+    _, env, _, _ = load_run(run, occupied_zone_blocks=False)  # a field given here wins
+    assert env.scenario.occupied_zone_blocks is False and env.num_agents == 3
+    env.close()
     specs = [(ProtocolConfig(algo="idm"), None),
              (ProtocolConfig(algo="idm", scenario_overrides={"occupied_zone_blocks": True}),
               None), (ProtocolConfig(algo="idm"), None)]

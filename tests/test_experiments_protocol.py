@@ -115,3 +115,23 @@ def test_bad_arguments_are_user_errors(tmp_path, capsys):
     assert main(["train", "--episodes", "-1", "--runs-dir", str(tmp_path)]) == 2
     assert "episodes" in capsys.readouterr().err
     assert main(["eval", "--run", str(tmp_path / "nope")]) == 2
+
+
+def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
+    """LEGACY_SCENARIO_FIELDS: a config whose recorded scenario lacks occupied_zone_blocks
+    (every run before it existed) is rebuilt with False, the rule it ran on; one that
+    records the field, or overrides it, keeps its own value."""
+    from svmix.experiments.protocol import configs_from_dict
+    old = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
+           "scenario": {"name": "figureeight1", "crossing": "fcfs"}}
+    pc, _ = configs_from_dict(old)
+    assert pc.overrides() == {"occupied_zone_blocks": False}
+    new = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
+           "scenario": {"name": "figureeight1", "occupied_zone_blocks": True}}
+    assert configs_from_dict(new)[0].overrides() == {}
+    mine = {"protocol": {"scenario": "figureeight1", "algo": "qmix",
+                         "scenario_overrides": {"occupied_zone_blocks": True}},
+            "scenario": {"name": "figureeight1"}}
+    assert configs_from_dict(mine)[0].overrides() == {"occupied_zone_blocks": True}
+    merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}
+    assert configs_from_dict(merge)[0].overrides() == {}  # not a merge field

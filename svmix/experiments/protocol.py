@@ -83,8 +83,10 @@ class ProtocolConfig:
 
 
 def build_env(pc: ProtocolConfig, num_envs: int, seed: int | None, **kw: Any):
+    """The run's env; ``kw`` (make_vec_env arguments, scenario fields included) wins over
+    the run's own scenario overrides."""
     return make_vec_env(pc.scenario, num_envs=num_envs, seed=seed, backend=pc.backend,
-                        **pc.overrides(), **kw)
+                        **{**pc.overrides(), **kw})
 
 
 def build_policy(pc: ProtocolConfig, lc: VDPPOConfig, env):
