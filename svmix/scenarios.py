@@ -129,10 +129,11 @@ class FigureEight(Scenario):
     left it. Humans and RL alike (`rl_protected`: the RL command is capped by that safe
     speed). Vehicles entering in the same simulation step do not see each other until one
     of them is in the conflict zone, which then blocks the other (`occupied_zone_blocks`):
-    they collide when both reach the zone in the same step. crossing="priority" is the project's earlier model (SUMO's default right of way:
-    the major road goes, minor-road drivers accept gaps); there `rl_protected=True` makes RL
-    vehicles yield too. The earlier model in full: crossing="priority", rl_protected=False,
-    junction_length_m=0, joint_length_m=0.
+    they collide when both reach the zone in the same step. crossing="priority" is the
+    project's earlier model (SUMO's default right of way: the major road goes, minor-road
+    drivers accept gaps); there `rl_protected=True` makes RL vehicles yield too. The earlier
+    model in full: crossing="priority", rl_protected=False, junction_length_m=0,
+    joint_length_m=0.
     """
 
     name: str = "figureeight"

@@ -141,13 +141,14 @@ def _from_file(path: str) -> dict:
 def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
     from ..algos.presets import resolve
     from ..experiments import protocol
-    _check_scenario_set(args.scenario, field_overrides(args.scenario_set))
+    overrides = field_overrides(args.scenario_set)
+    _check_scenario_set(args.scenario, overrides)
     pc = protocol.ProtocolConfig(
         scenario=args.scenario, algo=args.algo, seed=args.seed,
         episodes=_DEFAULT_EPISODES if args.episodes is None else args.episodes,
         num_envs=args.num_envs, eval_every=args.eval_every, test_episodes=args.test_episodes,
         horizon=args.horizon, backend=args.backend,
-        scenario_overrides=field_overrides(args.scenario_set))
+        scenario_overrides=overrides)
     lc = resolve(args.preset, args.algo, _learner_flags(args))
     return pc, lc
 

@@ -71,9 +71,10 @@ def build_member(pc: ProtocolConfig, lc) -> tuple[Any, Any, Any, torch.Generator
 
 def group_members(specs: list[tuple[ProtocolConfig, Any]]) -> list[list[int]]:
     """Indices of ``specs`` grouped so that each group can share one population: the same
-    scenario (and scenario overrides), algo, env width, test episodes, horizon, and every learner setting that fixes
-    a shape or the update's control flow (``shape_key``; learning rates, clip, entropy
-    coefficient and the SGNN's p may differ). Order is kept within and across groups."""
+    scenario and scenario overrides, algo, env width, test episodes, horizon, and every
+    learner setting that fixes a shape or the update's control flow (``shape_key``; learning
+    rates, clip, entropy coefficient and the SGNN's p may differ). Order is kept within and
+    across groups."""
     groups: dict[tuple, list[int]] = {}
     for i, (pc, lc) in enumerate(specs):
         key = (tuple(getattr(pc, f) for f in _PROTOCOL_SHAPE),
