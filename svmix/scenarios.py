@@ -162,7 +162,11 @@ class FigureEight(Scenario):
     #: fcfs: how a same-step pair resolves before either is in the zone. "none": both go
     #: (they collide if they reach their zones in the same step); "nearer_first": the one
     #: farther from its zone waits (the major approach goes on equal distances), so that
-    #: protected vehicles never collide on the crossing. Native only
+    #: protected vehicles never collide on the crossing; "sumo": SUMO's own rule for two
+    #: vehicles that entered a junction in the same step (MSVehicle::isLeader): the slower
+    #: waits (the lower index on equal speeds); and SUMO's braking for a junction foe:
+    #: unlimited before the internal lane, at most emergency_decel_mps2 on it, so a fast
+    #: car may fail to stop and collide. Native only
     tie_break: str = "none"
     #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
     #: loop, shifted clear of the crossing; the default, on which the committed results ran)
@@ -178,8 +182,8 @@ class FigureEight(Scenario):
                  self.rl_protected)
         _require(isinstance(self.occupied_zone_blocks, bool), "occupied_zone_blocks",
                  "a bool", self.occupied_zone_blocks)
-        _require(self.tie_break in ("none", "nearer_first"), "tie_break",
-                 "one of 'none', 'nearer_first'", self.tie_break)
+        _require(self.tie_break in ("none", "nearer_first", "sumo"), "tie_break",
+                 "one of 'none', 'nearer_first', 'sumo'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
         for name in ("junction_length_m", "joint_length_m"):

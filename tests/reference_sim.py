@@ -151,15 +151,21 @@ class ReferenceFigureEight:
                 foe_start = self.min_start if foe_of[i] else self.maj_start
                 earlier |= any(self.zone(x[f], foe_start)[1] == 0.0 for f in range(M))
             stop = d != 0.0 and (d < look or d <= self.pre) and earlier
-            if sc.tie_break == "nearer_first" and not stop and d != 0.0 and self.t_in[i] > 0:
-                # a same-step pair: the farther one waits (the minor approach on a draw)
+            tie_yield = False
+            if sc.tie_break != "none" and not stop and d != 0.0 and self.t_in[i] > 0:
+                # a same-step pair. nearer_first: the farther one waits (the minor approach
+                # on a draw); sumo: the slower one waits (the lower index on a draw)
                 to_major = foe_of[i] == 1
                 foe_start = self.min_start if to_major else self.maj_start
                 for f in range(M):
                     if reg[f] != foe_of[i] or self.t_in[f] != self.t_in[i]:
                         continue
-                    df = self.zone(x[f], foe_start)[1]
-                    stop |= df < d if to_major else df <= d
+                    if sc.tie_break == "nearer_first":
+                        df = self.zone(x[f], foe_start)[1]
+                        tie_yield |= df < d if to_major else df <= d
+                    else:
+                        tie_yield |= v[f] > v[i] or (v[f] == v[i] and f > i)
+                stop = tie_yield
             self.n_foe_brake += stop
             internal = self.on_internal_lane(x[i], self.maj_start) or \
                 self.on_internal_lane(x[i], self.min_start)
@@ -185,7 +191,10 @@ class ReferenceFigureEight:
             w = max(w, v[i] - be * dt, 0.0)
             capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
             if stop and capped:  # no deceleration limit for a foe inside the junction
-                w = min(w, self.safe_speed(d, 0.0, be, dt))
+                cap = self.safe_speed(d, 0.0, be, dt)
+                if internal and sc.tie_break == "sumo":  # SUMO, on the junction: be
+                    cap = max(cap, max(v[i] - be * dt, 0.0))
+                w = min(w, cap)
             v_new.append(w)
         self.v = v_new
         self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]

@@ -212,3 +212,59 @@ def test_nearer_first_resolves_a_same_step_pair_without_a_collision():
 def test_tie_break_is_validated():
     with pytest.raises(ValueError, match="tie_break='first'"):
         FigureEight(tie_break="first")
+
+
+def _same_step_pair(sc, v_major: float, v_minor: float, steps: int = 200):
+    """Slot 0 (major approach, v_major) and slot 1 (minor, v_minor) both cross their region's
+    start during the first step, slot 1 the farther from its zone afterwards. Returns (kernel,
+    time in junction after one step, per-step events, speeds, positions)."""
+    k = make_kernel(sc, 1, seed=0)
+    hw = 0.5 * sc.lane_width_m
+    pre = sc.junction_entry_m - hw
+    dt = sc.sim_dt_s
+    k.x[0, 0] = k.road.major_conflict - hw - pre - 0.5 * v_major * dt
+    k.x[0, 1] = k.road.minor_conflict - hw - pre - 0.9 * v_minor * dt
+    k.v[0] = [v_major, v_minor]
+    k._refresh()
+    evs, vs, xs = [k.step(None)], [], []
+    tin = k.time_in_junction[0].copy()
+    for _ in range(steps):
+        evs.append(k.step(None))
+        vs.append(k.v[0].copy())
+        xs.append(k.x[0].copy())
+    return k, tin, evs, np.array(vs), np.array(xs)
+
+
+def test_sumo_tie_break_makes_the_slower_of_a_same_step_pair_wait():
+    """tie_break="sumo" orders a same-step pair as SUMO's MSVehicle::isLeader does: the slower
+    waits, here the nearer one, and the pair crosses without a collision."""
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo")
+    k, tin, evs, vs, xs = _same_step_pair(sc, 4.0, 6.0)
+    assert tin[0] == tin[1] > 0, tin  # a tie
+    assert not any(e.collided[0] for e in evs)
+    assert vs[:, 0].min() < 1.0 and vs[:, 1].min() > 5.0, vs.min(0)
+    assert _passed(k, xs, 0, k.road.major_conflict)
+    assert _passed(k, xs, 1, k.road.minor_conflict)
+
+
+def test_sumo_tie_break_on_equal_speeds_makes_the_lower_index_wait():
+    """Equal speeds at equal distances: SUMO's tie goes to the higher vehicle id, so slot 0
+    (the major approach) waits; nearer_first makes the minor approach (slot 1) wait."""
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo")
+    k, evs, vs, xs = _duel(sc, lead_s=0.0)
+    assert not any(e.collided[0] for e in evs)
+    assert vs[:, 0].min() < 0.5 and vs[:, 1].min() > 1.0
+
+
+def test_sumo_tie_break_brakes_at_most_at_the_emergency_deceleration():
+    """A fast same-step pair under "sumo": the yielder brakes hard, but from the internal
+    lane on at most at the emergency deceleration (SUMO's limit on the junction)."""
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo")
+    k, tin, evs, vs, xs = _same_step_pair(sc, 12.0, 12.5, steps=40)
+    assert tin[0] == tin[1] > 0
+    drops = (vs[:-1, 0] - vs[1:, 0]) / sc.sim_dt_s  # slot 0, the slower, yields
+    rel = np.mod(xs[:-1, 0] - (k.road.major_conflict - 0.5 * sc.junction_length_m),
+                 k.road.length)
+    on_lane = rel < sc.junction_length_m  # the step starts on the internal lane
+    assert on_lane.any() and 5.0 < drops[on_lane].max() <= sc.emergency_decel_mps2 + 1e-6
+    assert not any(e.collided[0] for e in evs)  # the faster one is out before it comes

@@ -47,7 +47,8 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-@pytest.mark.parametrize("blocks,tie", [(False, "none"), (True, "none"), (True, "nearer_first")])
+@pytest.mark.parametrize("blocks,tie", [(False, "none"), (True, "none"), (True, "nearer_first"),
+                                       (True, "sumo")])
 def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie):
     """Flow's first come, first served crossing (the default), with and without
     occupied_zone_blocks: the same trajectories, and the braking for a foe inside the
@@ -59,7 +60,7 @@ def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie):
     assert ev["foe_brake"] > 0
 
 
-@pytest.mark.parametrize("tie", ["none", "nearer_first"])
+@pytest.mark.parametrize("tie", ["none", "nearer_first", "sumo"])
 def test_kernel_matches_reference_through_a_same_step_tie(tie):
     """The clear start, human-only without noise: the first cars of both approaches reach
     the crossing in the same step. tie_break="none" collides there, "nearer_first" lets one

@@ -96,7 +96,7 @@ class FigureEightKernel(Kernel):
         P[jit.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
         P[jit.P_ILEN] = sc.junction_length_m
         P[jit.P_OCC] = 1.0 if sc.occupied_zone_blocks else 0.0
-        P[jit.P_TIE] = 1.0 if sc.tie_break == "nearer_first" else 0.0
+        P[jit.P_TIE] = {"none": 0.0, "nearer_first": 1.0, "sumo": 2.0}[sc.tie_break]
         q = sc.junction_human
         P[jit.P_JA], P[jit.P_JS0], P[jit.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s
         P[jit.P_JSQ] = 2.0 * np.sqrt(q.accel_mps2 * q.decel_mps2)

@@ -255,10 +255,13 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
         # brake to wait before the zone while a foe that entered its region earlier has
         # not left the conflict zone (SUMO's link leader: no guess of when it will have)
         stop = d != 0.0 and (d < look or d <= P[P_PRE]) and (t_foe > tin[b, m] or occ_foe)
+        tie_yield = False
         if P[P_TIE] != 0.0 and not stop and d != 0.0 and tin[b, m] > 0.0 and \
                 t_foe == tin[b, m]:
-            # a same-step tie: the one nearer its zone goes first, the major approach on
-            # equal distances (the scan runs only while such a tie lasts)
+            # a same-step tie (the scan runs only while one lasts). nearer_first: the one
+            # nearer its zone goes first, the major approach on equal distances. sumo: as
+            # SUMO's MSVehicle::isLeader orders two vehicles that entered the junction in
+            # the same step, the slower yields, the lower index on equal speeds
             to_major = dj <= dn
             for f in range(M):
                 if tin[b, f] != tin[b, m]:
@@ -267,14 +270,15 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
                     if _region(x[b, f], P[P_MIN], P) < 0.0:
                         continue
                     df = d_min[b, f]
-                    if df < d:
-                        stop = True
                 else:
                     if _region(x[b, f], P[P_MAJ], P) < 0.0:
                         continue
                     df = d_maj[b, f]
-                    if df <= d:
-                        stop = True
+                if P[P_TIE] == 1.0:
+                    tie_yield |= df < d if to_major else df <= d
+                else:
+                    tie_yield |= v[b, f] > w or (v[b, f] == w and f > m)
+            stop = tie_yield
         internal = lim[b, m] != 0.0
         if internal:
             ia, is0, ith, isq = P[P_JA], P[P_JS0], P[P_JT], P[P_JSQ]
@@ -293,6 +297,11 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
             ratio = max(ratio, idm_inter(w, 0.0, d, is0, ith, isq))
             if protect[m] or not use_cmd:
                 lim[b, m] = safe_speed(d, 0.0, be, dt)
+                if internal and P[P_TIE] == 2.0:
+                    # SUMO brakes for a junction foe without a limit only before the
+                    # junction; on its internal lane at most at the emergency deceleration,
+                    # so a fast yielder may not stop in time
+                    lim[b, m] = max(lim[b, m], max(w - P[P_BE_DT], 0.0))
         a = ia * (idm_free(w, P[P_V0], P[P_DELTA]) - ratio)
         if use_noise and not internal:
             a += P[P_NOISE] * z[b, m]
