@@ -168,6 +168,12 @@ class FigureEight(Scenario):
     #: unlimited before the internal lane, at most emergency_decel_mps2 on it, so a fast
     #: car may fail to stop and collide. Native only
     tie_break: str = "none"
+    #: fcfs: what caps an RL command besides the junction. "failsafe" (SPEC 1.3): the speed
+    #: from which the car can still stop behind its leader at emergency_decel_mps2; "idm":
+    #: SUMO's safe speed under speed mode 1, the vType's own IDM speed behind the leader
+    #: (junction_human's parameters, as Flow's RL vType), so a command cannot drive faster
+    #: than that IDM would. Native only
+    rl_speed_cap: str = "failsafe"
     #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
     #: loop, shifted clear of the crossing; the default, on which the committed results ran)
     #: or "flow" (where Flow's last commit places them, its "uniform" start)
@@ -186,6 +192,10 @@ class FigureEight(Scenario):
                  "one of 'none', 'nearer_first', 'sumo'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
+        _require(self.rl_speed_cap in ("failsafe", "idm"), "rl_speed_cap",
+                 "one of 'failsafe', 'idm'", self.rl_speed_cap)
+        _require(self.rl_speed_cap == "failsafe" or self.crossing == "fcfs", "rl_speed_cap",
+                 "'failsafe' with crossing='priority'", self.rl_speed_cap)
         for name in ("junction_length_m", "joint_length_m"):
             _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
         if not isinstance(self.junction_human, IDMParams):

@@ -195,6 +195,16 @@ class ReferenceFigureEight:
                 if internal and sc.tie_break == "sumo":  # SUMO, on the junction: be
                     cap = max(cap, max(v[i] - be * dt, 0.0))
                 w = min(w, cap)
+            if cmd is not None and self.is_rl[i] and sc.rl_speed_cap == "idm":
+                # SUMO's safe speed: the vType's IDM speed behind the leader
+                sq_j = 2 * math.sqrt(q.accel_mps2 * q.decel_mps2)
+                r_j = 0.0
+                if M > 1:
+                    s_j = q.min_gap_m + max(0.0, v[i] * q.time_headway_s
+                                            + v[i] * (v[i] - v[j]) / sq_j)
+                    r_j = (s_j / max(gap, 1e-3)) ** 2
+                a_j = q.accel_mps2 * (self.idm_free(v[i]) - r_j)
+                w = min(w, max(v[i] + a_j * dt, max(v[i] - be * dt, 0.0)))
             v_new.append(w)
         self.v = v_new
         self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]

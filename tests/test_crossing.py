@@ -268,3 +268,36 @@ def test_sumo_tie_break_brakes_at_most_at_the_emergency_deceleration():
     on_lane = rel < sc.junction_length_m  # the step starts on the internal lane
     assert on_lane.any() and 5.0 < drops[on_lane].max() <= sc.emergency_decel_mps2 + 1e-6
     assert not any(e.collided[0] for e in evs)  # the faster one is out before it comes
+
+
+def test_rl_speed_cap_idm_caps_a_command_at_the_vtypes_idm():
+    """rl_speed_cap="idm" (SUMO's safe speed under speed mode 1): an RL car commanded +3 m/s^2
+    from rest on an open road gains only the IDM's 2.6 m/s^2; behind a close standing car it
+    is held back although the failsafe would let it go on. "failsafe" (the default) obeys."""
+    def one_step(cap, gap_m):
+        sc = FigureEight(num_vehicles=2, num_rl=1, human_noise_std=0.0, rl_speed_cap=cap)
+        k = make_kernel(sc, 1, seed=0)
+        rl = int(sc.rl_indices()[0])
+        other = 1 - rl
+        k.x[0, rl] = 20.0  # on the straight, far from the crossing
+        k.x[0, other] = 20.0 + sc.vehicle_length_m + gap_m
+        k.v[0] = [0.0, 0.0] if gap_m > 50 else [5.0, 0.0]
+        k.v[0, rl] = 0.0 if gap_m > 50 else 5.0
+        k._refresh()
+        k.step(np.full((1, sc.num_agents), 3.0))
+        return float(k.v[0, rl])
+    dt = FigureEight().sim_dt_s
+    q = FigureEight().junction_human
+    assert one_step("failsafe", 100.0) == pytest.approx(3.0 * dt)
+    assert one_step("idm", 100.0) == pytest.approx(q.accel_mps2 * dt, rel=1e-3)
+    # 6 m behind a standing car at 5 m/s: the failsafe allows +3 m/s^2, the IDM brakes
+    assert one_step("failsafe", 6.0) == pytest.approx(5.0 + 3.0 * dt)
+    assert one_step("idm", 6.0) < 5.0
+
+
+def test_rl_speed_cap_is_validated():
+    with pytest.raises(ValueError, match="rl_speed_cap='sumo'"):
+        FigureEight(rl_speed_cap="sumo")
+    with pytest.raises(ValueError, match="rl_speed_cap"):
+        FigureEight(rl_speed_cap="idm", crossing="priority")
+    assert svmix.get_scenario("figureeight1").to_dict()["rl_speed_cap"] == "failsafe"

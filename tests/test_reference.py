@@ -47,14 +47,16 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-@pytest.mark.parametrize("blocks,tie", [(False, "none"), (True, "none"), (True, "nearer_first"),
-                                       (True, "sumo")])
-def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie):
+@pytest.mark.parametrize("blocks,tie,cap", [(False, "none", "failsafe"),
+                                           (True, "none", "failsafe"),
+                                           (True, "nearer_first", "failsafe"),
+                                           (True, "sumo", "failsafe"), (True, "sumo", "idm")])
+def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie, cap):
     """Flow's first come, first served crossing (the default), with and without
-    occupied_zone_blocks: the same trajectories, and the braking for a foe inside the
-    junction was exercised."""
+    occupied_zone_blocks, each tie rule and both RL speed caps: the same trajectories, and
+    the braking for a foe inside the junction was exercised."""
     sc = svmix.get_scenario(name, human_noise_std=0.0, occupied_zone_blocks=blocks,
-                            tie_break=tie)
+                            tie_break=tie, rl_speed_cap=cap)
     k = make_kernel(sc, 3, seed=0)
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
     assert ev["foe_brake"] > 0

@@ -28,8 +28,8 @@ from .formulas import idm_free, idm_inter, safe_speed, time_to_cover
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
  P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ,
- P_OCC, P_TIE) = range(36)
-NUM_PARAMS = 36
+ P_OCC, P_TIE, P_RLCAP) = range(37)
+NUM_PARAMS = 37
 
 
 @njit(cache=True, inline="always")
@@ -308,7 +308,21 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
         acc[b, m] = a
     if use_cmd:
         for n in range(rl_cols.shape[0]):
-            acc[b, rl_cols[n]] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
+            m = rl_cols[n]
+            acc[b, m] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
+            if P[P_RLCAP] != 0.0:
+                # rl_speed_cap="idm": SUMO's safe speed (speed mode bit 0) caps the command
+                # at the vType's own IDM speed behind the leader (braking at most at b_e)
+                w = v[b, m]
+                r_j = 0.0
+                if M > 1:
+                    gap = x[b, lead[m]] - x[b, m]
+                    if gap < 0.0:
+                        gap += L
+                    r_j = idm_inter(w, v[b, lead[m]], gap - P[P_LEN], P[P_JS0], P[P_JT],
+                                    P[P_JSQ])
+                a_j = P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - r_j)
+                lim[b, m] = min(lim[b, m], max(w + a_j * dt, max(w - P[P_BE_DT], 0.0)))
     # failsafe behind the leader (at most the emergency deceleration), then the junction's
     # safe speed, which SUMO applies without a deceleration limit
     for m in range(M):
