@@ -68,6 +68,12 @@ class Scenario:
     #: the SUMO backend's model: "flow" (Flow's network, vTypes, start and controllers, as
     #: Flow's TraCI kernel builds them; SPEC 1.1-1.3) or "earlier" (the project's first one)
     sumo_mode: str = "flow"
+    #: what caps an RL command besides the junction. "failsafe" (SPEC 1.3): the speed from
+    #: which the car can still stop behind its leader at emergency_decel_mps2; "idm": SUMO's
+    #: safe speed under Flow's speed modes, the RL vType's own IDM speed behind the leader
+    #: (figure eight: junction_human's parameters; merge: human's), so a command cannot
+    #: drive faster than that IDM would. Native only (the SUMO backend always does "idm")
+    rl_speed_cap: str = "failsafe"
 
     # -- validation ----------------------------------------------------------------------
     def __post_init__(self) -> None:
@@ -91,6 +97,8 @@ class Scenario:
                  "one of 'paper', 'relative'", self.obs_mode)
         _require(self.sumo_mode in ("flow", "earlier"), "sumo_mode", "one of 'flow', 'earlier'",
                  self.sumo_mode)
+        _require(self.rl_speed_cap in ("failsafe", "idm"), "rl_speed_cap",
+                 "one of 'failsafe', 'idm'", self.rl_speed_cap)
         if not isinstance(self.human, IDMParams):
             raise ValueError(f"human={self.human!r} is invalid: must be an IDMParams")
 
@@ -168,12 +176,6 @@ class FigureEight(Scenario):
     #: unlimited before the internal lane, at most emergency_decel_mps2 on it, so a fast
     #: car may fail to stop and collide. Native only
     tie_break: str = "none"
-    #: fcfs: what caps an RL command besides the junction. "failsafe" (SPEC 1.3): the speed
-    #: from which the car can still stop behind its leader at emergency_decel_mps2; "idm":
-    #: SUMO's safe speed under speed mode 1, the vType's own IDM speed behind the leader
-    #: (junction_human's parameters, as Flow's RL vType), so a command cannot drive faster
-    #: than that IDM would. Native only
-    rl_speed_cap: str = "failsafe"
     #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
     #: loop, shifted clear of the crossing; the default, on which the committed results ran)
     #: or "flow" (where Flow's last commit places them, its "uniform" start)
@@ -192,8 +194,6 @@ class FigureEight(Scenario):
                  "one of 'none', 'nearer_first', 'sumo'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
-        _require(self.rl_speed_cap in ("failsafe", "idm"), "rl_speed_cap",
-                 "one of 'failsafe', 'idm'", self.rl_speed_cap)
         _require(self.rl_speed_cap == "failsafe" or self.crossing == "fcfs", "rl_speed_cap",
                  "'failsafe' with crossing='priority'", self.rl_speed_cap)
         for name in ("junction_length_m", "joint_length_m"):

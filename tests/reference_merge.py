@@ -224,6 +224,7 @@ class ReferenceMerge:
                     can_stop = self.safe_speed(d_r, 0.0, p.decel_mps2, dt) >= v - p.decel_mps2 * dt
                     stop = t_front < t_own + sc.main_yield_gap_s and can_stop
                     self.n_main_yield += stop
+            v_idm = min(v + p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter) * dt, veh.vdes)
             if stop:
                 inter = max(inter, self.idm_inter(v, 0.0, d_r))
             acc = p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter)
@@ -232,6 +233,8 @@ class ReferenceMerge:
             if cmd is not None and veh.agent >= 0:
                 acc = cmd[veh.agent]
             w = min(v + acc * dt, veh.vdes)
+            if cmd is not None and veh.agent >= 0 and sc.rl_speed_cap == "idm":
+                w = min(w, v_idm)  # SUMO's safe speed: the vType's IDM speed
             w = min(w, self.safe_speed(gap, v_lead, be, dt))
             if stop:
                 w = min(w, self.safe_speed(d_r, 0.0, be, dt))

@@ -31,7 +31,8 @@ from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, id
                        safe_speed, stopping_distance, time_to_cover)
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
                            IV0,
-                           LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, SIN, SUBSTEPS, VMAX,
+                           LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP, SIN, SUBSTEPS,
+                           VMAX,
                            ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
@@ -117,6 +118,7 @@ def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
                     safe_speed(d_r, 0.0, prm[IB], dt) >= vm - prm[IB] * dt
         is_agent = has_cmd and agent[m] >= 0
         vn = v_new[m]
+        v_idm = vn  # the vType's own IDM speed behind the leader
         if stop or has_noise or is_agent:  # another acceleration than plain IDM
             acc = a * (idm_free(vm, vdes[m], delta) - inter[m])
             if stop:  # IDM against a standing obstacle at the zone entry too
@@ -127,6 +129,9 @@ def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
             if is_agent:  # np.clip(command, lo, hi)
                 acc = _min(_max(cmd[b, agent[m]], prm[AMIN]), prm[AMAX])
             vn = _min(vm + acc * dt, vdes[m])
+            if is_agent and prm[RLCAP] != 0.0:
+                # rl_speed_cap="idm": SUMO's safe speed caps a command at the IDM speed
+                vn = _min(vn, v_idm)
         if not failsafe_slack(vn, g, vl[m], dt, u, lb_fac):
             vn = _min(vn, safe_speed(g, vl[m], be, dt))
         if stop:

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 (DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, NOISE, PATIENCE,
- IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC, RAMP_PRIO, GAP_ACC) = range(25)
-NPARAM = 25
+ IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC, RAMP_PRIO, GAP_ACC,
+ RLCAP) = range(26)
+NPARAM = 26
 # inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
 S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
 
@@ -29,4 +30,5 @@ def params(sc, road, zone_start: float) -> np.ndarray:
     out[LBFAC] = (1.0 - 1e-12) / (2.0 * sc.emergency_decel_mps2)
     out[RAMP_PRIO] = 1.0 if sc.right_of_way == "ramp" else 0.0
     out[GAP_ACC] = sc.main_yield_gap_s
+    out[RLCAP] = 1.0 if sc.rl_speed_cap == "idm" else 0.0
     return out
