@@ -141,7 +141,11 @@ class FigureEight(Scenario):
     project's earlier model (SUMO's default right of way: the major road goes, minor-road
     drivers accept gaps); there `rl_protected=True` makes RL vehicles yield too. The earlier
     model in full: crossing="priority", rl_protected=False, junction_length_m=0,
-    joint_length_m=0.
+    joint_length_m=0. crossing="link_leader" is SUMO's own junction model under speed mode
+    1, read from its source: a foe on the foe internal lane is followed as a leader placed at
+    its rear's distance to the crossing point, ordered by who entered the internal lane first
+    (svmix/sim/figure_eight_jit.py, _env_substep_link; measured in the README's parity
+    section).
     """
 
     name: str = "figureeight"
@@ -149,7 +153,9 @@ class FigureEight(Scenario):
     num_vehicles: int = 14
     num_rl: int = 7
     human_noise_std: float = 0.2
-    crossing: str = "fcfs"  #: "fcfs" (Flow's SUMO, speed mode 1) or "priority" (earlier model)
+    #: "fcfs" (Flow's SUMO, speed mode 1), "priority" (earlier model) or "link_leader"
+    #: (SUMO's junction model under speed mode 1, as its source has it)
+    crossing: str = "fcfs"
     rl_protected: bool = True  #: RL commands are capped at the junction like human drivers
     #: length of each crossing's internal lane in Flow's SUMO network (adds to the loop)
     junction_length_m: float = 9.4
@@ -184,8 +190,11 @@ class FigureEight(Scenario):
     def __post_init__(self) -> None:
         super().__post_init__()
         _require(self.radius_m > 0, "radius_m", "> 0", self.radius_m)
-        _require(self.crossing in ("fcfs", "priority"), "crossing",
-                 "one of 'fcfs', 'priority'", self.crossing)
+        _require(self.crossing in ("fcfs", "priority", "link_leader"), "crossing",
+                 "one of 'fcfs', 'priority', 'link_leader'", self.crossing)
+        _require(self.crossing != "link_leader" or self.junction_length_m > 0,
+                 "junction_length_m", "> 0 with crossing='link_leader' (its internal lanes)",
+                 self.junction_length_m)
         _require(isinstance(self.rl_protected, bool), "rl_protected", "a bool",
                  self.rl_protected)
         _require(isinstance(self.occupied_zone_blocks, bool), "occupied_zone_blocks",
@@ -194,7 +203,7 @@ class FigureEight(Scenario):
                  "one of 'none', 'nearer_first', 'sumo'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
-        _require(self.rl_speed_cap == "failsafe" or self.crossing == "fcfs", "rl_speed_cap",
+        _require(self.rl_speed_cap == "failsafe" or self.crossing != "priority", "rl_speed_cap",
                  "'failsafe' with crossing='priority'", self.rl_speed_cap)
         for name in ("junction_length_m", "joint_length_m"):
             _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))

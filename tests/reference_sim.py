@@ -116,7 +116,113 @@ class ReferenceFigureEight:
     def substep(self, cmd, noise=None):
         if self.sc.crossing == "fcfs":
             return self.substep_fcfs(cmd, noise)
+        if self.sc.crossing == "link_leader":
+            return self.substep_link(cmd, noise)
         return self.substep_priority(cmd, noise)
+
+    def substep_link(self, cmd, noise=None):
+        """SUMO's link leaders (crossing="link_leader"). Each crossing point is half a lane
+        before the centre, where the two lanes' edges meet. A foe with any part on the foe
+        internal lane, its rear not yet a lane width past its crossing point, is a leader at
+        gap g = (ego to its crossing point) - minGap - (foe rear to its crossing point) -
+        lane width: followed when g >= 0, else ego stops at its stop line (before the
+        junction, no deceleration limit) or brakes as hard as it may (on it). Ego may also
+        drive up to minGap before its crossing point, at the IDM stop speed, timed by the
+        foe's clearing time. On its internal lane ego ignores foes that entered later (a
+        same-step pair: the slower yields, the lower index on equal speeds) unless their
+        front has reached the crossing point, and brakes at most at b_e."""
+        sc, p, M, L = self.sc, self.sc.human, self.M, self.L
+        q = sc.junction_human
+        dt = sc.dt_s / sc.sim_substeps
+        be = sc.emergency_decel_mps2
+        hw = sc.lane_width_m / 2
+        half = sc.junction_length_m / 2
+        ilen = sc.junction_length_m
+        width = 2 * hw
+        centres = (self.maj_start + hw, self.min_start + hw)
+        x, v = self.x, self.v
+        lane_pos = [[(x[i] - (c - half)) % L for c in centres] for i in range(M)]
+        sq_j = 2 * math.sqrt(q.accel_mps2 * q.decel_mps2)
+        v_new = []
+        for i in range(M):
+            dists = [(c - x[i]) % L for c in centres]
+            k = 0 if dists[0] <= dists[1] else 1  # the centre reached next
+            dc = dists[k]
+            internal = lane_pos[i][0] < ilen or lane_pos[i][1] < ilen
+            on_junction = dc <= half
+            drv = q if internal else p
+            sq = 2 * math.sqrt(drv.accel_mps2 * drv.decel_mps2)
+            j = (i + 1) % M
+            gap = math.inf if M == 1 else (x[j] - x[i]) % L - self.len
+
+            def inter(vv, vl, g, drv=drv, sq=sq):
+                s_star = drv.min_gap_m + max(0.0, vv * drv.time_headway_s + vv * (vv - vl) / sq)
+                return (s_star / max(g, 1e-3)) ** 2
+            ratio = 0.0 if M == 1 else inter(v[i], v[j], gap)
+            cap = math.inf
+            look = v[i] * dt + (v[i] + sc.rl_accel_max_mps2 * dt) ** 2 / (2 * p.decel_mps2) \
+                + half + 5.0
+            d_edge = dc - hw
+            if dc < look and d_edge > -width:
+                for f in range(M):
+                    if f == i:
+                        continue
+                    pf = lane_pos[f][1 - k]
+                    if pf >= ilen + self.len:
+                        continue
+                    back = half - hw + self.len - pf
+                    if back + width < 0:
+                        continue
+                    in_way = back < self.len
+                    earlier = self.t_in[f] > self.t_in[i] or (
+                        self.t_in[f] == self.t_in[i]
+                        and (v[f] > v[i] or (v[f] == v[i] and f > i)))
+                    if on_junction and not in_way and not earlier:
+                        continue
+                    g = d_edge - q.min_gap_m - back - width
+                    if g >= 0:
+                        r = self.safe_speed(g, v[f], be, dt)
+                    elif not on_junction:
+                        r = self.safe_speed(dc - half, 0.0, be, dt)
+                    else:
+                        r = max(v[i] - be * dt, 0.0)
+                    dd = d_edge - q.min_gap_m
+                    if dd > 0:
+                        s_stop = max(0.0, v[i] * q.time_headway_s + v[i] * v[i] / sq_j)
+                        v_stop = max(0.0, v[i] + dt * q.accel_mps2 * (
+                            self.idm_free(v[i]) - (s_stop / dd) ** 2))
+                        t_clear = (d_edge - g) / max(v[f], 0.1)
+                        v_final = max(v[i], 2 * dd / t_clear - v[i])
+                        r = max(r, min(v[i] + (v_final - v[i]) / t_clear * dt, v_stop))
+                    cap = min(cap, r)
+                    self.n_foe_brake += 1
+            acc = drv.accel_mps2 * (self.idm_free(v[i]) - ratio)
+            if noise is not None and not internal:
+                acc += math.sqrt(dt) * sc.human_noise_std * noise[i]
+            capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
+            if cmd is not None and self.is_rl[i]:
+                acc = cmd[self.rl_order.index(i)]
+            w = min(v[i] + acc * dt, sc.speed_limit_mps)
+            if M > 1:
+                w = min(w, self.safe_speed(gap, v[j], be, dt))
+            w = max(w, v[i] - be * dt, 0.0)
+            if cap < math.inf and capped:
+                w = min(w, max(cap, max(v[i] - be * dt, 0.0)) if on_junction else cap)
+            if cmd is not None and self.is_rl[i] and sc.rl_speed_cap == "idm":
+                r_j = 0.0
+                if M > 1:
+                    s_j = q.min_gap_m + max(0.0, v[i] * q.time_headway_s
+                                            + v[i] * (v[i] - v[j]) / sq_j)
+                    r_j = (s_j / max(gap, 1e-3)) ** 2
+                a_j = q.accel_mps2 * (self.idm_free(v[i]) - r_j)
+                w = min(w, max(v[i] + a_j * dt, max(v[i] - be * dt, 0.0)))
+            v_new.append(w)
+        self.v = v_new
+        self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]
+        for i in range(M):
+            on_lane = any((self.x[i] - (c - half)) % L < ilen for c in centres)
+            self.t_in[i] = self.t_in[i] + dt if on_lane else 0.0
+        return self.collisions()
 
     def substep_fcfs(self, cmd, noise=None):
         """First come, first served (Flow's speed mode 1): a vehicle approaching a conflict

@@ -55,11 +55,12 @@ def test_bad_crossing_option_is_a_clear_error():
         FigureEight(junction_entry_m=0.5)
 
 
-def test_first_come_first_served_second_car_waits_without_collision():
+@pytest.mark.parametrize("crossing", ["fcfs", "link_leader"])
+def test_first_come_first_served_second_car_waits_without_collision(crossing):
     """Two human cars arriving a second apart at 5 m/s (without braking the second would
     enter the conflict zone 0.6 s before the first has left it): the second brakes and waits
     until the first has left, and neither collides."""
-    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0)
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, crossing=crossing)
     k, evs, vs, xs = _duel(sc, lead_s=1.0)
     assert not any(e.collided[0] for e in evs)
     assert vs[:, 1].min() < 4.0  # the second one braked
@@ -79,12 +80,14 @@ def test_simultaneous_entry_is_a_collision():
     assert all(bool(e.collided[0]) == bool(e.conflict[0] or e.rear_end[0]) for e in evs)
 
 
+@pytest.mark.parametrize("crossing", ["fcfs", "link_leader"])
 @pytest.mark.parametrize("protected", [True, False])
-def test_rl_full_throttle_into_an_occupied_junction(protected):
+def test_rl_full_throttle_into_an_occupied_junction(protected, crossing):
     """An RL car commanding +3 m/s^2 towards a junction a human is crossing: with
     rl_protected (the default, Flow's speed mode 1) the command is capped by the junction's
     safe speed and nothing collides; without it (the harder task) the RL car drives in."""
-    sc = FigureEight(num_vehicles=2, num_rl=1, human_noise_std=0.0, rl_protected=protected)
+    sc = FigureEight(num_vehicles=2, num_rl=1, human_noise_std=0.0, rl_protected=protected,
+                     crossing=crossing)
     assert sc.rl_indices() == [1]
     k, evs, vs, _ = _duel(sc, lead_s=1.0, rl_accel=np.full((1, 1), 3.0), steps=60)
     crashed = any(e.conflict[0] for e in evs)
@@ -96,13 +99,15 @@ def test_rl_full_throttle_into_an_occupied_junction(protected):
         assert crashed
 
 
-def test_human_only_alternates_at_flows_crossing_speed():
+@pytest.mark.parametrize("crossing", ["fcfs", "link_leader"])
+def test_human_only_alternates_at_flows_crossing_speed(crossing):
     """figureeight1 human-only: both approaches queue and cross one car at a time in strict
     alternation, at about 5 m/s (SPEC 1.1); the priority option gives the earlier model (the
     major road crosses at ~16 m/s, alternation ~0.15)."""
     from svmix.commands.parity import figure_eight_episode
 
-    new = figure_eight_episode(svmix.get_scenario("figureeight1"), seed=0, policy="idm")
+    new = figure_eight_episode(svmix.get_scenario("figureeight1", crossing=crossing), seed=0,
+                               policy="idm")
     assert new["collided"] is False
     assert new["alternation"] > 0.95
     assert 3.5 < new["crossing_speed_major"] < 7.0 and 3.5 < new["crossing_speed_minor"] < 7.0
@@ -301,3 +306,21 @@ def test_rl_speed_cap_is_validated():
     with pytest.raises(ValueError, match="rl_speed_cap"):
         FigureEight(rl_speed_cap="idm", crossing="priority")
     assert svmix.get_scenario("figureeight1").to_dict()["rl_speed_cap"] == "failsafe"
+
+
+def test_link_leader_resolves_a_simultaneous_entry_as_sumo_does():
+    """crossing="link_leader": two cars entering their internal lanes in the same step at
+    equal speeds are ordered as SUMO orders them (the lower index waits), without a
+    collision; the earlier one never brakes for the other."""
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, crossing="link_leader")
+    k, evs, vs, xs = _duel(sc, lead_s=0.0)
+    assert not any(e.collided[0] for e in evs)
+    assert vs[:, 0].min() < 1.0 and vs[:, 1].min() > 4.0, vs.min(0)
+    assert _passed(k, xs, 0, k.road.major_conflict)
+    assert _passed(k, xs, 1, k.road.minor_conflict)
+
+
+def test_link_leader_is_validated():
+    with pytest.raises(ValueError, match="junction_length_m"):
+        FigureEight(crossing="link_leader", junction_length_m=0.0, joint_length_m=0.0)
+    FigureEight(crossing="link_leader", rl_speed_cap="idm")  # allowed together

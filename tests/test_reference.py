@@ -16,7 +16,7 @@ from reference_sim import ReferenceFigureEight
 OLD = dict(crossing="priority", rl_protected=False, junction_length_m=0.0, joint_length_m=0.0)
 
 
-def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
+def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-9):
     """Step kernel and one reference per env side by side; assert the trajectories agree."""
     B = k.num_envs
     refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], k.committed[b], k.time_in_junction[b])
@@ -29,9 +29,9 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0):
         ev = k.step(None if human_step else a)
         for b, ref in enumerate(refs):
             rear, conflict = ref.step(None if human_step else a[b].tolist())
-            np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=1e-9,
+            np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=atol,
                                        err_msg=f"x, env {b}, step {t}")
-            np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=1e-9,
+            np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=atol,
                                        err_msg=f"v, env {b}, step {t}")
             assert bool(ev.rear_end[b]) == rear, (b, t)
             assert bool(ev.conflict[b]) == conflict, (b, t)
@@ -60,6 +60,45 @@ def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie, cap):
     k = make_kernel(sc, 3, seed=0)
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
     assert ev["foe_brake"] > 0
+
+
+@pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
+@pytest.mark.parametrize("cap", ["failsafe", "idm"])
+def test_kernel_matches_reference_link_leader(name, cap):
+    """crossing="link_leader" (SUMO's link leaders): the same trajectories through commands,
+    all-human steps and the clear start's first crossings, and foes were followed."""
+    sc = svmix.get_scenario(name, human_noise_std=0.0, crossing="link_leader",
+                            rl_speed_cap=cap)
+    k = make_kernel(sc, 3, seed=0)
+    # the drive-up speed divides by the squared distance left to the stop point, which
+    # magnifies the last-bit differences of the two IDM implementations near a stop
+    ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0, all_human_every=4,
+                  atol=1e-7)
+    assert ev["foe_brake"] > 0
+
+
+def test_kernel_matches_reference_link_leader_noise_and_random_starts():
+    sc = svmix.get_scenario("figureeight1", crossing="link_leader", rl_protected=False)
+    B, M = 2, sc.num_vehicles
+    k = make_kernel(sc, B, seed=3)
+    k.x[:] = np.sort(np.random.default_rng(8).uniform(0, k.road.length, (B, M)), axis=1)
+    k.v[:] = 4.0
+    k._refresh()
+    twin = np.random.default_rng(3)
+    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], t_in=k.time_in_junction[b])
+            for b in range(B)]
+    rng = np.random.default_rng(4)
+    for t in range(300):
+        human = t % 3 == 0
+        a = rng.uniform(-2.0, 3.5, (B, sc.num_agents))
+        z = twin.standard_normal((B, M))
+        ev = k.step(None if human else a)
+        for b, ref in enumerate(refs):
+            rear, conflict = ref.step(None if human else a[b].tolist(), noise=[z[b].tolist()])
+            np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
+            np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
+            assert bool(ev.conflict[b]) == conflict and bool(ev.rear_end[b]) == rear
+    assert sum(r.n_foe_brake for r in refs) > 0
 
 
 @pytest.mark.parametrize("tie", ["none", "nearer_first", "sumo"])

@@ -91,7 +91,7 @@ class FigureEightKernel(Kernel):
         P[jit.P_R] = road.r
         P[jit.P_E1], P[jit.P_E2], P[jit.P_E3] = road.edges[1], road.edges[2], road.edges[3]
         P[jit.P_KS], P[jit.P_KR] = road.straight_scale, road.ring_scale
-        P[jit.P_FCFS] = 1.0 if sc.crossing == "fcfs" else 0.0
+        P[jit.P_FCFS] = {"priority": 0.0, "fcfs": 1.0, "link_leader": 2.0}[sc.crossing]
         P[jit.P_PRE] = sc.junction_entry_m - 0.5 * sc.lane_width_m
         P[jit.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
         P[jit.P_ILEN] = sc.junction_length_m
@@ -113,12 +113,20 @@ class FigureEightKernel(Kernel):
         self.time_in_junction[idx] = 0.0
         self._refresh()
 
+    def _region_span(self) -> tuple[float, float]:
+        """(how far before a conflict zone's start the junction region starts, its length):
+        fcfs, from the junction entry until the rear is out of the zone; link_leader, the
+        internal lane, which time_in_junction counts."""
+        if self.scenario.crossing == "link_leader":
+            return -self._params[jit.P_ILO], self._params[jit.P_ILEN]
+        pre = self._params[jit.P_PRE]
+        return pre, pre + self._zone_len
+
     def _region_progress(self) -> np.ndarray:
-        """(B, M): how far the front is into the fcfs junction region it is in, in metres
-        (the region: from a junction entry until the rear is out of the conflict zone);
-        -1 outside both."""
-        pre, L = self._params[jit.P_PRE], self.road.length
-        span = pre + self._zone_len
+        """(B, M): how far the front is into the junction region it is in, in metres; -1
+        outside both (see _region_span)."""
+        L = self.road.length
+        pre, span = self._region_span()
         rel_maj = np.mod(self.x - (self._maj_start - pre), L)
         rel_min = np.mod(self.x - (self._min_start - pre), L)
         return np.where(rel_maj < span, rel_maj, np.where(rel_min < span, rel_min, -1.0))
@@ -136,7 +144,7 @@ class FigureEightKernel(Kernel):
         instead of a same-step tie."""
         self.x %= self.road.length  # positions written from outside may be unwrapped
         progress = self._region_progress()
-        span = self._params[jit.P_PRE] + self._zone_len
+        span = self._region_span()[1]
         placed = self.scenario.sim_dt_s * (1.0 + progress / span)
         self.time_in_junction[:] = np.where(
             progress >= 0.0, np.where(self.time_in_junction > 0, self.time_in_junction,

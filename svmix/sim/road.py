@@ -99,7 +99,7 @@ class FigureEightRoad:
         L, M = self.length, sc.num_vehicles
         zone_len, maj_start, min_start = self.crossing_zone(sc)
         spacing = L / M
-        fcfs = sc.crossing == "fcfs"
+        fcfs = sc.crossing != "priority"  # link_leader starts where fcfs does
         pre = sc.junction_entry_m - 0.5 * sc.lane_width_m if fcfs else 0.0
         span = pre + zone_len
         best, best_clear = 0.0, -np.inf
