@@ -74,6 +74,31 @@ class ReferenceFigureEight:
         v = (budget / dt + u * n * (n + 1) / 2) / (n + 1)
         return max(v - 1e-9, 0.0)
 
+    def commanded_speed(self, i, acc, cmd, gap, v_lead, dt):
+        """Vehicle i's next speed from its acceleration (an RL command replaces it), the speed
+        limit, the failsafe behind the leader and at most the emergency braking."""
+        sc, be = self.sc, self.sc.emergency_decel_mps2
+        v = self.v[i]
+        if cmd is not None and self.is_rl[i]:
+            acc = cmd[self.rl_order.index(i)]
+        w = min(v + acc * dt, sc.speed_limit_mps)
+        if self.M > 1:
+            w = min(w, self.safe_speed(gap, v_lead, be, dt))
+        return max(w, v - be * dt, 0.0)
+
+    def rl_idm_cap(self, v, v_lead, gap, dt):
+        """rl_speed_cap="idm": SUMO's safe speed, the RL vType's own IDM speed behind the
+        leader (junction_human's parameters), braking at most at b_e."""
+        q, be = self.sc.junction_human, self.sc.emergency_decel_mps2
+        r_j = 0.0
+        if self.M > 1:
+            s_j = q.min_gap_m + max(0.0, v * q.time_headway_s
+                                    + v * (v - v_lead) / (2 * math.sqrt(q.accel_mps2
+                                                                        * q.decel_mps2)))
+            r_j = (s_j / max(gap, 1e-3)) ** 2
+        a_j = q.accel_mps2 * (self.idm_free(v) - r_j)
+        return max(v + a_j * dt, max(v - be * dt, 0.0))
+
     def time_to_cover(self, dist, v, accel, vmax):
         v = min(v, vmax)
         t_acc = (vmax - v) / accel
@@ -199,23 +224,12 @@ class ReferenceFigureEight:
             acc = drv.accel_mps2 * (self.idm_free(v[i]) - ratio)
             if noise is not None and not internal:
                 acc += math.sqrt(dt) * sc.human_noise_std * noise[i]
+            w = self.commanded_speed(i, acc, cmd, gap, v[j], dt)
             capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
-            if cmd is not None and self.is_rl[i]:
-                acc = cmd[self.rl_order.index(i)]
-            w = min(v[i] + acc * dt, sc.speed_limit_mps)
-            if M > 1:
-                w = min(w, self.safe_speed(gap, v[j], be, dt))
-            w = max(w, v[i] - be * dt, 0.0)
             if cap < math.inf and capped:
                 w = min(w, max(cap, max(v[i] - be * dt, 0.0)) if on_junction else cap)
             if cmd is not None and self.is_rl[i] and sc.rl_speed_cap == "idm":
-                r_j = 0.0
-                if M > 1:
-                    s_j = q.min_gap_m + max(0.0, v[i] * q.time_headway_s
-                                            + v[i] * (v[i] - v[j]) / sq_j)
-                    r_j = (s_j / max(gap, 1e-3)) ** 2
-                a_j = q.accel_mps2 * (self.idm_free(v[i]) - r_j)
-                w = min(w, max(v[i] + a_j * dt, max(v[i] - be * dt, 0.0)))
+                w = min(w, self.rl_idm_cap(v[i], v[j], gap, dt))
             v_new.append(w)
         self.v = v_new
         self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]
@@ -289,12 +303,7 @@ class ReferenceFigureEight:
             acc = drv.accel_mps2 * (self.idm_free(v[i]) - ratio)
             if noise is not None and not internal:
                 acc += math.sqrt(dt) * sc.human_noise_std * noise[i]
-            if cmd is not None and self.is_rl[i]:
-                acc = cmd[self.rl_order.index(i)]
-            w = min(v[i] + acc * dt, sc.speed_limit_mps)
-            if M > 1:
-                w = min(w, self.safe_speed(gap, v[j], be, dt))
-            w = max(w, v[i] - be * dt, 0.0)
+            w = self.commanded_speed(i, acc, cmd, gap, v[j], dt)
             capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
             if stop and capped:  # no deceleration limit for a foe inside the junction
                 cap = self.safe_speed(d, 0.0, be, dt)
@@ -302,15 +311,7 @@ class ReferenceFigureEight:
                     cap = max(cap, max(v[i] - be * dt, 0.0))
                 w = min(w, cap)
             if cmd is not None and self.is_rl[i] and sc.rl_speed_cap == "idm":
-                # SUMO's safe speed: the vType's IDM speed behind the leader
-                sq_j = 2 * math.sqrt(q.accel_mps2 * q.decel_mps2)
-                r_j = 0.0
-                if M > 1:
-                    s_j = q.min_gap_m + max(0.0, v[i] * q.time_headway_s
-                                            + v[i] * (v[i] - v[j]) / sq_j)
-                    r_j = (s_j / max(gap, 1e-3)) ** 2
-                a_j = q.accel_mps2 * (self.idm_free(v[i]) - r_j)
-                w = min(w, max(v[i] + a_j * dt, max(v[i] - be * dt, 0.0)))
+                w = min(w, self.rl_idm_cap(v[i], v[j], gap, dt))
             v_new.append(w)
         self.v = v_new
         self.x = [(x[i] + v_new[i] * dt) % L for i in range(M)]

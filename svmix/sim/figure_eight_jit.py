@@ -91,6 +91,61 @@ def _env_geometry(b, x, lead, gap, xy, P):
     return rear, in_maj and in_min
 
 
+@njit(cache=True, inline="always")
+def _commands(b, x, v, cmd, P, lead, rl_cols, acc, lim):
+    """The RL commands, clipped, replace the RL vehicles' accelerations; with
+    rl_speed_cap="idm" SUMO's safe speed (speed mode bit 0) caps each at the vType's own IDM
+    speed behind the leader (braking at most at b_e)."""
+    M = x.shape[1]
+    dt, L = P[P_DT], P[P_L]
+    for n in range(rl_cols.shape[0]):
+        m = rl_cols[n]
+        acc[b, m] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
+        if P[P_RLCAP] != 0.0:
+            w = v[b, m]
+            r_j = 0.0
+            if M > 1:
+                gap = x[b, lead[m]] - x[b, m]
+                if gap < 0.0:
+                    gap += L
+                r_j = idm_inter(w, v[b, lead[m]], gap - P[P_LEN], P[P_JS0], P[P_JT],
+                                P[P_JSQ])
+            a_j = P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - r_j)
+            lim[b, m] = min(lim[b, m], max(w + a_j * dt, max(w - P[P_BE_DT], 0.0)))
+
+
+@njit(cache=True, inline="always")
+def _failsafe_and_move(b, x, v, P, lead, acc, lim, lim_unbounded):
+    """The failsafe behind the leader and lim (the junction's safe speed), at most the
+    emergency deceleration; lim_unbounded: lim applies after that limit (fcfs, link_leader:
+    SUMO brakes for a junction foe without one before the junction). Then the positions
+    (leaders' old state: acc holds accelerations in, and the new speeds until every vehicle
+    has its own)."""
+    M = x.shape[1]
+    dt, L, be = P[P_DT], P[P_L], P[P_BE]
+    for m in range(M):
+        w = v[b, m]
+        u_new = min(w + acc[b, m] * dt, P[P_VMAX])
+        if M > 1:
+            lm = lead[m]
+            gap = x[b, lm] - x[b, m]
+            if gap < 0.0:
+                gap += L
+            gap -= P[P_LEN]
+            u_new = min(u_new, safe_speed(gap, v[b, lm], be, dt))
+        if lim_unbounded:
+            acc[b, m] = min(max(u_new, max(w - P[P_BE_DT], 0.0)), lim[b, m])
+        else:
+            acc[b, m] = max(min(u_new, lim[b, m]), max(w - P[P_BE_DT], 0.0))
+    for m in range(M):
+        w = acc[b, m]
+        s = x[b, m] + w * dt
+        if s >= L:
+            s -= L
+        x[b, m] = s
+        v[b, m] = w
+
+
 @njit(cache=True)
 def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, amax, yields,
                  d_maj, d_min, acc, lim):
@@ -162,30 +217,10 @@ def _env_substep(b, x, v, com, cmd, use_cmd, z, use_noise, P, lead, rl_cols, ama
             a += P[P_NOISE] * z[b, m]
         acc[b, m] = a
     if use_cmd:
-        for n in range(rl_cols.shape[0]):
-            acc[b, rl_cols[n]] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
+        _commands(b, x, v, cmd, P, lead, rl_cols, acc, lim)
     # failsafe: never faster than what allows stopping behind the leader / the stop line,
-    # never braking harder than the emergency deceleration (leaders' old state: acc holds
-    # the new speeds until every vehicle has its own)
-    for m in range(M):
-        w = v[b, m]
-        u_new = min(w + acc[b, m] * dt, P[P_VMAX])
-        if M > 1:
-            lm = lead[m]
-            gap = x[b, lm] - x[b, m]
-            if gap < 0.0:
-                gap += L
-            gap -= P[P_LEN]
-            u_new = min(u_new, safe_speed(gap, v[b, lm], be, dt))
-        u_new = min(u_new, lim[b, m])
-        acc[b, m] = max(u_new, max(w - P[P_BE_DT], 0.0))
-    for m in range(M):
-        w = acc[b, m]
-        s = x[b, m] + w * dt
-        if s >= L:
-            s -= L
-        x[b, m] = s
-        v[b, m] = w
+    # never braking harder than the emergency deceleration
+    _failsafe_and_move(b, x, v, P, lead, acc, lim, False)
 
 
 @njit(cache=True, inline="always")
@@ -206,57 +241,6 @@ def _on_internal_lane(x, start, P):
     if rel < 0.0:
         rel += P[P_L]
     return rel < P[P_ILEN]
-
-
-@njit(cache=True, inline="always")
-def _commands(b, x, v, cmd, P, lead, rl_cols, acc, lim):
-    """The RL commands, clipped, replace the RL vehicles' accelerations; with
-    rl_speed_cap="idm" SUMO's safe speed (speed mode bit 0) caps each at the vType's own IDM
-    speed behind the leader (braking at most at b_e)."""
-    M = x.shape[1]
-    dt, L = P[P_DT], P[P_L]
-    for n in range(rl_cols.shape[0]):
-        m = rl_cols[n]
-        acc[b, m] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
-        if P[P_RLCAP] != 0.0:
-            w = v[b, m]
-            r_j = 0.0
-            if M > 1:
-                gap = x[b, lead[m]] - x[b, m]
-                if gap < 0.0:
-                    gap += L
-                r_j = idm_inter(w, v[b, lead[m]], gap - P[P_LEN], P[P_JS0], P[P_JT],
-                                P[P_JSQ])
-            a_j = P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - r_j)
-            lim[b, m] = min(lim[b, m], max(w + a_j * dt, max(w - P[P_BE_DT], 0.0)))
-
-
-@njit(cache=True, inline="always")
-def _failsafe_and_move(b, x, v, P, lead, acc, lim):
-    """The failsafe behind the leader (at most the emergency deceleration), then lim (the
-    junction's safe speed, which SUMO applies without a deceleration limit before the
-    junction); then the positions. acc holds accelerations in, and the new speeds after."""
-    M = x.shape[1]
-    dt, L, be = P[P_DT], P[P_L], P[P_BE]
-    for m in range(M):
-        w = v[b, m]
-        u_new = min(w + acc[b, m] * dt, P[P_VMAX])
-        if M > 1:
-            lm = lead[m]
-            gap = x[b, lm] - x[b, m]
-            if gap < 0.0:
-                gap += L
-            gap -= P[P_LEN]
-            u_new = min(u_new, safe_speed(gap, v[b, lm], be, dt))
-        u_new = max(u_new, max(w - P[P_BE_DT], 0.0))
-        acc[b, m] = min(u_new, lim[b, m])
-    for m in range(M):
-        w = acc[b, m]
-        s = x[b, m] + w * dt
-        if s >= L:
-            s -= L
-        x[b, m] = s
-        v[b, m] = w
 
 
 @njit(cache=True)
@@ -359,11 +343,18 @@ def _env_substep_fcfs(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
         acc[b, m] = a
     if use_cmd:
         _commands(b, x, v, cmd, P, lead, rl_cols, acc, lim)
-    _failsafe_and_move(b, x, v, P, lead, acc, lim)
+    _failsafe_and_move(b, x, v, P, lead, acc, lim, True)
     for m in range(M):
         s = x[b, m]
         inside = _region(s, P[P_MAJ], P) >= 0.0 or _region(s, P[P_MIN], P) >= 0.0
         tin[b, m] = tin[b, m] + dt if inside else 0.0
+
+
+@njit(cache=True, inline="always")
+def _ahead(a, b, L):
+    """How far a lies ahead of b on the loop of length L, in [0, L)."""
+    d = a - b
+    return d + L if d < 0.0 else d
 
 
 @njit(cache=True)
@@ -392,24 +383,13 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     c_maj = P[P_MAJ] + hw
     c_min = P[P_MIN] + hw
     for m in range(M):  # front progress along each internal lane (from its start)
-        s = x[b, m]
-        pj = s - (c_maj - half)
-        if pj < 0.0:
-            pj += L
-        pn = s - (c_min - half)
-        if pn < 0.0:
-            pn += L
-        lane_j[b, m] = pj
-        lane_n[b, m] = pn
+        lane_j[b, m] = _ahead(x[b, m], c_maj - half, L)
+        lane_n[b, m] = _ahead(x[b, m], c_min - half, L)
     for m in range(M):
         w = v[b, m]
         s = x[b, m]
-        dj = c_maj - s
-        if dj < 0.0:
-            dj += L
-        dn = c_min - s
-        if dn < 0.0:
-            dn += L
+        dj = _ahead(c_maj, s, L)
+        dn = _ahead(c_min, s, L)
         to_major = dj <= dn
         dc = dj if to_major else dn  # front to the next centre
         internal = lane_j[b, m] < P[P_ILEN] or lane_n[b, m] < P[P_ILEN]
@@ -468,16 +448,10 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
         acc[b, m] = a
     if use_cmd:
         _commands(b, x, v, cmd, P, lead, rl_cols, acc, lim)
-    _failsafe_and_move(b, x, v, P, lead, acc, lim)
+    _failsafe_and_move(b, x, v, P, lead, acc, lim, True)
     for m in range(M):
-        s = x[b, m]
-        pj = s - (c_maj - half)
-        if pj < 0.0:
-            pj += L
-        pn = s - (c_min - half)
-        if pn < 0.0:
-            pn += L
-        inside = pj < P[P_ILEN] or pn < P[P_ILEN]
+        inside = _ahead(x[b, m], c_maj - half, L) < P[P_ILEN] or \
+            _ahead(x[b, m], c_min - half, L) < P[P_ILEN]
         tin[b, m] = tin[b, m] + dt if inside else 0.0
 
 
