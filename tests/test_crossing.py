@@ -286,7 +286,7 @@ def test_rl_speed_cap_idm_caps_a_command_at_the_vtypes_idm():
         other = 1 - rl
         k.x[0, rl] = 20.0  # on the straight, far from the crossing
         k.x[0, other] = 20.0 + sc.vehicle_length_m + gap_m
-        k.v[0] = [0.0, 0.0] if gap_m > 50 else [5.0, 0.0]
+        k.v[0] = 0.0  # the other car stands
         k.v[0, rl] = 0.0 if gap_m > 50 else 5.0
         k._refresh()
         k.step(np.full((1, sc.num_agents), 3.0))

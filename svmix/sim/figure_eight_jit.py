@@ -3,9 +3,9 @@
 NumPy spends 2–3 µs per array call however small the array, and a figure-eight step is a
 few hundred such calls: at B = 1 that, not the arithmetic, was the whole cost. Compiled with
 numba, the rules (formulas.py: IDM, the exact discrete failsafe; here: conflict zones and
-either first come, first served at the crossing (the default, Flow's SUMO) or the priority
-model: braking for a foe inside the crossing, gap acceptance and commitment) run as scalar
-code.
+one of three crossings: first come, first served (the default, Flow's SUMO), SUMO's own
+link-leader model (crossing="link_leader"), or the priority model with gap acceptance and
+commitment) run as scalar code.
 No fastmath: every operation is the IEEE operation the per-vehicle reference
 (tests/reference_sim.py) performs, so trajectories agree with it to rounding.
 

@@ -30,10 +30,8 @@ from numba import njit
 from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, idm_inter, jit,
                        safe_speed, stopping_distance, time_to_cover)
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
-                           IV0,
-                           LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP, SIN, SUBSTEPS,
-                           VMAX,
-                           ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
+                           IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP, SIN,
+                           SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
