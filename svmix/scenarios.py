@@ -72,7 +72,9 @@ class Scenario:
     #: which the car can still stop behind its leader at emergency_decel_mps2; "idm": SUMO's
     #: safe speed under Flow's speed modes, the RL vType's own IDM speed behind the leader
     #: (figure eight: junction_human's parameters; merge: human's), so a command cannot
-    #: drive faster than that IDM would. Native only (the SUMO backend always does "idm")
+    #: drive faster than that IDM would; "auto": the scenario's default (figure eight:
+    #: "idm" unless crossing="priority"; merge: "failsafe"). Native only (the SUMO backend
+    #: always does "idm"); read it through `rl_cap_is_idm`
     rl_speed_cap: str = "failsafe"
 
     # -- validation ----------------------------------------------------------------------
@@ -97,10 +99,21 @@ class Scenario:
                  "one of 'paper', 'relative'", self.obs_mode)
         _require(self.sumo_mode in ("flow", "earlier"), "sumo_mode", "one of 'flow', 'earlier'",
                  self.sumo_mode)
-        _require(self.rl_speed_cap in ("failsafe", "idm"), "rl_speed_cap",
-                 "one of 'failsafe', 'idm'", self.rl_speed_cap)
+        _require(self.rl_speed_cap in ("failsafe", "idm", "auto"), "rl_speed_cap",
+                 "one of 'failsafe', 'idm', 'auto'", self.rl_speed_cap)
         if not isinstance(self.human, IDMParams):
             raise ValueError(f"human={self.human!r} is invalid: must be an IDMParams")
+
+    @property
+    def rl_cap_is_idm(self) -> bool:
+        """Whether the native kernel caps an RL command at the IDM speed (rl_speed_cap
+        resolved: "auto" means the scenario's own default)."""
+        if self.rl_speed_cap == "auto":
+            return self._auto_rl_cap_is_idm()
+        return self.rl_speed_cap == "idm"
+
+    def _auto_rl_cap_is_idm(self) -> bool:
+        return False
 
     @property
     def sim_dt_s(self) -> float:
@@ -130,22 +143,28 @@ class FigureEight(Scenario):
     right (r,0) -> centre -> left (-r,0) -> lower_ring -> bottom. With crossing="priority"
     the bottom->top road is the major approach; right->left is minor.
 
-    The crossing (SPEC 1.1, 1.3), as Flow ran it on SUMO (speed mode 1), by default
-    (crossing="fcfs"): first come, first served. A vehicle enters the junction
-    `junction_entry_m` before the conflict point; one that entered after a foe still inside
-    brakes (without a deceleration limit) to wait before the conflict zone until that foe has
-    left it. Humans and RL alike (`rl_protected`: the RL command is capped by that safe
-    speed). Vehicles entering in the same simulation step do not see each other until one
-    of them is in the conflict zone, which then blocks the other (`occupied_zone_blocks`):
-    they collide when both reach the zone in the same step. crossing="priority" is the
-    project's earlier model (SUMO's default right of way: the major road goes, minor-road
-    drivers accept gaps); there `rl_protected=True` makes RL vehicles yield too. The earlier
-    model in full: crossing="priority", rl_protected=False, junction_length_m=0,
-    joint_length_m=0. crossing="link_leader" is SUMO's own junction model under speed mode
-    1, read from its source: a foe on the foe internal lane is followed as a leader placed at
-    its rear's distance to the crossing point, ordered by who entered the internal lane first
-    (svmix/sim/figure_eight_jit.py, _env_substep_link; measured in the README's parity
-    section).
+    The crossing (SPEC 1.1, 1.3), as Flow ran it on SUMO (speed mode 1). By default
+    (crossing="link_leader") it is SUMO's own junction model, read from its source: a foe
+    with any part on the foe internal lane is followed as a leader placed at its rear's
+    distance to the crossing point; a car before the junction stops at its stop line for it
+    (no deceleration limit), one on its internal lane gives way only to foes that entered
+    earlier (in the same step: the faster; the higher index on a draw) and brakes at most at
+    emergency_decel_mps2, so a fast near-simultaneous pair can collide. RL commands are
+    capped as SUMO's safe speed caps them (rl_speed_cap="idm"). Measured against SUMO in the
+    README's parity section; svmix/sim/figure_eight_jit.py, _env_substep_link.
+    crossing="fcfs" is the simpler first-come-first-served model (the default until
+    2026-12-16; most committed figure-eight results ran on it, with rl_speed_cap="failsafe"):
+    a vehicle enters the junction `junction_entry_m` before the conflict point; one that
+    entered after a foe still inside brakes (without a deceleration limit) to wait before
+    the conflict zone until that foe has left it. Vehicles entering in the same simulation
+    step do not see each other until one of them is in the conflict zone, which then blocks
+    the other (`occupied_zone_blocks`): they collide when both reach the zone in the same
+    step. With either, `rl_protected` (the RL command is capped at the junction like a
+    human's) holds for RL vehicles too. crossing="priority" is the project's earlier model
+    (SUMO's default right of way: the major road goes, minor-road drivers accept gaps);
+    there `rl_protected=True` makes RL vehicles yield too. The earlier model in full:
+    crossing="priority", rl_protected=False, junction_length_m=0, joint_length_m=0,
+    rl_speed_cap="failsafe".
     """
 
     name: str = "figureeight"
@@ -153,9 +172,13 @@ class FigureEight(Scenario):
     num_vehicles: int = 14
     num_rl: int = 7
     human_noise_std: float = 0.2
-    #: "fcfs" (Flow's SUMO, speed mode 1), "priority" (earlier model) or "link_leader"
-    #: (SUMO's junction model under speed mode 1, as its source has it)
-    crossing: str = "fcfs"
+    #: "link_leader" (SUMO's junction model under Flow's speed mode 1, as its source has
+    #: it), "fcfs" (a simpler first come, first served; the default until 2026-12-16) or
+    #: "priority" (the earlier model: SUMO's default right of way)
+    crossing: str = "link_leader"
+    #: "auto" (the default) is "idm", SUMO's safe speed capping the RL command as under
+    #: Flow's speed mode 1, except with crossing="priority", where it is "failsafe"
+    rl_speed_cap: str = "auto"
     rl_protected: bool = True  #: RL commands are capped at the junction like human drivers
     #: length of each crossing's internal lane in Flow's SUMO network (adds to the loop)
     junction_length_m: float = 9.4
@@ -163,7 +186,8 @@ class FigureEight(Scenario):
     joint_length_m: float = 0.1
     #: where first come, first served starts: this far before the conflict point (fcfs only)
     junction_entry_m: float = 9.4
-    #: the human driver while its front is on a crossing's internal lane (fcfs only; no noise)
+    #: SUMO's IDM with Flow's vType: drives a human whose front is on a crossing's internal
+    #: lane (no noise), and gives the RL vType's speed for rl_speed_cap="idm"
     junction_human: IDMParams = FLOW_JUNCTION_IDM
     #: fcfs: a foe inside the conflict zone makes a vehicle wait even when the two entered
     #: their junction regions in the same step (True: the tie lasts only until one of them
@@ -203,8 +227,8 @@ class FigureEight(Scenario):
                  "one of 'none', 'nearer_first', 'sumo'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
-        _require(self.rl_speed_cap == "failsafe" or self.crossing != "priority", "rl_speed_cap",
-                 "'failsafe' with crossing='priority'", self.rl_speed_cap)
+        _require(self.rl_speed_cap != "idm" or self.crossing != "priority", "rl_speed_cap",
+                 "'failsafe' or 'auto' with crossing='priority'", self.rl_speed_cap)
         for name in ("junction_length_m", "joint_length_m"):
             _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
         if not isinstance(self.junction_human, IDMParams):
@@ -223,6 +247,9 @@ class FigureEight(Scenario):
         _require(spacing >= need, "num_vehicles",
                  f"<= {int(self.loop_length_m // need)} so that vehicles fit on the "
                  f"{self.loop_length_m:.1f} m loop", self.num_vehicles)
+
+    def _auto_rl_cap_is_idm(self) -> bool:
+        return self.crossing != "priority"  # the priority model has no IDM cap
 
     @property
     def ring_length_m(self) -> float:

@@ -26,15 +26,16 @@ import numpy as np
 
 #: (run name, preset, num_envs, overrides); figureeight "unprotected" lets RL commands
 #: through the crossing, so that random actions cause crossing collisions there too. The
-#: figure-eight runs were recorded before occupied_zone_blocks existed: they pin its False
-#: (the fcfs rule with True is checked against tests/reference_sim.py instead)
-_FE = {"occupied_zone_blocks": False}
+#: figure-eight runs were recorded before occupied_zone_blocks existed and on the defaults
+#: before 2026-12-16 (crossing "fcfs", rl_speed_cap "failsafe"): they pin those (the other
+#: rules are checked against tests/reference_sim.py instead)
+_FE = {"occupied_zone_blocks": False, "crossing": "fcfs", "rl_speed_cap": "failsafe"}
 RUNS = [
     ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70, **_FE}),
     ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70, **_FE}),
     ("fe2_b1", "figureeight2", 1, {"horizon_steps": 90, **_FE}),
     ("fe2_b3_unprotected", "figureeight2", 3,
-     {"horizon_steps": 90, "rl_protected": False, "crossing": "priority", **_FE}),
+     {"horizon_steps": 90, "rl_protected": False, **_FE, "crossing": "priority"}),
     ("fe1_b3_unprotected", "figureeight1", 3,
      {"horizon_steps": 300, "rl_protected": False, **_FE}),
     ("m1_b1", "merge1", 1, {"horizon_steps": 100}),

@@ -233,7 +233,7 @@ class ReferenceMerge:
             if cmd is not None and veh.agent >= 0:
                 acc = cmd[veh.agent]
             w = min(v + acc * dt, veh.vdes)
-            if cmd is not None and veh.agent >= 0 and sc.rl_speed_cap == "idm":
+            if cmd is not None and veh.agent >= 0 and sc.rl_cap_is_idm:
                 w = min(w, v_idm)  # SUMO's safe speed: the vType's IDM speed
             w = min(w, self.safe_speed(gap, v_lead, be, dt))
             if stop:

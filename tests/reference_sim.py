@@ -228,7 +228,7 @@ class ReferenceFigureEight:
             capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
             if cap < math.inf and capped:
                 w = min(w, max(cap, max(v[i] - be * dt, 0.0)) if on_junction else cap)
-            if cmd is not None and self.is_rl[i] and sc.rl_speed_cap == "idm":
+            if cmd is not None and self.is_rl[i] and sc.rl_cap_is_idm:
                 w = min(w, self.rl_idm_cap(v[i], v[j], gap, dt))
             v_new.append(w)
         self.v = v_new
@@ -310,7 +310,7 @@ class ReferenceFigureEight:
                 if internal and sc.tie_break == "sumo":  # SUMO, on the junction: be
                     cap = max(cap, max(v[i] - be * dt, 0.0))
                 w = min(w, cap)
-            if cmd is not None and self.is_rl[i] and sc.rl_speed_cap == "idm":
+            if cmd is not None and self.is_rl[i] and sc.rl_cap_is_idm:
                 w = min(w, self.rl_idm_cap(v[i], v[j], gap, dt))
             v_new.append(w)
         self.v = v_new

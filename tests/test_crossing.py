@@ -41,7 +41,8 @@ def _passed(k, xs, slot, conflict):
 
 def test_defaults_are_flows_crossing_and_loop():
     sc = svmix.get_scenario("figureeight1")
-    assert sc.crossing == "fcfs" and sc.rl_protected is True
+    assert sc.crossing == "link_leader" and sc.rl_protected is True
+    assert sc.rl_speed_cap == "auto" and sc.rl_cap_is_idm  # SUMO's safe speed caps RL
     assert sc.loop_length_m == pytest.approx(421.9, abs=0.05)  # SPEC 1.1, Flow's SUMO net
     old = svmix.get_scenario("figureeight1", **OLD)
     assert old.loop_length_m == pytest.approx(402.74, abs=0.01)
@@ -73,9 +74,13 @@ def test_first_come_first_served_second_car_waits_without_collision(crossing):
     assert t0 < t1
 
 
-def test_simultaneous_entry_is_a_collision():
-    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0)
-    _, evs, _, _ = _duel(sc, lead_s=0.0)
+@pytest.mark.parametrize("crossing,v0", [("fcfs", 5.0), ("link_leader", 10.0)])
+def test_simultaneous_entry_is_a_collision(crossing, v0):
+    """fcfs: a same-step pair collides. link_leader (SUMO's model): the pair is ordered, but
+    at 10 m/s the one that must wait cannot stop on its internal lane at 9 m/s^2 (at 5 m/s
+    it can: test_link_leader_resolves_a_simultaneous_entry_as_sumo_does)."""
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, crossing=crossing)
+    _, evs, _, _ = _duel(sc, lead_s=0.0, v0=v0)
     assert any(e.conflict[0] for e in evs)
     assert all(bool(e.collided[0]) == bool(e.conflict[0] or e.rear_end[0]) for e in evs)
 
@@ -138,7 +143,7 @@ def test_vehicles_that_start_inside_the_junction_are_first_come_first_served():
     still in the conflict zone, and a human at the minor approach's door: both start inside a
     junction region. The one further in counts as having entered first, so with the RL cars
     standing still the human waits at the door instead of driving into the RL car's rear."""
-    sc = svmix.get_scenario("figureeight1", start="flow")
+    sc = svmix.get_scenario("figureeight1", start="flow", crossing="fcfs")
     k = make_kernel(sc, 1, seed=0)
     inside = np.flatnonzero(k.in_junction()[0])
     assert len(inside) == 2 and k.is_rl[0, inside].tolist() == [True, False]
@@ -159,7 +164,7 @@ def _tie_through_a_waiting_car(blocks: bool, steps: int = 300):
     for C; A follows C into the zone. Returns (kernel, tin after one step, collision step or
     None, per-step positions)."""
     sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, num_vehicles=3, num_rl=0,
-                            occupied_zone_blocks=blocks)
+                            occupied_zone_blocks=blocks, crossing="fcfs")
     k = make_kernel(sc, 1, seed=0)
     hw = 0.5 * sc.lane_width_m
     pre = sc.junction_entry_m - hw
@@ -204,10 +209,11 @@ def test_nearer_first_resolves_a_same_step_pair_without_a_collision():
     """tie_break="nearer_first": of two cars entering in the same step, the one farther from
     its zone (on equal distances the minor approach) waits and the other crosses; with the
     default "none" both go and collide."""
-    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0)
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, crossing="fcfs")
     _, evs, _, _ = _duel(sc, lead_s=0.0)
     assert any(e.conflict[0] for e in evs)
-    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="nearer_first")
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="nearer_first",
+                     crossing="fcfs")
     k, evs, vs, xs = _duel(sc, lead_s=0.0)
     assert not any(e.collided[0] for e in evs)
     assert _passed(k, xs, 0, k.road.major_conflict) and _passed(k, xs, 1, k.road.minor_conflict)
@@ -243,7 +249,8 @@ def _same_step_pair(sc, v_major: float, v_minor: float, steps: int = 200):
 def test_sumo_tie_break_makes_the_slower_of_a_same_step_pair_wait():
     """tie_break="sumo" orders a same-step pair as SUMO's MSVehicle::isLeader does: the slower
     waits, here the nearer one, and the pair crosses without a collision."""
-    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo")
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo",
+                     crossing="fcfs")
     k, tin, evs, vs, xs = _same_step_pair(sc, 4.0, 6.0)
     assert tin[0] == tin[1] > 0, tin  # a tie
     assert not any(e.collided[0] for e in evs)
@@ -255,7 +262,8 @@ def test_sumo_tie_break_makes_the_slower_of_a_same_step_pair_wait():
 def test_sumo_tie_break_on_equal_speeds_makes_the_lower_index_wait():
     """Equal speeds at equal distances: SUMO's tie goes to the higher vehicle id, so slot 0
     (the major approach) waits; nearer_first makes the minor approach (slot 1) wait."""
-    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo")
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo",
+                     crossing="fcfs")
     k, evs, vs, xs = _duel(sc, lead_s=0.0)
     assert not any(e.collided[0] for e in evs)
     assert vs[:, 0].min() < 0.5 and vs[:, 1].min() > 1.0
@@ -264,7 +272,8 @@ def test_sumo_tie_break_on_equal_speeds_makes_the_lower_index_wait():
 def test_sumo_tie_break_brakes_at_most_at_the_emergency_deceleration():
     """A fast same-step pair under "sumo": the yielder brakes hard, but from the internal
     lane on at most at the emergency deceleration (SUMO's limit on the junction)."""
-    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo")
+    sc = FigureEight(num_vehicles=2, num_rl=0, human_noise_std=0.0, tie_break="sumo",
+                     crossing="fcfs")
     k, tin, evs, vs, xs = _same_step_pair(sc, 12.0, 12.5, steps=40)
     assert tin[0] == tin[1] > 0
     drops = (vs[:-1, 0] - vs[1:, 0]) / sc.sim_dt_s  # slot 0, the slower, yields
@@ -278,7 +287,7 @@ def test_sumo_tie_break_brakes_at_most_at_the_emergency_deceleration():
 def test_rl_speed_cap_idm_caps_a_command_at_the_vtypes_idm():
     """rl_speed_cap="idm" (SUMO's safe speed under speed mode 1): an RL car commanded +3 m/s^2
     from rest on an open road gains only the IDM's 2.6 m/s^2; behind a close standing car it
-    is held back although the failsafe would let it go on. "failsafe" (the default) obeys."""
+    is held back although the failsafe would let it go on. "failsafe" obeys."""
     def one_step(cap, gap_m):
         sc = FigureEight(num_vehicles=2, num_rl=1, human_noise_std=0.0, rl_speed_cap=cap)
         k = make_kernel(sc, 1, seed=0)
@@ -305,7 +314,11 @@ def test_rl_speed_cap_is_validated():
         FigureEight(rl_speed_cap="sumo")
     with pytest.raises(ValueError, match="rl_speed_cap"):
         FigureEight(rl_speed_cap="idm", crossing="priority")
-    assert svmix.get_scenario("figureeight1").to_dict()["rl_speed_cap"] == "failsafe"
+    assert svmix.get_scenario("figureeight1").to_dict()["rl_speed_cap"] == "auto"
+    assert not FigureEight(crossing="priority").rl_cap_is_idm  # "auto": no IDM cap there
+    assert FigureEight(crossing="fcfs").rl_cap_is_idm
+    assert not FigureEight(rl_speed_cap="failsafe").rl_cap_is_idm
+    assert not svmix.get_scenario("merge1").rl_cap_is_idm
 
 
 def test_link_leader_resolves_a_simultaneous_entry_as_sumo_does():

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from svmix.cli import main
+from svmix.scenarios import get_scenario
 
 QUICK = ["--horizon", "30", "--no-progress", "--no-tensorboard"]
 
@@ -119,19 +120,28 @@ def test_bad_arguments_are_user_errors(tmp_path, capsys):
 
 def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
     """LEGACY_SCENARIO_FIELDS: a config whose recorded scenario lacks occupied_zone_blocks
-    (every run before it existed) is rebuilt with False, the rule it ran on; one that
-    records the field, or overrides it, keeps its own value."""
+    (every run before it existed) is rebuilt with False, the rule it ran on, and one that
+    lacks rl_speed_cap with "failsafe"; one that records the field, or overrides it, keeps
+    its own value. CHANGED_DEFAULT_FIELDS: a run that recorded crossing="fcfs" (the default
+    then) is rebuilt on fcfs, not on today's link_leader."""
     from svmix.experiments.protocol import configs_from_dict
     old = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
            "scenario": {"name": "figureeight1", "crossing": "fcfs"}}
     pc, _ = configs_from_dict(old)
-    assert pc.overrides() == {"occupied_zone_blocks": False}
+    assert pc.overrides() == {"occupied_zone_blocks": False, "rl_speed_cap": "failsafe",
+                              "crossing": "fcfs"}
+    built = get_scenario(pc.scenario, **pc.overrides())
+    assert built.crossing == "fcfs" and not built.rl_cap_is_idm
     new = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
-           "scenario": {"name": "figureeight1", "occupied_zone_blocks": True}}
+           "scenario": {"name": "figureeight1", "occupied_zone_blocks": True,
+                        "crossing": "link_leader", "rl_speed_cap": "auto"}}
     assert configs_from_dict(new)[0].overrides() == {}
     mine = {"protocol": {"scenario": "figureeight1", "algo": "qmix",
-                         "scenario_overrides": {"occupied_zone_blocks": True}},
-            "scenario": {"name": "figureeight1"}}
-    assert configs_from_dict(mine)[0].overrides() == {"occupied_zone_blocks": True}
+                         "scenario_overrides": {"occupied_zone_blocks": True,
+                                                "crossing": "priority"}},
+            "scenario": {"name": "figureeight1", "crossing": "fcfs",
+                         "rl_speed_cap": "failsafe"}}
+    assert configs_from_dict(mine)[0].overrides() == {
+        "occupied_zone_blocks": True, "crossing": "priority", "rl_speed_cap": "failsafe"}
     merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}
     assert configs_from_dict(merge)[0].overrides() == {}  # not a merge field

@@ -246,12 +246,24 @@ def test_one_vehicle_through_crossing_is_not_a_collision(move):
     assert (k.x[0, move[0]] - x0) % sc.loop_length_m > 30.0  # it did go through
 
 
+def test_human_only_figure_eight_never_collides_on_sumos_junction_model():
+    """10 episodes of 1500 steps from the clear start, batched as 10 envs (each with its own
+    noise stream): on the default crossing (link_leader, SUMO's junction model) humans
+    neither rear-end nor collide on the crossing, as on SUMO 1.28 (0 / 10, README parity)."""
+    sc = svmix.get_scenario("figureeight1")
+    assert sc.crossing == "link_leader" and sc.start == "clear"
+    k = make_kernel(sc, 10, seed=0)
+    for _ in range(1500):
+        assert not k.step(None).collided.any()
+    assert np.all(k.v.mean(axis=1) > 2.0)  # and traffic flows
+
+
 def test_human_only_figure_eight_collides_only_at_simultaneous_entry():
     """10 episodes of 1500 steps, batched as 10 envs (each with its own noise stream). Under
-    Flow's first come, first served crossing, humans never rear-end, and collide only when
-    two of them entered the junction in the same step (SPEC 1.1: 8/20 replica episodes on
-    SUMO 1.28 crash that way); the priority option never collides."""
-    sc = svmix.get_scenario("figureeight1")
+    the first come, first served crossing (crossing="fcfs"), humans never rear-end, and
+    collide only when two of them entered the junction in the same step (SPEC 1.1: 8/20
+    replica episodes on SUMO 1.28 crash that way); the priority option never collides."""
+    sc = svmix.get_scenario("figureeight1", crossing="fcfs")
     assert sc.horizon_steps == 1500 and sc.human_noise_std == 0.2
     k = make_kernel(sc, 10, seed=0)
     crashed = np.zeros(10, bool)

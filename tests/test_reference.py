@@ -52,11 +52,11 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-
                                            (True, "nearer_first", "failsafe"),
                                            (True, "sumo", "failsafe"), (True, "sumo", "idm")])
 def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie, cap):
-    """Flow's first come, first served crossing (the default), with and without
+    """The first come, first served crossing (the default until 2026-12-16), with and without
     occupied_zone_blocks, each tie rule and both RL speed caps: the same trajectories, and
     the braking for a foe inside the junction was exercised."""
     sc = svmix.get_scenario(name, human_noise_std=0.0, occupied_zone_blocks=blocks,
-                            tie_break=tie, rl_speed_cap=cap)
+                            tie_break=tie, rl_speed_cap=cap, crossing="fcfs")
     k = make_kernel(sc, 3, seed=0)
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
     assert ev["foe_brake"] > 0
@@ -77,8 +77,13 @@ def test_kernel_matches_reference_link_leader(name, cap):
     assert ev["foe_brake"] > 0
 
 
-def test_kernel_matches_reference_link_leader_noise_and_random_starts():
-    sc = svmix.get_scenario("figureeight1", crossing="link_leader", rl_protected=False)
+@pytest.mark.parametrize("cap", ["failsafe", "auto"])
+def test_kernel_matches_reference_link_leader_noise_and_random_starts(cap):
+    """Unprotected RL, noise and random starts. The reference restarts from the kernel's
+    state after every step: with the IDM cap, a crawling car's drive-up speed amplifies
+    last-bit differences without bound, so only the one-step difference is compared."""
+    sc = svmix.get_scenario("figureeight1", crossing="link_leader", rl_protected=False,
+                            rl_speed_cap=cap)
     B, M = 2, sc.num_vehicles
     k = make_kernel(sc, B, seed=3)
     k.x[:] = np.sort(np.random.default_rng(8).uniform(0, k.road.length, (B, M)), axis=1)
@@ -98,6 +103,7 @@ def test_kernel_matches_reference_link_leader_noise_and_random_starts():
             np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
             np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
             assert bool(ev.conflict[b]) == conflict and bool(ev.rear_end[b]) == rear
+            ref.x, ref.v = k.x[b].tolist(), k.v[b].tolist()
     assert sum(r.n_foe_brake for r in refs) > 0
 
 
@@ -106,7 +112,8 @@ def test_kernel_matches_reference_through_a_same_step_tie(tie):
     """The clear start, human-only without noise: the first cars of both approaches reach
     the crossing in the same step. tie_break="none" collides there, "nearer_first" lets one
     wait; the kernel follows the reference through either."""
-    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, tie_break=tie)
+    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, tie_break=tie,
+                            crossing="fcfs", rl_speed_cap="failsafe")
     k = make_kernel(sc, 1, seed=0)
     ev = _compare(sc, k, 120, np.random.default_rng(0), all_human_every=1)
     assert (ev["conflict"] > 0) == (tie == "none"), ev
@@ -115,7 +122,8 @@ def test_kernel_matches_reference_through_a_same_step_tie(tie):
 
 def test_kernel_matches_reference_fcfs_unprotected_and_noise():
     """rl_protected=False (RL commands not capped at the junction), random starts, noise."""
-    sc = svmix.get_scenario("figureeight1", rl_protected=False)
+    sc = svmix.get_scenario("figureeight1", rl_protected=False, crossing="fcfs",
+                            rl_speed_cap="failsafe")
     B, M = 2, sc.num_vehicles
     k = make_kernel(sc, B, seed=3)
     twin = np.random.default_rng(3)

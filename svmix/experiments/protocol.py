@@ -141,21 +141,29 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
 
 #: scenario fields added after runs had been made, with the value those runs had: a run whose
 #: config.yaml does not record the field is rebuilt (eval, --resume, --config) with it
-LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False}
+LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False,
+                                          "rl_speed_cap": "failsafe"}
+#: scenario fields whose default changed after runs had been made (figure eight, 2026-12-16:
+#: crossing "fcfs" -> "link_leader", rl_speed_cap "failsafe" -> "auto"): a run is rebuilt with
+#: the value its config.yaml records, not with today's default
+CHANGED_DEFAULT_FIELDS: tuple[str, ...] = ("crossing", "rl_speed_cap")
 
 
 def protocol_with_legacy_fields(cfg: dict) -> dict:
-    """The protocol section of a run config, with LEGACY_SCENARIO_FIELDS that its recorded
-    scenario lacks added to its scenario overrides (the run's own overrides win)."""
+    """The protocol section of a run config, with the scenario it ran on pinned: the values
+    its recorded scenario has for CHANGED_DEFAULT_FIELDS, and LEGACY_SCENARIO_FIELDS that it
+    lacks, added to its scenario overrides (the run's own overrides win)."""
     proto = dict(cfg["protocol"])
     recorded = cfg.get("scenario")
     if not isinstance(recorded, dict):
         return proto
     sc = get_scenario(proto.get("scenario", "figureeight1"))
-    legacy = {k: v for k, v in LEGACY_SCENARIO_FIELDS.items()
-              if k not in recorded and hasattr(sc, k)}
-    if legacy:
-        proto["scenario_overrides"] = {**legacy, **(proto.get("scenario_overrides") or {})}
+    pinned = {k: v for k, v in LEGACY_SCENARIO_FIELDS.items()
+              if k not in recorded and hasattr(sc, k) and v != getattr(sc, k)}
+    pinned.update({k: recorded[k] for k in CHANGED_DEFAULT_FIELDS
+                   if k in recorded and hasattr(sc, k) and recorded[k] != getattr(sc, k)})
+    if pinned:
+        proto["scenario_overrides"] = {**pinned, **(proto.get("scenario_overrides") or {})}
     return proto
 
 

@@ -97,7 +97,7 @@ class FigureEightKernel(Kernel):
         P[jit.P_ILEN] = sc.junction_length_m
         P[jit.P_OCC] = 1.0 if sc.occupied_zone_blocks else 0.0
         P[jit.P_TIE] = {"none": 0.0, "nearer_first": 1.0, "sumo": 2.0}[sc.tie_break]
-        P[jit.P_RLCAP] = 1.0 if sc.rl_speed_cap == "idm" else 0.0
+        P[jit.P_RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
         q = sc.junction_human
         P[jit.P_JA], P[jit.P_JS0], P[jit.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s
         P[jit.P_JSQ] = 2.0 * np.sqrt(q.accel_mps2 * q.decel_mps2)

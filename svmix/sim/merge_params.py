@@ -30,5 +30,5 @@ def params(sc, road, zone_start: float) -> np.ndarray:
     out[LBFAC] = (1.0 - 1e-12) / (2.0 * sc.emergency_decel_mps2)
     out[RAMP_PRIO] = 1.0 if sc.right_of_way == "ramp" else 0.0
     out[GAP_ACC] = sc.main_yield_gap_s
-    out[RLCAP] = 1.0 if sc.rl_speed_cap == "idm" else 0.0
+    out[RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
     return out
