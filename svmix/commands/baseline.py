@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from .argtypes import DefaultsFormatter, nonnegative_int, positive_int
+from .argtypes import DefaultsFormatter, field_overrides, nonnegative_int, positive_int
 
 
 def add_parser(subparsers) -> None:
@@ -27,12 +27,15 @@ def add_parser(subparsers) -> None:
                    help="simulator (sumo needs svmix[sumo]; default native)")
     p.add_argument("--horizon", type=positive_int, default=None,
                    help="MDP steps per episode (default: the scenario's L)")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="override a scenario field, e.g. --set crossing=fcfs (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
 
 def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
-                 horizon: int | None = None, backend: str = "native") -> dict[str, Any]:
+                 horizon: int | None = None, backend: str = "native",
+                 scenario_overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run `episodes` IDM-baseline episodes side by side as one batched env and summarise.
 
     The episodes are the B envs of one VecEnv: they share the kernel's random stream, so
@@ -42,7 +45,7 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
 
     if not isinstance(episodes, int) or episodes <= 0:
         raise ValueError(f"episodes={episodes!r} is invalid: must be an integer >= 1")
-    overrides = {}
+    overrides = dict(scenario_overrides or {})
     if horizon is not None:
         if horizon <= 0:
             raise ValueError(f"horizon={horizon!r} is invalid: must be an integer >= 1")
@@ -86,6 +89,7 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
         "policy": "idm",
         "episodes": B,
         "seed": seed,
+        "scenario_overrides": dict(scenario_overrides or {}),
         "horizon_steps": sc.horizon_steps,
         "dt_s": sc.dt_s,
         "utility_mean": float(np.mean(utility)),
@@ -123,10 +127,12 @@ def run(args) -> int:
     from .common import emit
     from ..backends import check_backend
     from ..scenarios import get_scenario
-    get_scenario(args.scenario)  # every check before the progress line
+    overrides = field_overrides(args.set)
+    get_scenario(args.scenario, **overrides)  # every check before the progress line
     check_backend(args.backend)
     print(f"svmix baseline: running {args.episodes} episode(s) of {args.scenario} ...",
           file=sys.stderr)
-    r = run_baseline(args.scenario, args.episodes, args.seed, args.horizon, args.backend)
+    r = run_baseline(args.scenario, args.episodes, args.seed, args.horizon, args.backend,
+                     overrides)
     emit(r, args.json, format_result(r))
     return 0
