@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..sim import figure_eight_jit, formulas, threads
+from ..sim import figure_eight_jit, figure_eight_link_jit, figure_eight_rules, formulas, threads
 from ..sim.figure_eight_jit import step_envs
 
 from . import fast_step
@@ -90,7 +90,8 @@ def _step(x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols
     return count_episode_ends(t, acc, horizon, f[0], f[3], flags[3], flags[4])
 
 
-cache_depends_on(_step, figure_eight_jit, formulas, fast_step)
+cache_depends_on(_step, figure_eight_jit, figure_eight_rules, figure_eight_link_jit, formulas,
+                 fast_step)
 
 
 class FigureEightFast:

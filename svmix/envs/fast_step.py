@@ -6,9 +6,10 @@ half-dozen array calls per step (at B = 1 their dispatch cost more than the simu
 from __future__ import annotations
 
 import math
-import os
 
 from numba import njit
+
+from ..sim.jit_cache import cache_depends_on  # noqa: F401  (re-exported for the fused steps)
 
 
 @njit(cache=True, inline="always")
@@ -35,18 +36,3 @@ def all_finite(a):
             if not math.isfinite(a[i, j]):
                 return False
     return True
-
-
-def cache_depends_on(dispatcher, *modules) -> None:
-    """Make numba's on-disk cache of `dispatcher` also go stale when `modules` change.
-
-    numba keys a cached function on its own source file only, but a fused step compiles the
-    kernel's step (other files) into itself: without this, editing the kernel would leave
-    the fused VecEnv step running the old dynamics from the cache. Call before the first
-    call. (numba's private cache attributes; if they change, the cache keeps numba's own
-    key, as for every other compiled function here.)"""
-    stamps = tuple((os.path.basename(m.__file__), os.stat(m.__file__).st_mtime,
-                    os.stat(m.__file__).st_size) for m in modules)
-    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
-    if cache_file is not None and hasattr(cache_file, "_source_stamp"):
-        cache_file._source_stamp = (cache_file._source_stamp, stamps)

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..scenarios import FigureEight
 from . import figure_eight_jit as jit
+from . import figure_eight_rules as rules
 from . import threads
 from .kernel import Kernel, StepEvents
 from .road import FigureEightRoad
@@ -71,36 +72,36 @@ class FigureEightKernel(Kernel):
         self.reset()
 
     def _constants(self) -> np.ndarray:
-        """The scalars of the step, in the order figure_eight_jit's P_* indices name them."""
+        """The scalars of the step, in the order figure_eight_rules' P_* indices name them."""
         sc, p, road = self.scenario, self.scenario.human, self.road
         dt = sc.sim_dt_s
         be = sc.emergency_decel_mps2
-        P = np.zeros(jit.NUM_PARAMS)
-        P[jit.P_DT], P[jit.P_L], P[jit.P_LEN] = dt, road.length, sc.vehicle_length_m
-        P[jit.P_VMAX], P[jit.P_S0], P[jit.P_T] = sc.speed_limit_mps, p.min_gap_m, \
+        P = np.zeros(rules.NUM_PARAMS)
+        P[rules.P_DT], P[rules.P_L], P[rules.P_LEN] = dt, road.length, sc.vehicle_length_m
+        P[rules.P_VMAX], P[rules.P_S0], P[rules.P_T] = sc.speed_limit_mps, p.min_gap_m, \
             p.time_headway_s
-        P[jit.P_A], P[jit.P_TWO_B] = p.accel_mps2, 2.0 * p.decel_mps2
-        P[jit.P_SQRT_AB2] = 2.0 * np.sqrt(p.accel_mps2 * p.decel_mps2)
-        P[jit.P_V0], P[jit.P_DELTA] = p.v0_mps, p.delta
-        P[jit.P_NOISE] = np.sqrt(dt) * sc.human_noise_std  # Flow: sqrt(dt) N(0, std^2)
-        P[jit.P_BE], P[jit.P_BE_DT] = be, be * dt
-        P[jit.P_ZONE], P[jit.P_MAJ], P[jit.P_MIN] = self._zone_len, self._maj_start, \
+        P[rules.P_A], P[rules.P_TWO_B] = p.accel_mps2, 2.0 * p.decel_mps2
+        P[rules.P_SQRT_AB2] = 2.0 * np.sqrt(p.accel_mps2 * p.decel_mps2)
+        P[rules.P_V0], P[rules.P_DELTA] = p.v0_mps, p.delta
+        P[rules.P_NOISE] = np.sqrt(dt) * sc.human_noise_std  # Flow: sqrt(dt) N(0, std^2)
+        P[rules.P_BE], P[rules.P_BE_DT] = be, be * dt
+        P[rules.P_ZONE], P[rules.P_MAJ], P[rules.P_MIN] = self._zone_len, self._maj_start, \
             self._min_start
-        P[jit.P_GAP_ACC] = sc.gap_acceptance_s
-        P[jit.P_CMD_MIN], P[jit.P_CMD_MAX] = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
-        P[jit.P_R] = road.r
-        P[jit.P_E1], P[jit.P_E2], P[jit.P_E3] = road.edges[1], road.edges[2], road.edges[3]
-        P[jit.P_KS], P[jit.P_KR] = road.straight_scale, road.ring_scale
-        P[jit.P_FCFS] = {"priority": 0.0, "fcfs": 1.0, "link_leader": 2.0}[sc.crossing]
-        P[jit.P_PRE] = sc.junction_entry_m - 0.5 * sc.lane_width_m
-        P[jit.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
-        P[jit.P_ILEN] = sc.junction_length_m
-        P[jit.P_OCC] = 1.0 if sc.occupied_zone_blocks else 0.0
-        P[jit.P_TIE] = {"none": 0.0, "nearer_first": 1.0, "sumo": 2.0}[sc.tie_break]
-        P[jit.P_RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
+        P[rules.P_GAP_ACC] = sc.gap_acceptance_s
+        P[rules.P_CMD_MIN], P[rules.P_CMD_MAX] = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
+        P[rules.P_R] = road.r
+        P[rules.P_E1], P[rules.P_E2], P[rules.P_E3] = road.edges[1], road.edges[2], road.edges[3]
+        P[rules.P_KS], P[rules.P_KR] = road.straight_scale, road.ring_scale
+        P[rules.P_FCFS] = {"priority": 0.0, "fcfs": 1.0, "link_leader": 2.0}[sc.crossing]
+        P[rules.P_PRE] = sc.junction_entry_m - 0.5 * sc.lane_width_m
+        P[rules.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
+        P[rules.P_ILEN] = sc.junction_length_m
+        P[rules.P_OCC] = 1.0 if sc.occupied_zone_blocks else 0.0
+        P[rules.P_TIE] = {"none": 0.0, "nearer_first": 1.0, "sumo": 2.0}[sc.tie_break]
+        P[rules.P_RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
         q = sc.junction_human
-        P[jit.P_JA], P[jit.P_JS0], P[jit.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s
-        P[jit.P_JSQ] = 2.0 * np.sqrt(q.accel_mps2 * q.decel_mps2)
+        P[rules.P_JA], P[rules.P_JS0], P[rules.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s
+        P[rules.P_JSQ] = 2.0 * np.sqrt(q.accel_mps2 * q.decel_mps2)
         return P
 
     # -- Kernel API ----------------------------------------------------------------------
@@ -118,8 +119,8 @@ class FigureEightKernel(Kernel):
         fcfs, from the junction entry until the rear is out of the zone; link_leader, the
         internal lane, which time_in_junction counts."""
         if self.scenario.crossing == "link_leader":
-            return -self._params[jit.P_ILO], self._params[jit.P_ILEN]
-        pre = self._params[jit.P_PRE]
+            return -self._params[rules.P_ILO], self._params[rules.P_ILEN]
+        pre = self._params[rules.P_PRE]
         return pre, pre + self._zone_len
 
     def _region_progress(self) -> np.ndarray:

@@ -27,8 +27,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import formulas, merge_params
 from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, idm_inter, jit,
                        safe_speed, stopping_distance, time_to_cover)
+from .jit_cache import module_cache_depends_on
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
                            IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP, SIN,
                            SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
@@ -577,3 +579,7 @@ def update_all(F, I, Z, P, prm, with_decide, rear, conflict):
 def publish_all(F, I, Z, XY, P, prm):
     for b in range(F.shape[0]):
         publish(b, F, I, Z, XY, P, prm)
+
+
+# numba caches by this file only; formulas.py and merge_params.py are compiled into every step
+module_cache_depends_on(globals(), formulas, merge_params)
