@@ -28,8 +28,9 @@ from torch import nn
 from ..nn.agents import gaussian_entropy
 from .losses import gae_advantages
 from .diagnostics import action_spread, explained_variance
-from .vd_ppo import (PPOLearnerBase, Segment, _adam, _episode_flags, bootstrap_rows,
-                     build_agents, segment_returns, uses_paper_update)
+from .segment import Segment, bootstrap_rows, episode_flags, segment_returns
+from .vd_config import uses_paper_update
+from .vd_ppo import PPOLearnerBase, _adam, build_agents
 
 __all__ = ["IndependentPPO", "per_agent_mean", "clip_grad_norm_per_agent_"]
 
@@ -161,7 +162,7 @@ class IndependentPPO(PPOLearnerBase):
         c = self.config
         t, b, n = seg.mask.shape
         need = bootstrap_rows(seg, c.bootstrap_truncation)
-        stop, cut = _episode_flags(seg, c.bootstrap_truncation)
+        stop, cut = episode_flags(seg, c.bootstrap_truncation)
         with torch.no_grad():
             values = self._denorm(self.critic(seg.obs))
             next_v = torch.zeros(t, b, n)

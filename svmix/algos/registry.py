@@ -18,7 +18,8 @@ from .consensus import GRAPHS
 from .firl import FIRL
 from .ippo import IndependentPPO
 from .mappo import MAPPO
-from .vd_ppo import VD_ALGOS, VDPPO, VDPPOConfig
+from .vd_config import VD_ALGOS, VDPPOConfig
+from .vd_ppo import VDPPO
 
 __all__ = ["OTHER_ALGOS", "algo_names", "LearnerConfig", "as_learner_config", "build_learner",
            "communication_overhead"]

@@ -16,7 +16,8 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from .vd_ppo import VDPPO, Segment
+from .segment import Segment
+from .vd_ppo import VDPPO
 
 __all__ = ["train_round", "evaluate", "episode_record", "current_mask", "successor"]
 

@@ -25,7 +25,7 @@ from ..algos.idm import IDMPolicy
 from ..algos.rollout import evaluate, train_round
 from ..algos import registry
 from ..algos.registry import LearnerConfig
-from ..algos.vd_ppo import VDPPOConfig
+from ..algos.vd_config import VDPPOConfig
 from ..envs.vec import make_vec_env
 from ..scenarios import get_scenario
 from . import provenance, runs

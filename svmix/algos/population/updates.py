@@ -18,7 +18,8 @@ import torch
 
 from ...nn.agents import gaussian_entropy
 from ..losses import gae_advantages
-from ..vd_ppo import _episode_flags, bootstrap_rows, segment_returns, uses_paper_update
+from ..segment import bootstrap_rows, episode_flags, segment_returns
+from ..vd_config import uses_paper_update
 from .flat import clip_groups_, clip_members_
 from .stats import agent_mean, member_ev, member_mean
 
@@ -288,7 +289,7 @@ def _minibatches(L, ids, valid_rows: torch.Tensor, k: int):
 def _vd_minibatch(L, ids, b: _Batch):
     c = L.config
     need, pos, ok, n_boot = _bootstrap_gather(b, c.bootstrap_truncation)
-    stop, cut = _episode_flags(b.flags(False), c.bootstrap_truncation)
+    stop, cut = episode_flags(b.flags(False), c.bootstrap_truncation)
     obs_all, state_all, mask_all = _vd_inputs(b, pos)
     rows = (b.TB + n_boot).tolist()
     valid = b.valid
@@ -408,7 +409,7 @@ def _ind_paper(L, ids, b: _Batch):
 def _ind_minibatch(L, ids, b: _Batch):
     c = L.config
     need, pos, ok, _ = _bootstrap_gather(b, c.bootstrap_truncation)
-    stop, cut = _episode_flags(b.flags(True), c.bootstrap_truncation)
+    stop, cut = episode_flags(b.flags(True), c.bootstrap_truncation)
     present = b.mask & b.valid.unsqueeze(-1)
     obs_r, act_r, logp_old_r = b.rows("obs"), b.rows("actions"), b.rows("logp")
     present_r = present.reshape(b.P, b.TB, b.N)
