@@ -72,9 +72,10 @@ class Scenario:
     #: which the car can still stop behind its leader at emergency_decel_mps2; "idm": SUMO's
     #: safe speed under Flow's speed modes, the RL vType's own IDM speed behind the leader
     #: (figure eight: junction_human's parameters; merge: human's), so a command cannot
-    #: drive faster than that IDM would; "auto": the scenario's default (figure eight:
-    #: "idm" unless crossing="priority"; merge: "failsafe"). Native only (the SUMO backend
-    #: always does "idm"); read it through `rl_cap_is_idm`
+    #: drive faster than that IDM would; "auto": the scenario's default ("idm", except with
+    #: the earlier models, crossing="priority" on the figure eight and right_of_way="main"
+    #: on the merge: "failsafe"). Native only (the SUMO backend always does "idm"); read it
+    #: through `rl_cap_is_idm`
     rl_speed_cap: str = "failsafe"
 
     # -- validation ----------------------------------------------------------------------
@@ -288,8 +289,9 @@ class FigureEight(Scenario):
 class Merge(Scenario):
     """Flow's on-ramp merge: a single-lane main road with one on-ramp joining at 45 degrees.
 
-    The earlier model (main road's right of way, identical drivers): right_of_way="main",
-    speed_dev=0.
+    The earlier model (main road's right of way, identical drivers, RL commands held only by
+    the failsafe): right_of_way="main", speed_dev=0 ("auto" then resolves rl_speed_cap to
+    "failsafe").
 
     Main road: inflow edge + pre-merge stretch up to the merge point + post-merge stretch;
     vehicles leave at its end. On-ramp: inflow edge + ramp, joining at the merge point.
@@ -329,6 +331,9 @@ class Merge(Scenario):
     human: IDMParams = SUMO_IDM
     human_noise_std: float = 0.0
     penalty_coef: float = 0.1
+    #: SUMO's safe speed caps an RL command at the IDM speed (speed mode 9, SPEC 1.2); the
+    #: merge's default since 2026-12-18 ("failsafe" before: runs record which they ran on)
+    rl_speed_cap: str = "auto"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -384,6 +389,9 @@ class Merge(Scenario):
     @property
     def max_vehicles(self) -> int:
         return self.vehicle_slots
+
+    def _auto_rl_cap_is_idm(self) -> bool:
+        return self.right_of_way == "ramp"  # the earlier model kept the failsafe alone
 
     def inflow_streams(self) -> list[tuple[str, float, bool, float]]:
         """(road, veh/h, is_rl, depart speed) per stream, as SUMO flows."""

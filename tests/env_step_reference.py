@@ -30,6 +30,8 @@ import numpy as np
 #: before 2026-12-16 (crossing "fcfs", rl_speed_cap "failsafe"): they pin those (the other
 #: rules are checked against tests/reference_sim.py instead)
 _FE = {"occupied_zone_blocks": False, "crossing": "fcfs", "rl_speed_cap": "failsafe"}
+#: the merge runs were recorded before 2026-12-18, when the merge's cap was the failsafe
+_M = {"rl_speed_cap": "failsafe"}
 RUNS = [
     ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70, **_FE}),
     ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70, **_FE}),
@@ -38,10 +40,10 @@ RUNS = [
      {"horizon_steps": 90, "rl_protected": False, **_FE, "crossing": "priority"}),
     ("fe1_b3_unprotected", "figureeight1", 3,
      {"horizon_steps": 300, "rl_protected": False, **_FE}),
-    ("m1_b1", "merge1", 1, {"horizon_steps": 100}),
-    ("m1_b3", "merge1", 3, {"horizon_steps": 100}),
-    ("m2_b1", "merge2", 1, {"horizon_steps": 110}),
-    ("m2_b3", "merge2", 3, {"horizon_steps": 110}),
+    ("m1_b1", "merge1", 1, {"horizon_steps": 100, **_M}),
+    ("m1_b3", "merge1", 3, {"horizon_steps": 100, **_M}),
+    ("m2_b1", "merge2", 1, {"horizon_steps": 110, **_M}),
+    ("m2_b3", "merge2", 3, {"horizon_steps": 110, **_M}),
 ]
 STEPS = 300
 SCALAR_KEYS = ("reward", "terminated", "truncated", "info.mean_speed", "info.num_vehicles",

@@ -318,7 +318,9 @@ def test_rl_speed_cap_is_validated():
     assert not FigureEight(crossing="priority").rl_cap_is_idm  # "auto": no IDM cap there
     assert FigureEight(crossing="fcfs").rl_cap_is_idm
     assert not FigureEight(rl_speed_cap="failsafe").rl_cap_is_idm
-    assert not svmix.get_scenario("merge1").rl_cap_is_idm
+    assert svmix.get_scenario("merge1").rl_cap_is_idm  # since 2026-12-18
+    assert not svmix.get_scenario("merge1", right_of_way="main").rl_cap_is_idm  # earlier model
+    assert not svmix.get_scenario("merge1", rl_speed_cap="failsafe").rl_cap_is_idm
 
 
 def test_link_leader_resolves_a_simultaneous_entry_as_sumo_does():

@@ -143,5 +143,14 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
                          "rl_speed_cap": "failsafe"}}
     assert configs_from_dict(mine)[0].overrides() == {
         "occupied_zone_blocks": True, "crossing": "priority", "rl_speed_cap": "failsafe"}
+    # the merge: occupied_zone_blocks is not a merge field; its cap was the failsafe until
+    # 2026-12-18, so a merge run that lacks the field or records "failsafe" keeps it
     merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}
-    assert configs_from_dict(merge)[0].overrides() == {}  # not a merge field
+    assert configs_from_dict(merge)[0].overrides() == {"rl_speed_cap": "failsafe"}
+    merge["scenario"]["rl_speed_cap"] = "failsafe"
+    pc, _ = configs_from_dict(merge)
+    assert pc.overrides() == {"rl_speed_cap": "failsafe"}
+    assert not get_scenario(pc.scenario, **pc.overrides()).rl_cap_is_idm
+    merge["scenario"]["rl_speed_cap"] = "auto"
+    assert configs_from_dict(merge)[0].overrides() == {}
+    assert get_scenario("merge1").rl_cap_is_idm

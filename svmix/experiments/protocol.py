@@ -144,8 +144,9 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
 LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False,
                                           "rl_speed_cap": "failsafe"}
 #: scenario fields whose default changed after runs had been made (figure eight, 2026-12-16:
-#: crossing "fcfs" -> "link_leader", rl_speed_cap "failsafe" -> "auto"): a run is rebuilt with
-#: the value its config.yaml records, not with today's default
+#: crossing "fcfs" -> "link_leader", rl_speed_cap "failsafe" -> "auto"; merge, 2026-12-18:
+#: rl_speed_cap "failsafe" -> "auto"): a run is rebuilt with the value its config.yaml
+#: records, not with today's default
 CHANGED_DEFAULT_FIELDS: tuple[str, ...] = ("crossing", "rl_speed_cap")
 
 
