@@ -15,22 +15,20 @@ import argparse
 import numpy as np
 
 import svmix
-from svmix.commands.parity import parse_seeds
+from svmix.commands.parity import _actions, parse_seeds
 
 
 def episode(backend: str, cap: str, policy: str, seed: int) -> dict[str, float]:
     sc = svmix.get_scenario("merge1", rl_speed_cap=cap)
     env = svmix.make_vec_env(sc, backend=backend, seed=seed, auto_reset=False)
     env.reset(seed)
-    k, n = env.kernel, env.num_agents
+    k = env.kernel
     rng = np.random.default_rng(10_000 + seed)  # the draws of `svmix parity`
     pen = {"agents": 0.0, "other RL": 0.0, "humans": 0.0}
     gaps: list[float] = []
     try:
         for _ in range(sc.horizon_steps):
-            a = (np.ones((1, n)) if policy == "const" else
-                 rng.uniform(sc.rl_accel_min_mps2, sc.rl_accel_max_mps2, (1, n)))
-            _, _, _, term, trunc, info = env.step(a)
+            _, _, _, term, trunc, info = env.step(_actions(policy, env, rng))
             agents = {int(i) for i in k.agent_vehicle[0] if i >= 0}
             for m in np.flatnonzero(k.alive[0]):
                 lead = k.leader[0, m]
