@@ -127,3 +127,34 @@ def test_bad_merge_options_are_clear_errors():
     with pytest.raises(ValueError, match="main_yield_gap_s"):
         Merge(main_yield_gap_s=-1.0)
     assert math.isfinite(Merge().main_yield_gap_s)
+
+
+def _agent_gaps(sc, steps: int = 300, seed: int = 0) -> np.ndarray:
+    """Gaps (m) of the commanded RL cars to their leaders, every step of a merge1 episode in
+    which every agent commands the largest acceleration."""
+    env = svmix.make_vec_env(sc, seed=seed, auto_reset=False)
+    env.reset(seed)
+    k, gaps = env.kernel, []
+    try:
+        for _ in range(steps):
+            env.step(np.full((1, env.num_agents), sc.rl_accel_max_mps2))
+            for m in k.agent_vehicle[0]:
+                if m >= 0 and k.leader[0, m] >= 0:
+                    gaps.append(float(k.gap[0, m]))
+    finally:
+        env.close()
+    return np.array(gaps)
+
+
+def test_merge_caps_rl_commands_at_sumos_idm_speed():
+    """SPEC 1.2: RL cars run speed mode 9, so SUMO's safe speed, the IDM speed behind the
+    leader, caps every command (the default since 2026-12-18). Commanded to accelerate all
+    the time, they keep IDM's gaps: on SUMO 1.28 (docs/parity/merge_headway_split.py, seeds
+    0-4, +1 m/s^2) 0.2 % of the agents' gaps are under 3 m. With the failsafe alone (the
+    earlier default, kept as rl_speed_cap="failsafe" and with right_of_way="main") half are."""
+    capped = _agent_gaps(svmix.get_scenario("merge1"))
+    assert len(capped) > 1000
+    assert (capped < 3.0).mean() < 0.02
+    free = _agent_gaps(svmix.get_scenario("merge1", rl_speed_cap="failsafe"))
+    assert (free < 3.0).mean() > 0.2
+    assert not svmix.get_scenario("merge1", **OLD).rl_cap_is_idm
