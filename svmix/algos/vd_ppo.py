@@ -12,7 +12,6 @@ mixer) minimises 1/2 A^2, the actors the PPO clip loss with A detached, each wit
 optimiser and gradient clipping.
 """
 
-
 from __future__ import annotations
 
 import numpy as np
