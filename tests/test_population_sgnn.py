@@ -33,3 +33,18 @@ def test_population_sgnn_matches_solo_members(shift, monotone, normalise):
         for name, prm in solo.named_parameters():
             torch.testing.assert_close(params[f"sgnn.{name}"].grad[k], prm.grad,
                                        rtol=1e-5, atol=1e-6)
+
+
+def test_res_noise_is_each_members_own_draw_and_pads_with_ones():
+    # Member k's block is what torch.rand of its shape draws from its generator (the solo
+    # SGNN's draw); rows past its count are 1.0, which no keep probability keeps.
+    order, n, f, rows = 3, 5, 4, [7, 3]
+    noise = nets.draw_res_noise([torch.Generator().manual_seed(s) for s in (11, 12)], rows,
+                                order, n, f)
+    pairs = n * (n - 1) // 2
+    assert noise.shape == (order, pairs, 2, 7, f)
+    for k, (seed, r) in enumerate(zip((11, 12), rows)):
+        solo = torch.rand((order, pairs, r, f), generator=torch.Generator().manual_seed(seed))
+        assert torch.equal(noise[:, :, k, :r], solo)
+        assert bool((noise[:, :, k, r:] == 1.0).all())
+    assert noise[:, :, 1, 3:].numel() > 0

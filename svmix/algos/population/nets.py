@@ -100,10 +100,15 @@ def draw_res_noise(generators: list[torch.Generator], rows: list[int], order: in
     probability p <= 1 keeps. The member axis sits inside the pair axis so that the filter
     runs over one long (P*R*F) column axis, as the solo one does over (R*F)."""
     n_pairs = num_agents * (num_agents - 1) // 2
-    out = torch.ones(order, n_pairs, len(generators), max(rows), num_filters)
+    # Filled in place: on the merge this tensor is ~100 MB per update, and a torch.ones
+    # followed by a torch.rand and a copy per member touched it three times. uniform_ on
+    # the strided member view draws the same numbers, in the same order, as torch.rand of
+    # that shape (tests/test_population_sgnn.py checks it).
+    out = torch.empty(order, n_pairs, len(generators), max(rows), num_filters)
     if order > 0:
         for k, (g, r) in enumerate(zip(generators, rows)):
-            out[:, :, k, :r] = torch.rand((order, n_pairs, r, num_filters), generator=g)
+            out[:, :, k, :r].uniform_(generator=g)
+            out[:, :, k, r:] = 1.0
     return out
 
 
