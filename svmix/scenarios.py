@@ -334,9 +334,16 @@ class Merge(Scenario):
     #: SUMO's safe speed caps an RL command at the IDM speed (speed mode 9, SPEC 1.2); the
     #: merge's default since 2026-12-18 ("failsafe" before: runs record which they ran on)
     rl_speed_cap: str = "auto"
+    #: with the IDM cap: the cap also holds a commanded main-road car to the IDM approach of
+    #: the stop it makes when it yields to the ramp, as SUMO's safe speed includes a
+    #: junction's stop (its vSafe). False: the leader alone, the cap as it was from the
+    #: morning to the afternoon of 2026-12-18 (runs without this field ran on that)
+    rl_cap_includes_yield: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        _require(isinstance(self.rl_cap_includes_yield, bool), "rl_cap_includes_yield",
+                 "true or false", self.rl_cap_includes_yield)
         for name in ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_inflow_edge_m",
                      "ramp_m", "main_depart_speed_mps", "ramp_depart_speed_mps"):
             _require(getattr(self, name) > 0, name, "> 0", getattr(self, name))

@@ -146,11 +146,17 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
     # the merge: occupied_zone_blocks is not a merge field; its cap was the failsafe until
     # 2026-12-18, so a merge run that lacks the field or records "failsafe" keeps it
     merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}
-    assert configs_from_dict(merge)[0].overrides() == {"rl_speed_cap": "failsafe"}
+    legacy = {"rl_speed_cap": "failsafe", "rl_cap_includes_yield": False}
+    assert configs_from_dict(merge)[0].overrides() == legacy
     merge["scenario"]["rl_speed_cap"] = "failsafe"
     pc, _ = configs_from_dict(merge)
-    assert pc.overrides() == {"rl_speed_cap": "failsafe"}
+    assert pc.overrides() == legacy
     assert not get_scenario(pc.scenario, **pc.overrides()).rl_cap_is_idm
     merge["scenario"]["rl_speed_cap"] = "auto"
+    # ... and a run on the IDM cap made before the cap saw the yield keeps the cap it had
+    pc, _ = configs_from_dict(merge)
+    assert pc.overrides() == {"rl_cap_includes_yield": False}
+    assert not get_scenario(pc.scenario, **pc.overrides()).rl_cap_includes_yield
+    merge["scenario"]["rl_cap_includes_yield"] = True
     assert configs_from_dict(merge)[0].overrides() == {}
-    assert get_scenario("merge1").rl_cap_is_idm
+    assert get_scenario("merge1").rl_cap_is_idm and get_scenario("merge1").rl_cap_includes_yield

@@ -129,6 +129,50 @@ def test_bad_merge_options_are_clear_errors():
     assert math.isfinite(Merge().main_yield_gap_s)
 
 
+def _yielding_speeds(sc, commanded: bool) -> list[float]:
+    """Speeds of a main-road car that yields to a ramp vehicle (both 60 m before the merge
+    at 15 m/s, nothing else), driven by IDM or commanded to +1.5 m/s^2 throughout."""
+    k = make_kernel(sc, 1, seed=0)
+    mx = sc.merge_x_m
+    _place(k, 0, [(mx - 60.0, 15.0, True), (mx - 60.0, 15.0, False)])
+    if commanded:
+        k.is_rl[0, 1] = True
+        k.agent_of[0, 1], k.agent_vehicle[0, 0] = 0, 1
+        k._refresh()
+    speeds = []
+    for _ in range(10):
+        k.step(np.full((1, sc.num_agents), sc.rl_accel_max_mps2) if commanded else None)
+        speeds.append(float(k.v[0, 1]))
+    return speeds
+
+
+def test_the_rl_cap_holds_a_yielding_car_to_idms_approach():
+    """SUMO's safe speed caps a command at the vType's own IDM speed, the stop for a junction
+    foe included (its vSafe): a commanded car that yields to a ramp vehicle is never faster
+    than an IDM driver in its place. rl_cap_includes_yield=False (the cap behind the leader
+    alone, as on the morning of 2026-12-18) lets it run ahead of IDM as it leaves the line."""
+    base = dict(main_inflow_vph=0.0, ramp_inflow_vph=0.0)
+    idm = _yielding_speeds(svmix.get_scenario("merge1", **base), commanded=False)
+    capped = _yielding_speeds(svmix.get_scenario("merge1", **base), commanded=True)
+    leader_only = _yielding_speeds(
+        svmix.get_scenario("merge1", rl_cap_includes_yield=False, **base), commanded=True)
+    assert min(idm[:4]) < 10.0  # it did yield (the test of the ramp's right of way above)
+    assert all(c <= h + 1e-9 for c, h in zip(capped, idm))
+    assert max(c - h for c, h in zip(leader_only, idm)) > 0.5
+
+
+def test_constant_commands_congest_the_merge_as_on_sumo():
+    """merge1 under constant +1 m/s^2 commands: the Flow-faithful SUMO 1.28 replica gives
+    U = -0.019 +- 0.036 (docs/parity/merge1.json, seeds 0-9): the commanded cars queue at the
+    merge like the humans. The cap behind the leader alone gave 0.233 on seed 0."""
+    from svmix.commands.parity import merge_episode
+
+    assert merge_episode(svmix.get_scenario("merge1"), seed=0, policy="const")["utility"] < 0.1
+    old = merge_episode(svmix.get_scenario("merge1", rl_cap_includes_yield=False), seed=0,
+                        policy="const")
+    assert old["utility"] > 0.15
+
+
 def _agent_gaps(sc, steps: int = 300, seed: int = 0) -> np.ndarray:
     """Gaps (m) of the commanded RL cars to their leaders, every step of a merge1 episode in
     which every agent commands the largest acceleration."""

@@ -32,8 +32,8 @@ from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, id
                        safe_speed, stopping_distance, time_to_cover)
 from .jit_cache import module_cache_depends_on
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
-                           IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP, SIN,
-                           SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
+                           IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP,
+                           RLCAP_YIELD, SIN, SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -124,6 +124,8 @@ def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
             if stop:  # IDM against a standing obstacle at the zone entry too
                 acc = a * (idm_free(vm, vdes[m], delta)
                            - _max(inter[m], idm_inter(vm, 0.0, d_r, s0, th, sq)))
+                if prm[RLCAP_YIELD] != 0.0:  # SUMO's vSafe holds the junction's stop too
+                    v_idm = _min(vm + acc * dt, vdes[m])
             if has_noise:
                 acc += prm[NOISE] * noise[sub, b, m]
             if is_agent:  # np.clip(command, lo, hi)

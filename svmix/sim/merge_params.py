@@ -7,8 +7,8 @@ import numpy as np
 
 (DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, NOISE, PATIENCE,
  IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC, RAMP_PRIO, GAP_ACC,
- RLCAP) = range(26)
-NPARAM = 26
+ RLCAP, RLCAP_YIELD) = range(27)
+NPARAM = 27
 # inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
 S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
 
@@ -31,4 +31,5 @@ def params(sc, road, zone_start: float) -> np.ndarray:
     out[RAMP_PRIO] = 1.0 if sc.right_of_way == "ramp" else 0.0
     out[GAP_ACC] = sc.main_yield_gap_s
     out[RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
+    out[RLCAP_YIELD] = 1.0 if sc.rl_cap_includes_yield else 0.0
     return out
