@@ -18,8 +18,15 @@ import svmix
 from svmix.commands.parity import _actions, parse_seeds
 
 
+#: the native RL caps compared: SUMO's (the default: the IDM speed, the yield stop included),
+#: the IDM cap behind the leader alone (the morning of 2026-12-18) and the failsafe alone
+NATIVE_CAPS = {"idm": {"rl_speed_cap": "idm"},
+               "idm, leader only": {"rl_speed_cap": "idm", "rl_cap_includes_yield": False},
+               "failsafe": {"rl_speed_cap": "failsafe"}}
+
+
 def episode(backend: str, cap: str, policy: str, seed: int) -> dict[str, float]:
-    sc = svmix.get_scenario("merge1", rl_speed_cap=cap)
+    sc = svmix.get_scenario("merge1", **NATIVE_CAPS.get(cap, {}))
     env = svmix.make_vec_env(sc, backend=backend, seed=seed, auto_reset=False)
     env.reset(seed)
     k = env.kernel
@@ -64,7 +71,7 @@ def main() -> None:
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for policy in args.policies.split(","):
         for backend in args.backends.split(","):
-            for cap in (("idm", "failsafe") if backend == "native" else ("idm",)):
+            for cap in (tuple(NATIVE_CAPS) if backend == "native" else ("sumo",)):
                 rows = [episode(backend, cap, policy, s) for s in seeds]
                 m = {key: float(np.mean([r[key] for r in rows])) for key in keys}
                 label = f"{backend}, {cap}" if backend == "native" else f"{backend} (its own)"
