@@ -227,6 +227,9 @@ class ReferenceMerge:
             v_idm = min(v + p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter) * dt, veh.vdes)
             if stop:
                 inter = max(inter, self.idm_inter(v, 0.0, d_r))
+                if sc.rl_cap_includes_yield:  # SUMO's vSafe holds the stop too
+                    v_idm = min(v + p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter) * dt,
+                                veh.vdes)
             acc = p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter)
             if noise is not None and sc.human_noise_std > 0:
                 acc += math.sqrt(dt) * sc.human_noise_std * noise[veh.slot]

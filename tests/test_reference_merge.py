@@ -84,10 +84,12 @@ def test_merge_matches_reference_flow_right_of_way(human_every):
     assert tot["n_joined"] > 0 and refs_yield > 0 and tot["exited"] > 50
 
 
-def test_merge_matches_reference_rl_speed_cap_idm():
+@pytest.mark.parametrize("with_yield", [True, False])
+def test_merge_matches_reference_rl_speed_cap_idm(with_yield):
     """rl_speed_cap="idm": commands above the IDM (here up to +3 m/s^2) are cut back to the RL
-    vType's IDM speed; the kernel follows the reference through it."""
-    sc = svmix.get_scenario("merge1", rl_speed_cap="idm")
+    vType's IDM speed, the yield stop included or not (rl_cap_includes_yield); the kernel
+    follows the reference through it."""
+    sc = svmix.get_scenario("merge1", rl_speed_cap="idm", rl_cap_includes_yield=with_yield)
     k = make_kernel(sc, 2, seed=0)
     tot = _run(sc, k, 300, np.random.default_rng(5), lo=0.0, hi=3.0)
     assert tot["agents"] > 0 and tot["exited"] > 50
