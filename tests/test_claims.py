@@ -280,7 +280,9 @@ def test_a_column_per_runs_dir(tmp_path):
     assert res["claims"]["tuned"][0]["verdict"] == cl.REFUTED
     for lab in ("paper", "tuned"):
         assert (tmp_path / "out" / lab / "report.md").is_file()
-        assert (tmp_path / "out" / lab / "claims.md").is_file()
+        # each report's own claims column carries its label, not its folder's name
+        sub_claims = (tmp_path / "out" / lab / "claims.md").read_text()
+        assert f"| verdict ({lab}) |" in sub_claims and "runs-" not in sub_claims.split("\n| 1 |")[0]
     index = (tmp_path / "out" / "report.md").read_text()
     assert "[paper/report.md](paper/report.md)" in index and str(tmp_path) not in index
     assert "`paper` (runs under `../runs-paper`)" in index

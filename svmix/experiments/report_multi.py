@@ -50,7 +50,7 @@ def build_reports(runs_dirs: list[str | Path], out: str | Path,
                 sub_cmd = _no_absolute_paths(sub_cmd, other, out / lab)
         subs.append(build_report(d, out / lab, reduced=reduced, bootstrap_reps=bootstrap_reps,
                                  seed=seed, title=f"svmix reproduction report: {lab}",
-                                 command=sub_cmd, claims=True))
+                                 command=sub_cmd, claims=True, claims_label=lab))
         columns += claims_mod.columns_for(discover(d), lab, reps=bootstrap_reps, seed=seed)
     notes = [f"{lab}: {r['reduced']}" for lab, r in zip(labels, subs) if r["reduced"]]
     table = claims_mod.claims_markdown(columns, note="; ".join(notes) or None)
