@@ -90,6 +90,10 @@ CASES = [
     (["sweep", "--scenarios", "figureeight1", "--algos", "idm", "--seeds", "1", "--episodes",
       "1", "--runs-dir", "{file}/s"], ["--runs-dir"], False),
     (["reproduce", "--dry-run", "--runs-dir", "{file}/s"], ["--runs-dir"], False),
+    (["reproduce", "--dry-run", "--algos", "vdn,ppo", "--runs-dir", "{base}/r"],
+     ["--algos", "ppo"], False),
+    (["reproduce", "--dry-run", "--study", "sgnn", "--algos", "qmix", "--runs-dir",
+      "{base}/r"], ["--algos", "SVMIX only"], False),
 ]
 
 

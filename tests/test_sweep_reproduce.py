@@ -69,3 +69,19 @@ def test_reproduce_packs_the_seeds_of_each_learner_into_populations(tmp_path, ca
     assert reproduce_cmd.run(args) == 0
     plan = json.loads(capsys.readouterr().out)["sweep"]
     assert plan["jobs"] == 50 and all("train" in r["argv"] for r in plan["runs"])
+
+
+def test_reproduce_algos_runs_only_the_named_methods(tmp_path, capsys):
+    """--algos adds references to a finished experiment without touching its other runs:
+    the same seeds and protocol, only the methods named."""
+    args = _parse(["--scenario", "figureeight1", "--algos", "vdn, mappo,vdn", "--preset",
+                   "tuned", "--dry-run", "--runs-dir", str(tmp_path), "--json"])
+    assert reproduce_cmd.run(args) == 0
+    plan = json.loads(capsys.readouterr().out)["sweep"]
+    keys = sorted(r["key"] for r in plan["runs"])
+    assert keys == sorted(f"figureeight1/{a}/seed{s}" for a in ("vdn", "mappo")
+                          for s in range(10))
+    for r in plan["runs"]:
+        argv = r["argv"]
+        assert argv[argv.index("--episodes") + 1] == "300"
+        assert argv[argv.index("--preset") + 1] == "tuned"

@@ -22,6 +22,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help="reduced size: 3 seeds x 60 episodes (~8 min on 2 cores for figureeight1); the report says so everywhere")
     p.add_argument("--extended", action="store_true", help="add VDN, IPPO and MAPPO")
+    p.add_argument("--algos", default=None,
+                   help="run only these methods of the experiment (comma list, e.g. "
+                        "vdn,ippo,mappo): to add references to a finished run, or to rerun "
+                        "one method")
     p.add_argument("--study", choices=["sgnn"], default=None,
                    help="the SGNN hyperparameter study (p, K, F) on figureeight1")
     p.add_argument("--seeds", type=int, default=None, help="override the number of seeds")
@@ -56,7 +60,11 @@ def run(args: argparse.Namespace) -> int:
         if args.episodes < 0:
             raise ValueError(f"--episodes must be >= 0, got {args.episodes}")
         size = dataclasses.replace(size, episodes=args.episodes)
-    cells = rp.paper_cells(scenarios, size, args.extended) if scenarios else []
+    algos = rp.parse_algos(args.algos) if args.algos is not None else None
+    if algos and not scenarios:
+        raise ValueError("--algos picks methods of a --scenario experiment; the SGNN study "
+                         "trains SVMIX only")
+    cells = rp.paper_cells(scenarios, size, args.extended, algos) if scenarios else []
     if args.study == "sgnn":
         cells += rp.sgnn_study_cells(size)
     if args.preset != "paper":
@@ -81,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         cmd = "svmix reproduce " + " ".join(
             x for x in [f"--scenario {scen}" if scen else "", "--quick" if args.quick else "",
                         "--extended" if args.extended else "",
+                        f"--algos {','.join(algos)}" if algos else "",
                         f"--preset {args.preset}" if args.preset != "paper" else "",
                         f"--study {args.study}" if args.study else ""] if x)
         title = ("svmix reproduction: " + (", ".join(scenarios) or "SGNN study")

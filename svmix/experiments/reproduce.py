@@ -53,6 +53,19 @@ def _fixed(size: Size) -> dict:
     return fixed
 
 
+def parse_algos(text: str) -> list[str]:
+    """'vdn, ippo' -> ['vdn', 'ippo'], each one of the experiment's methods, no repeats."""
+    known = PAPER_ALGOS + EXTENDED_ALGOS
+    algos = [a.strip() for a in text.split(",") if a.strip()]
+    if not algos:
+        raise ValueError("--algos is empty; give a comma list such as vdn,ippo,mappo")
+    unknown = [a for a in algos if a not in known]
+    if unknown:
+        raise ValueError(f"--algos: unknown method(s) {', '.join(unknown)}; "
+                         f"the experiment's methods are {', '.join(known)}")
+    return list(dict.fromkeys(algos))
+
+
 def paper_cells(scenarios: list[str], size: Size, extended: bool = False,
                 algos: list[str] | None = None) -> list[RunSpec]:
     """SPEC 5's main experiment: every method on every scenario, that scenario's seeds."""
