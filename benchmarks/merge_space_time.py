@@ -21,16 +21,17 @@ def trace(backend: str, seed: int, horizon: int | None):
     sc = svmix.get_scenario("merge1", **over)
     k = make_kernel(sc, 1, seed, backend)
     t_s, x_s, v_s = [], [], []
+    merge_x = k.road.merge_x  # SUMO's is past the junction's internal lane
     try:
         for t in range(sc.horizon_steps):
             k.step(None)
-            main = k.alive[0] & (k.xy[0, :, 1] >= -1e-6)
+            main = k.alive[0] & ~k.on_ramp[0]
             x_s.append(k.x[0][main])
             v_s.append(k.v[0][main])
             t_s.append(np.full(int(main.sum()), (t + 1) * sc.dt_s))
     finally:
         k.close()
-    return sc, np.concatenate(t_s), np.concatenate(x_s), np.concatenate(v_s)
+    return sc, merge_x, np.concatenate(t_s), np.concatenate(x_s), np.concatenate(v_s)
 
 
 def main() -> None:
@@ -44,10 +45,10 @@ def main() -> None:
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
     for ax, backend, title in zip(axes, ("native", "sumo"), ("native", "SUMO (Flow-faithful)")):
-        sc, t, x, v = trace(backend, a.seed, a.horizon)
+        sc, merge_x, t, x, v = trace(backend, a.seed, a.horizon)
         im = ax.scatter(t, x, c=v, s=1.5, cmap="RdYlGn", vmin=0, vmax=sc.speed_limit_mps,
                         rasterized=True)
-        ax.axhline(sc.merge_x_m, color="k", lw=0.6, ls="--")
+        ax.axhline(merge_x, color="k", lw=0.6, ls="--")
         ax.set_title(title)
         ax.set_xlabel("time (s)")
     axes[0].set_ylabel("position along the main road (m); dashed: merge")

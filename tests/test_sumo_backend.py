@@ -58,6 +58,32 @@ def test_figure_eight_geometry_matches_native():
         k.close()
 
 
+
+def test_merge_point_is_past_the_junction_and_the_ramp_stays_below_it():
+    """Flow's merge network puts a junction-internal lane (24.5 m on merge1) between the
+    main road's edge and the point where the ramp joins. The SUMO kernel's road is on those
+    lengths: its merge point is where the ramp's lanes end, every ramp vehicle (on the
+    junction's lane too) is below the main road, and observations are normalised by the
+    scenario's length, as natively."""
+    sc = PRESETS["merge1"]
+    mx = network.merge_point(network.network_dir(sc) / "net.net.xml")
+    assert 20.0 < mx - sc.merge_x_m < 30.0
+    k = make_kernel(sc, 1, 0, "sumo")
+    try:
+        assert k.road.merge_x == pytest.approx(mx)
+        assert k.half_extent == sc.main_length_m
+        seen_on_junction = 0
+        for _ in range(400):
+            k.step(None)
+            ramp = k.alive[0] & k.on_ramp[0]
+            assert (k.x[0][ramp] <= mx + 1e-6).all()
+            assert (k.xy[0][ramp, 1] < 0).all()  # below the main road, up to the merge
+            seen_on_junction += int((ramp & (k.x[0] > sc.merge_x_m)).sum())
+        assert seen_on_junction > 0  # ramp vehicles did drive the junction's lane
+    finally:
+        k.close()
+
+
 @pytest.mark.parametrize("name,steps", [("figureeight1", 600), ("merge1", 150)])
 def test_human_only_episode_has_no_collision(name, steps):
     sc = PRESETS[name]

@@ -151,11 +151,14 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
     env = _env(sc, backend, seed)
     try:
         k = env.kernel
-        mx = sc.merge_x_m
+        # The backend's own merge point, where the ramp has joined: on SUMO the main road
+        # runs through the junction's internal lane (24.5 m on merge1) before it, and the
+        # cars on it have not merged yet.
+        mx = k.road.merge_x
         point = mx - 100.0
         rng = np.random.default_rng(10_000 + seed)
         pre, post, at_point = [], [], []
-        on_ramp_prev = k.alive[0] & (k.xy[0, :, 1] < -1e-6)
+        on_ramp_prev = k.alive[0] & k.on_ramp[0]
         ins_main = int((k.alive[0] & ~on_ramp_prev).sum())
         ins_ramp = int(on_ramp_prev.sum())
         exited = 0
@@ -166,7 +169,7 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
             x0, alive0 = k.x[0].copy(), k.alive[0].copy()
             _, _, _, term, trunc, info = env.step(_actions(policy, env, rng))
             x, v, alive = k.x[0], k.v[0], k.alive[0]
-            ramp = k.xy[0, :, 1] < -1e-6
+            ramp = k.on_ramp[0]
             new = alive & (~alive0 | (x < x0 - 1e-9))  # a fresh slot, or one reused
             ins_main += int((new & ~ramp).sum())
             ins_ramp += int((new & ramp).sum())

@@ -121,16 +121,20 @@ class FigureEightRoad:
 class MergeRoad:
     """Main road along y = 0 from x = 0 to its end; the ramp comes up from below at the merge
     angle and ends at the merge point. A ramp vehicle's coordinate is its main-road-aligned
-    position: ramp start = merge_x - ramp_length, ramp end = merge_x."""
+    position: ramp start = merge_x - ramp_length, ramp end = merge_x.
 
-    def __init__(self, sc: Merge):
-        self.merge_x = sc.merge_x_m
-        self.length = sc.main_length_m
+    `junction_m`: road the main road runs through before the ramp joins, on top of the
+    scenario's edge lengths (SUMO's junction-internal lane; 0 natively)."""
+
+    def __init__(self, sc: Merge, junction_m: float = 0.0):
+        self.merge_x = sc.merge_x_m + junction_m
+        self.length = sc.main_length_m + junction_m
         self.ramp_length = sc.ramp_length_m
         self.ramp_start = self.merge_x - self.ramp_length
         ang = math.radians(sc.merge_angle_deg)
         self.cos, self.sin = math.cos(ang), math.sin(ang)
-        self.half_extent = self.length  # positions are normalised by the road length
+        # positions are normalised by the scenario's road length, the same on every backend
+        self.half_extent = sc.main_length_m
         self.sections = (("main_inflow", 0.0, sc.main_inflow_edge_m),
                          ("pre_merge", sc.main_inflow_edge_m, self.merge_x),
                          ("post_merge", self.merge_x, self.length),

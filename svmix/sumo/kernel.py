@@ -89,7 +89,12 @@ class SumoKernel(Kernel):
         self.num_envs = B = int(num_envs)
         self.num_slots = M = sc.max_vehicles
         self.num_agents = N = sc.num_agents
-        self.road = FigureEightRoad(sc) if isinstance(sc, FigureEight) else MergeRoad(sc)
+        if isinstance(sc, FigureEight):
+            self.road = FigureEightRoad(sc)
+        else:  # SUMO's lengths: the main road passes the junction before the ramp joins
+            from .network import merge_point, network_dir
+            mx = merge_point(network_dir(sc) / "net.net.xml")
+            self.road = MergeRoad(sc, junction_m=mx - sc.merge_x_m)
         self.half_extent = self.road.half_extent
         self.seed(seed)
         if B == 1:

@@ -117,6 +117,14 @@ def lane_chain(net_file: Path, edges: list[str] | tuple[str, ...]) -> list[tuple
     return out
 
 
+def merge_point(net_file: Path) -> float:
+    """Where the ramp joins the main road, along the main road's lane chain: the start of its
+    last edge, past the junction's internal lane (which netconvert adds to the edges' own
+    lengths: 24.5 m on merge1)."""
+    main = lane_chain(net_file, MERGE_MAIN_EDGES)
+    return float(sum(length for _, length in main[:-1]))
+
+
 def _netconvert(d: Path, flow: bool = False) -> None:
     """Flow calls netconvert with its node, edge, type (and connection) files, internal
     links on and turnarounds off, nothing else; the earlier network also switched off the

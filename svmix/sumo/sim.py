@@ -123,7 +123,6 @@ class SumoSim:
         self.yields = sc.rl_protected
 
     def _setup_merge(self, sc: Merge) -> None:
-        self.road = MergeRoad(sc)
         d = network.network_dir(sc)
         self.net = str(d / "net.net.xml")
         self.routes = str(d / "routes.rou.xml")
@@ -144,6 +143,9 @@ class SumoSim:
             self.offset[lane] = back
             self.ramp_lanes.add(lane)
         self.merge_x = end
+        # positions (and the xy the observations see) on SUMO's own lengths: the main road
+        # passes the junction's internal lane before the ramp joins it
+        self.road = MergeRoad(sc, junction_m=end - sc.merge_x_m)
         self.zone_start = end - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
         self.yields = True
 
