@@ -58,7 +58,6 @@ def test_figure_eight_geometry_matches_native():
         k.close()
 
 
-
 def test_merge_point_is_past_the_junction_and_the_ramp_stays_below_it():
     """Flow's merge network puts a junction-internal lane (24.5 m on merge1) between the
     main road's edge and the point where the ramp joins. The SUMO kernel's road is on those
