@@ -339,11 +339,21 @@ class Merge(Scenario):
     #: junction's stop (its vSafe). False: the leader alone, the cap as it was from the
     #: morning to the afternoon of 2026-12-18 (runs without this field ran on that)
     rl_cap_includes_yield: bool = True
+    #: humans on the road at reset, at rest, where Flow's "uniform" start puts them (Flow's
+    #: merge benchmarks start with 5; sim/flow_start.flow_merge_start). 0: an empty road,
+    #: the native kernel until the evening of 2026-12-18 (runs without this field ran on it)
+    initial_humans: int = 5
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _require(isinstance(self.rl_cap_includes_yield, bool), "rl_cap_includes_yield",
                  "true or false", self.rl_cap_includes_yield)
+        most = min(self.vehicle_slots,
+                   int((self.main_length_m + self.ramp_length_m) // self.vehicle_length_m))
+        _require(isinstance(self.initial_humans, int) and not isinstance(self.initial_humans, bool)
+                 and 0 <= self.initial_humans <= most, "initial_humans",
+                 f"an integer in [0, {most}] (free slots, and room on the road)",
+                 self.initial_humans)
         for name in ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_inflow_edge_m",
                      "ramp_m", "main_depart_speed_mps", "ramp_depart_speed_mps"):
             _require(getattr(self, name) > 0, name, "> 0", getattr(self, name))

@@ -60,7 +60,8 @@ def test_vec_shapes(name, n, s):
     assert obs.shape == (B, n, 9) and obs.dtype == np.float32
     assert state.shape == (B, s) and state.dtype == np.float32
     assert mask.shape == (B, n) and mask.dtype == bool
-    out = env.step(np.zeros((B, n)))
+    for _ in range(10):  # Flow's initial human at the entry holds the first inflow back
+        out = env.step(np.zeros((B, n)))
     obs, state, reward, term, trunc, info = out
     assert obs.shape == (B, n, 9) and state.shape == (B, s)
     for arr in (reward, term, trunc):
@@ -253,8 +254,8 @@ def test_speed_term_clipped_at_zero():
 def test_reward_terms_merge_headway_penalty():
     env = svmix.make_vec_env("merge1", num_envs=2, seed=0)
     env.reset(seed=0)
-    for _ in range(120):
-        obs, state, reward, term, trunc, info = env.step(np.full((2, 13), -1.5))
+    for t in range(120):  # RL vehicles spread along the road, then all brake
+        obs, state, reward, term, trunc, info = env.step(np.full((2, 13), 0.0 if t < 60 else -1.5))
     k = env.kernel
     terms = info["reward_terms"]
     np.testing.assert_allclose(terms["speed"], _speed_term(k.v, k.alive), rtol=1e-12)

@@ -1,6 +1,6 @@
-"""Flow's "uniform" start for figureeight1, as Flow's last commit computes it (the scenario's
-start="flow", on both backends). Needs no SUMO: the positions come from Flow's own edge
-bookkeeping, worked by hand below."""
+"""Flow's "uniform" start for figureeight1 (the scenario's start="flow") and for the merge's
+initial humans, as Flow's last commit computes it, on both backends. Needs no SUMO: the
+positions come from Flow's own edge bookkeeping, worked by hand below."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ import numpy as np
 import pytest
 
 from svmix.scenarios import PRESETS
-from svmix.sim.flow_start import flow_even_start
+import svmix
+from svmix.sim.flow_start import flow_even_start, flow_merge_start
+from svmix.sim.merge import MergeKernel
 from svmix.sim.road import FigureEightRoad
 
 
@@ -62,3 +64,44 @@ def test_native_flow_start_is_flows_positions_on_the_loop():
 def test_start_option_is_checked():
     with pytest.raises(ValueError, match="start='random' is invalid: must be one of 'clear', 'flow'"):
         dataclasses.replace(PRESETS["figureeight1"], start="random")
+
+
+def test_flow_merge_start_merge1_by_hand():
+    """Flow's merge benchmarks start with 5 humans: (900 m of edges - 5 x 5 m) / 5 = 175 m
+    apart plus a vehicle length, from 0, over Flow's edge starts (left 100.1, center 622.6,
+    inflow_merge 722.6): every edge counts, the ramp's too, and the last lands near the end."""
+    got = flow_merge_start(PRESETS["merge1"])
+    assert [e for e, _ in got] == ["inflow_highway", "left", "left", "left", "center"]
+    assert [p for _, p in got] == pytest.approx([0.0, 79.9, 259.9, 439.9, 97.4], abs=1e-9)
+    # six vehicles (150 m apart): the fifth at 600 is still on `left` (its junction starts
+    # at 600.1), and the sixth on the ramp's first edge
+    six = flow_merge_start(dataclasses.replace(PRESETS["merge1"], initial_humans=6))
+    assert six[4] == ("left", pytest.approx(499.9))
+    assert six[5] == ("inflow_merge", pytest.approx(27.4))
+    assert flow_merge_start(dataclasses.replace(PRESETS["merge1"], initial_humans=0)) == []
+
+
+def test_native_merge_starts_with_flows_humans_at_rest_and_the_entry_waits():
+    sc = PRESETS["merge1"]
+    k = MergeKernel(sc, 2, seed=0)
+    init = slice(0, sc.initial_humans)
+    np.testing.assert_allclose(k.x[:, init], [[0.0, 179.9, 359.9, 539.9, 697.4]] * 2)
+    assert (k.v[:, init] == 0).all() and k.alive[:, init].all()
+    assert not k.is_rl[:, init].any() and not k.on_ramp[:, init].any()
+    assert (k.entry[:, init] == np.arange(5)).all()  # they entered first
+    main_due = k.alive & ~k.on_ramp
+    assert main_due.sum(axis=1).tolist() == [5, 5]  # the main entry is blocked by the first
+    ev = k.step(None)
+    assert ev.waiting.tolist() == [2, 2]  # the main road's human and RL due at t = 0
+    # the ramp is clear, and its first vehicle is in
+    assert (k.alive & k.on_ramp).sum(axis=1).tolist() == [1, 1]
+    assert (np.diff(np.sort(k.x[0][k.alive[0] & ~k.on_ramp[0]])) > sc.vehicle_length_m).all()
+    empty = MergeKernel(dataclasses.replace(sc, initial_humans=0), 1, seed=0)
+    assert not (empty.alive & (empty.v == 0)).any()  # an empty road: only the inflow
+
+
+def test_initial_humans_is_checked():
+    with pytest.raises(ValueError, match="initial_humans=-1 is invalid"):
+        svmix.get_scenario("merge1", initial_humans=-1)
+    with pytest.raises(ValueError, match="initial_humans=500 is invalid"):
+        svmix.get_scenario("merge1", initial_humans=500)

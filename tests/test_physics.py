@@ -305,7 +305,8 @@ def test_merge_insertions_match_inflow():
     assert np.all(ev.waiting <= 3)
 
     flow = make_kernel(svmix.get_scenario("merge1"), 2, seed=0)
-    inserted = np.zeros(2, np.int64) + flow.alive.sum(axis=1)  # those due at t = 0
+    # those due at t = 0 (Flow's initial humans are on the road, not scheduled)
+    inserted = np.zeros(2, np.int64) + flow.alive.sum(axis=1) - flow.scenario.initial_humans
     for _ in range(750):
         ev = flow.step(None)
         inserted += ev.inserted

@@ -17,7 +17,7 @@ from reference_merge import ReferenceMerge
 
 TOL = 1e-9
 #: the project's merge before issue 10 (main road's right of way, identical drivers)
-OLD = dict(right_of_way="main", speed_dev=0.0)
+OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0)
 
 
 def _check(k, refs, ev, outs, t):

@@ -210,3 +210,21 @@ def test_sumo_starts_where_the_native_kernel_does(start):
         assert (k.v == 0).all() and k.alive.all()
     finally:
         k.close()
+
+
+def test_sumo_merge_starts_with_the_native_kernels_initial_humans():
+    """Flow's 5 initial humans, at rest, at the same places on both backends (SUMO's road
+    runs 0.1 m of junction before `left` and the merge junction's lane before `center`)."""
+    sc = PRESETS["merge1"]
+    k = make_kernel(sc, 1, 0, "sumo")
+    try:
+        native = make_kernel(sc, 1, 0, "native")
+        rest = k.alive[0] & (k.v[0] == 0) & ~k.on_ramp[0]
+        x = np.sort(k.x[0][rest])
+        assert len(x) == sc.initial_humans == 5
+        want = np.sort(native.x[0][:5])
+        junction = k.road.merge_x - sc.merge_x_m
+        np.testing.assert_allclose(x, want + [0.0, 0.1, 0.1, 0.1, junction], atol=0.11)
+        assert not k.is_rl[0][rest].any()
+    finally:
+        k.close()

@@ -143,7 +143,8 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
 #: config.yaml does not record the field is rebuilt (eval, --resume, --config) with it
 LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False,
                                           "rl_speed_cap": "failsafe",
-                                          "rl_cap_includes_yield": False}
+                                          "rl_cap_includes_yield": False,
+                                          "initial_humans": 0}
 #: scenario fields whose default changed after runs had been made (figure eight, 2026-12-16:
 #: crossing "fcfs" -> "link_leader", rl_speed_cap "failsafe" -> "auto"; merge, 2026-12-18:
 #: rl_speed_cap "failsafe" -> "auto"): a run is rebuilt with the value its config.yaml

@@ -1,13 +1,14 @@
-"""Where Flow places the figure-eight vehicles at reset: its "uniform" start, reproduced from
-Flow's last commit (the facts of flow/core/kernel/network/base.py `gen_even_start_pos` and
-flow/networks/figure_eight.py), as (edge, position on it) per vehicle.
+"""Where Flow places its initial vehicles at reset: its "uniform" start, reproduced from
+Flow's last commit (the facts of flow/core/kernel/network/base.py `gen_even_start_pos`,
+flow/networks/figure_eight.py and flow/networks/merge.py), as (edge, position on it) per
+vehicle.
 """
 
 from __future__ import annotations
 
 import math
 
-from ..scenarios import FigureEight
+from ..scenarios import FigureEight, Merge
 
 #: Flow's figure-eight bookkeeping (flow/networks/figure_eight.py, as facts): the lengths
 #: its position arithmetic assumes for the junction and the gaps between edges. They are not
@@ -59,6 +60,52 @@ def flow_even_start(sc: FigureEight) -> list[tuple[str, float]]:
     out, x = [], 0.0
     for _ in range(n):
         k, pos = edge_at(x)
+        while starts[k][0] in is_internal:  # on a junction: the next entry's start
+            k = (k + 1) % len(starts)
+            x, pos = starts[k][1], 0.0
+        out.append((starts[k][0], pos))
+        x = (x + increment + FLOW_VEHICLE_LENGTH_M) % non_internal
+    return out
+
+
+def flow_merge_start(sc: Merge) -> list[tuple[str, float]]:
+    """Flow's "uniform" start for the merge's `sc.initial_humans` vehicles (Flow's merge
+    benchmarks: 5 humans at rest), as (edge, front position on it), in the order Flow places
+    them.
+
+    `gen_even_start_pos` with the default InitialConfig spreads them over every edge, the
+    ramp's included (merge1: 900 m less five vehicle lengths, 175 m apart), walking Flow's
+    own edge starts (flow/networks/merge.py: 0.1 m after the first edge, 22.6 m for the merge
+    junction, 0.1 m before the ramp's second edge) and moving a vehicle that falls on a
+    junction to the start of the next edge. On merge1 that is inflow_highway 0, left 79.9,
+    259.9 and 439.9, and center 97.4: the first stands at the very entry, and the last is
+    about to leave."""
+    n = sc.initial_humans
+    if n == 0:
+        return []
+    a, pre, post = sc.main_inflow_edge_m, sc.pre_merge_m, sc.post_merge_m
+    ra = sc.ramp_inflow_edge_m
+    edges = [("inflow_highway", 0.0), ("left", a + 0.1), ("center", a + pre + 22.6),
+             ("inflow_merge", a + pre + post + 22.6), ("bottom", a + ra + pre + post + 22.7)]
+    internal = [(":left", a), (":center", a + pre + 0.1), (":bottom", a + ra + pre + post + 22.6)]
+    starts = sorted(edges + internal, key=lambda e: e[1])
+    is_internal = {name for name, _ in internal}
+    edge_len = {"inflow_highway": a, "left": pre, "center": post, "inflow_merge": ra,
+                "bottom": sc.ramp_m}
+    non_internal = sum(edge_len.values())
+    increment = (non_internal - n * FLOW_VEHICLE_LENGTH_M) / n
+    if increment < 0:
+        raise ValueError(f"initial_humans={n} is invalid: {n} vehicles of "
+                         f"{FLOW_VEHICLE_LENGTH_M} m do not fit on the merge's "
+                         f"{non_internal:.0f} m of road")
+
+    def edge_at(x: float) -> int:
+        return max(i for i, (_, s0) in enumerate(starts) if s0 <= x + 1e-12)
+
+    out, x = [], 0.0
+    for _ in range(n):
+        k = edge_at(x)
+        pos = x - starts[k][1]
         while starts[k][0] in is_internal:  # on a junction: the next entry's start
             k = (k + 1) % len(starts)
             x, pos = starts[k][1], 0.0

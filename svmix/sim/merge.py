@@ -34,6 +34,7 @@ from ..scenarios import Merge
 from . import merge_jit as J
 from . import threads
 from .kernel import Kernel, StepEvents
+from .flow_start import flow_merge_start
 from .merge_params import params
 from .road import MergeRoad
 from .traffic import InflowSchedule
@@ -78,7 +79,11 @@ class MergeKernel(Kernel):
         # an episode can insert (in order of entry), so that a step draws nothing
         self._V0 = np.full((B, M + 1), sc.speed_limit_mps)
         horizon_s = sc.horizon_steps * sc.dt_s
+        # Flow's initial humans, at rest where its "uniform" start puts them (they enter first)
+        self._init = np.array([self.road.edge_position(edge, pos)
+                               for edge, pos in flow_merge_start(sc)], np.float64).reshape(-1, 2)
         n_max = int(sum(np.floor(horizon_s / p + 1e-9) + 1 for p in self.inflow.period)) + 1
+        n_max += len(self._init)
         self._SF = np.ones((B, n_max if sc.speed_dev > 0 else 1))
         self.time_s = np.zeros(B)
         self.entered = np.zeros(B, np.int64)
@@ -131,7 +136,7 @@ class MergeKernel(Kernel):
         if dev > 0 and e.any():  # SUMO's default speed-factor distribution: normc(1, dev, 0.2, 2)
             f = self.rng.normal(1.0, dev, (int(e.sum()), self._SF.shape[1]))
             self._SF[e] = np.clip(f, 0.2, 2.0)
-        J.reset_envs(np.ascontiguousarray(e), *self._state())
+        J.reset_envs(np.ascontiguousarray(e), *self._state(), self._init)
 
     def step(self, rl_accel: np.ndarray | None) -> StepEvents:
         sc = self.scenario

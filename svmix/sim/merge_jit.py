@@ -203,6 +203,34 @@ def _due(t, period):  # InflowSchedule.due for one stream
 
 
 @jit
+def _desired_speed(prm, SF, b, e):
+    """The desired speed of env b's e-th vehicle to enter: its speed factor (drawn at reset)
+    times the limit, capped at the limit and at IDM's v0."""
+    f = SF[b, e] if e < SF.shape[1] else 1.0
+    return _min(prm[IV0], prm[VMAX] * f) if f < 1.0 else _min(prm[IV0], prm[VMAX])
+
+
+@jit
+def place_initial(b, F, I, Z, P, E, prm, V0, SF, INIT):
+    """The humans on the road at reset (INIT: (n, 2) axis position and ramp flag), at rest,
+    in the lowest slots, entering first; then the view lists from their positions."""
+    x, v = F[b, X], F[b, V]
+    for i in range(INIT.shape[0]):
+        x[i] = INIT[i, 0]
+        v[i] = 0.0
+        Z[b, ALIVE, i] = True
+        Z[b, RAMP, i] = INIT[i, 1] != 0.0
+        Z[b, RL, i] = False
+        Z[b, COMM, i] = False
+        F[b, WAIT, i] = 0.0
+        I[b, AGENT, i] = -1
+        I[b, ENTRY, i] = E[b]
+        V0[b, i] = _desired_speed(prm, SF, b, E[b])
+        E[b] += 1
+    rebuild(b, F, I, Z, P)
+
+
+@jit
 def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
     """InflowSchedule.next_on_road + insertion_clear + the lowest free slot, main entry
     then ramp entry: the newcomer is the back of its view."""
@@ -248,8 +276,7 @@ def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
         P[b, tp] = m
         x[m] = entry_x
         v[m] = v_dep
-        f = SF[b, E[b]] if E[b] < SF.shape[1] else 1.0
-        V0[b, m] = _min(prm[IV0], prm[VMAX] * f) if f < 1.0 else _min(prm[IV0], prm[VMAX])
+        V0[b, m] = _desired_speed(prm, SF, b, E[b])
         alive[m] = True
         Z[b, RAMP, m] = on_ramp
         Z[b, RL, m] = ST[s, S_RL] != 0.0
@@ -532,8 +559,9 @@ def step_envs(lo, hi, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_c
 
 
 @jit
-def reset_envs(envs, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF):
-    """Empty the envs where `envs` is True, then insert the vehicles due at t = 0."""
+def reset_envs(envs, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, INIT):
+    """Empty the envs where `envs` is True, place the initial humans (INIT), then insert the
+    vehicles due at t = 0."""
     M = F.shape[2] - 1
     for b in range(F.shape[0]):
         if not envs[b]:
@@ -554,6 +582,8 @@ def reset_envs(envs, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF):
         E[b] = 0
         INS[b] = 0
         V0[b] = prm[VMAX]
+        if INIT.shape[0]:
+            place_initial(b, F, I, Z, P, E, prm, V0, SF, INIT)
         insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF)
         update(b, F, I, Z, P, prm, True)
         publish(b, F, I, Z, XY, P, prm)

@@ -141,6 +141,17 @@ class MergeRoad:
                          ("ramp_inflow", self.ramp_start, self.ramp_start + sc.ramp_inflow_edge_m),
                          ("ramp", self.ramp_start + sc.ramp_inflow_edge_m, self.merge_x))
 
+    def edge_position(self, edge: str, pos: float) -> tuple[float, bool]:
+        """(coordinate, on the ramp) of a front `pos` metres along one of Flow's merge edges."""
+        a, ramp_a = self.sections[0][2], self.sections[3][2] - self.ramp_start
+        starts = {"inflow_highway": (0.0, False), "left": (a, False),
+                  "center": (self.merge_x, False), "inflow_merge": (self.ramp_start, True),
+                  "bottom": (self.ramp_start + ramp_a, True)}
+        if edge not in starts:
+            raise ValueError(f"edge {edge!r} is not one of the merge's: {', '.join(starts)}")
+        x0, ramp = starts[edge]
+        return x0 + pos, ramp
+
     def xy(self, x: np.ndarray, on_ramp: np.ndarray) -> np.ndarray:
         """(...,) coordinate and ramp flag -> (..., 2) position."""
         to_merge = self.merge_x - x

@@ -17,6 +17,7 @@ from xml.sax.saxutils import quoteattr
 
 from ..scenarios import FigureEight, Merge, Scenario
 from ..sim.flow_start import flow_even_start  # noqa: F401  (the SUMO mode's start)
+from ..sim.flow_start import flow_merge_start
 
 #: Flow's figure-eight edge names, in route order (SPEC 1.1).
 FIGURE_EIGHT_EDGES = ("bottom", "top", "upper_ring", "right", "left", "lower_ring")
@@ -48,7 +49,7 @@ def _network_params(sc: Scenario) -> dict:
             "speed_limit_mps": sc.speed_limit_mps, "vehicle_length_m": sc.vehicle_length_m,
             "human": sc.to_dict()["human"], "emergency_decel_mps2": sc.emergency_decel_mps2,
             "rl_accel": (sc.rl_accel_min_mps2, sc.rl_accel_max_mps2),
-            "horizon_s": sc.horizon_steps * sc.dt_s, "format": 4, "sumo_mode": sc.sumo_mode}
+            "horizon_s": sc.horizon_steps * sc.dt_s, "format": 5, "sumo_mode": sc.sumo_mode}
     if isinstance(sc, FigureEight):
         keep.update(radius_m=sc.radius_m, num_vehicles=sc.num_vehicles,
                     flow_lengths=sc.junction_length_m > 0,
@@ -58,7 +59,7 @@ def _network_params(sc: Scenario) -> dict:
         for k in ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_inflow_edge_m",
                   "ramp_m", "merge_angle_deg", "main_inflow_vph", "rl_fraction",
                   "ramp_inflow_vph", "main_depart_speed_mps", "ramp_depart_speed_mps",
-                  "speed_dev"):
+                  "speed_dev", "initial_humans"):
             keep[k] = d[k]
     return keep
 
@@ -271,22 +272,18 @@ def _merge_flow(sc: Merge, d: Path) -> None:
 
 def _merge_routes(sc: Merge, d: Path) -> None:
     """Flows as Flow writes them: each stream equally spaced in time (vehsPerHour), a
-    blocked entry delays the departure (the SPEC's "waits until the entry is clear");
-    sumo_mode="flow" adds Flow's 5 initial humans (at rest, evenly spaced on the main road
-    before the merge)."""
+    blocked entry delays the departure (the SPEC's "waits until the entry is clear"); and
+    the scenario's initial humans at rest where Flow's "uniform" start puts them."""
     end = sc.horizon_steps * sc.dt_s + 3600.0
     lines = _vtypes(sc)
     lines.append(f'<route id="main" edges="{" ".join(MERGE_MAIN_EDGES)}"/>')
     lines.append(f'<route id="ramp" edges="{" ".join(MERGE_RAMP_EDGES)}"/>')
-    if sc.sumo_mode == "flow":
-        for i in range(5):
-            x = (i + 1) * sc.merge_x_m / 6
-            edge, pos = ("inflow_highway", x) if x < sc.main_inflow_edge_m else \
-                ("left", x - sc.main_inflow_edge_m)
-            lines.append(f'<vehicle id="init_{i}" type="human" depart="0" departLane="0" '
-                         f'departPos="{pos:.3f}" departSpeed="0">')
-            lines.append(f'    <route edges="{" ".join(MERGE_MAIN_EDGES[MERGE_MAIN_EDGES.index(edge):])}"/>')
-            lines.append('</vehicle>')
+    for i, (edge, pos) in enumerate(flow_merge_start(sc)):
+        chain = MERGE_MAIN_EDGES if edge in MERGE_MAIN_EDGES else MERGE_RAMP_EDGES
+        lines.append(f'<vehicle id="init_{i}" type="human" depart="0" departLane="0" '
+                     f'departPos="{pos:.3f}" departSpeed="0">')
+        lines.append(f'    <route edges="{" ".join(chain[chain.index(edge):])}"/>')
+        lines.append('</vehicle>')
     for k, (road, vph, is_rl, speed) in enumerate(sc.inflow_streams()):
         fid = f"{road}_{'rl' if is_rl else 'human'}"
         lines.append(f'<flow id={quoteattr(fid)} type="{"rl" if is_rl else "human"}" '
