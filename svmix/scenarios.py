@@ -285,6 +285,13 @@ class FigureEight(Scenario):
         return [round((k + 1) * m / n) - 1 for k in range(n)] if n else []
 
 
+#: The merge junction's internal lanes in Flow's merge network as netconvert builds it (SUMO
+#: 1.28 and 1.8.0, merge1's 45 degrees and 3.2 m lanes; the net file's :center lanes): the
+#: main road's (straight, the limit's speed) and the ramp's (a curve, its speed from its
+#: radius).
+MERGE_JUNCTION = {"main_m": 24.53, "ramp_m": 22.95, "ramp_speed_mps": 15.67}
+
+
 @dataclass(frozen=True)
 class Merge(Scenario):
     """Flow's on-ramp merge: a single-lane main road with one on-ramp joining at 45 degrees.
@@ -320,9 +327,17 @@ class Merge(Scenario):
     speed_dev: float = 0.1
     #: right_of_way="ramp": a main-road driver near the merge stops for the ramp vehicle
     #: nearest the merge when that one could arrive before the driver has cleared the merge
-    #: point plus this time. SUMO's merging-link logic yields that early: 6 s reproduces the
-    #: Flow-faithful SUMO 1.28 replica of merge1 (U, speeds, flows; `svmix parity`)
-    main_yield_gap_s: float = 6.0
+    #: point plus this time. SUMO's merging-link logic yields that early: 7 s with Flow's
+    #: junction reproduces the Flow-faithful SUMO 1.28 replica of merge1 (U, speeds, flows;
+    #: `svmix parity`); 6 s was the fit without it (runs record the value they ran on)
+    main_yield_gap_s: float = 7.0
+    #: the merge junction: "flow", its internal lanes as netconvert builds Flow's network
+    #: (MERGE_JUNCTION: the main road runs 24.53 m past its yield line before the ramp joins;
+    #: the ramp ends in 22.95 m of curve limited to 15.67 m/s, which its drivers slow down
+    #: for, as SUMO's IDM does for a lower speed limit ahead); "none": the ramp ends at the
+    #: merge point and main-road drivers yield a vehicle length before it (the native merge
+    #: until 2026-12-18, 18:30 UTC; runs without this field ran on it)
+    junction: str = "flow"
     dt_s: float = 1.0
     sim_substeps: int = 2
     horizon_steps: int = 750
@@ -364,6 +379,8 @@ class Merge(Scenario):
                  self.right_of_way)
         _require(0 <= self.speed_dev <= 0.5, "speed_dev", "in [0, 0.5]", self.speed_dev)
         _require(self.main_yield_gap_s >= 0, "main_yield_gap_s", ">= 0", self.main_yield_gap_s)
+        _require(self.junction in ("flow", "none"), "junction", "one of 'flow', 'none'",
+                 self.junction)
         _require(0.0 <= self.rl_fraction <= 1.0, "rl_fraction", "in [0, 1]", self.rl_fraction)
         _require(self.main_inflow_vph >= 0, "main_inflow_vph", ">= 0", self.main_inflow_vph)
         _require(self.ramp_inflow_vph >= 0, "ramp_inflow_vph", ">= 0", self.ramp_inflow_vph)
@@ -394,6 +411,21 @@ class Merge(Scenario):
     @property
     def main_length_m(self) -> float:
         return self.merge_x_m + self.post_merge_m
+
+    @property
+    def main_junction_m(self) -> float:
+        """Main road between the yield line (the pre-merge edge's end) and the merge point."""
+        return MERGE_JUNCTION["main_m"] if self.junction == "flow" else 0.0
+
+    @property
+    def ramp_junction_m(self) -> float:
+        """The ramp's last stretch, inside the junction (after its two edges)."""
+        return MERGE_JUNCTION["ramp_m"] if self.junction == "flow" else 0.0
+
+    @property
+    def ramp_junction_speed_mps(self) -> float:
+        """Speed limit on the ramp's junction lane (0: none)."""
+        return MERGE_JUNCTION["ramp_speed_mps"] if self.junction == "flow" else 0.0
 
     @property
     def ramp_length_m(self) -> float:

@@ -146,7 +146,8 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
     # the merge: occupied_zone_blocks is not a merge field; its cap was the failsafe until
     # 2026-12-18, so a merge run that lacks the field or records "failsafe" keeps it
     merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}
-    legacy = {"rl_speed_cap": "failsafe", "rl_cap_includes_yield": False, "initial_humans": 0}
+    legacy = {"rl_speed_cap": "failsafe", "rl_cap_includes_yield": False, "initial_humans": 0,
+              "junction": "none"}
     assert configs_from_dict(merge)[0].overrides() == legacy
     merge["scenario"]["rl_speed_cap"] = "failsafe"
     pc, _ = configs_from_dict(merge)
@@ -155,11 +156,17 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
     merge["scenario"]["rl_speed_cap"] = "auto"
     # ... and a run on the IDM cap made before the cap saw the yield keeps the cap it had
     pc, _ = configs_from_dict(merge)
-    assert pc.overrides() == {"rl_cap_includes_yield": False, "initial_humans": 0}
+    assert pc.overrides() == {"rl_cap_includes_yield": False, "initial_humans": 0,
+                              "junction": "none"}
     assert not get_scenario(pc.scenario, **pc.overrides()).rl_cap_includes_yield
     merge["scenario"]["rl_cap_includes_yield"] = True
-    # ... and a run made before Flow's initial humans keeps its empty road
-    assert configs_from_dict(merge)[0].overrides() == {"initial_humans": 0}
+    # ... a run made before Flow's initial humans keeps its empty road, one made before
+    # Flow's junction its merge without it, and one on the 6 s yield gap that gap
+    assert configs_from_dict(merge)[0].overrides() == {"initial_humans": 0, "junction": "none"}
     merge["scenario"]["initial_humans"] = 5
+    assert configs_from_dict(merge)[0].overrides() == {"junction": "none"}
+    merge["scenario"]["junction"] = "flow"
     assert configs_from_dict(merge)[0].overrides() == {}
+    merge["scenario"]["main_yield_gap_s"] = 6.0
+    assert configs_from_dict(merge)[0].overrides() == {"main_yield_gap_s": 6.0}
     assert get_scenario("merge1").rl_cap_is_idm and get_scenario("merge1").rl_cap_includes_yield

@@ -85,7 +85,8 @@ def test_native_merge_starts_with_flows_humans_at_rest_and_the_entry_waits():
     sc = PRESETS["merge1"]
     k = MergeKernel(sc, 2, seed=0)
     init = slice(0, sc.initial_humans)
-    np.testing.assert_allclose(k.x[:, init], [[0.0, 179.9, 359.9, 539.9, 697.4]] * 2)
+    mx = k.road.merge_x  # past Flow's junction lane: `center` starts there
+    np.testing.assert_allclose(k.x[:, init], [[0.0, 179.9, 359.9, 539.9, mx + 97.4]] * 2)
     assert (k.v[:, init] == 0).all() and k.alive[:, init].all()
     assert not k.is_rl[:, init].any() and not k.on_ramp[:, init].any()
     assert (k.entry[:, init] == np.arange(5)).all()  # they entered first

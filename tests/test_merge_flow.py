@@ -14,7 +14,7 @@ from svmix.scenarios import Merge
 from svmix.backends import make_kernel
 
 #: the project's merge before issue 10
-OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0)
+OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0, junction="none")
 #: SPEC 1.2: the Flow-faithful SUMO 1.28 replica's point speed std 100 m before the merge
 #: (human-only merge1, seeds 0-9) is 3.3 m/s; the earlier native model gave 1.1. Waves are
 #: there when it exceeds 60 % of the replica's.
@@ -46,9 +46,9 @@ def test_a_ramp_vehicle_makes_the_main_road_car_at_the_merge_yield(right_of_way)
     without slowing down; with the main road's (the earlier model) it is the other way
     round."""
     sc = svmix.get_scenario("merge1", main_inflow_vph=0.0, ramp_inflow_vph=0.0,
-                            right_of_way=right_of_way)
+                            right_of_way=right_of_way, speed_dev=0.0)
     k = make_kernel(sc, 1, seed=0)
-    mx = sc.merge_x_m
+    mx = k.road.merge_x  # past Flow's junction lane
     _place(k, 0, [(mx - 60.0, 15.0, True), (mx - 60.0, 15.0, False)])
     v_ramp, v_main, order = [], [], []
     for _ in range(30):
@@ -133,7 +133,7 @@ def _yielding_speeds(sc, commanded: bool) -> list[float]:
     """Speeds of a main-road car that yields to a ramp vehicle (both 60 m before the merge
     at 15 m/s, nothing else), driven by IDM or commanded to +1.5 m/s^2 throughout."""
     k = make_kernel(sc, 1, seed=0)
-    mx = sc.merge_x_m
+    mx = k.road.merge_x
     _place(k, 0, [(mx - 60.0, 15.0, True), (mx - 60.0, 15.0, False)])
     if commanded:
         k.is_rl[0, 1] = True
@@ -163,14 +163,15 @@ def test_the_rl_cap_holds_a_yielding_car_to_idms_approach():
 
 def test_constant_commands_congest_the_merge_as_on_sumo():
     """merge1 under constant +1 m/s^2 commands: the Flow-faithful SUMO 1.28 replica gives
-    U = -0.019 +- 0.036 (docs/parity/merge1.json, seeds 0-9): the commanded cars queue at the
-    merge like the humans. The cap behind the leader alone gave 0.233 on seed 0."""
+    U = -0.013 +- 0.037 (docs/parity/merge1.json, seeds 0-9): the commanded cars queue at the
+    merge like the humans. The cap behind the leader alone lets them run ahead of IDM as
+    they leave the yield line, and the queue stays short (seed 0: U 0.13 against -0.06)."""
     from svmix.commands.parity import merge_episode
 
-    assert merge_episode(svmix.get_scenario("merge1"), seed=0, policy="const")["utility"] < 0.1
+    new = merge_episode(svmix.get_scenario("merge1"), seed=0, policy="const")["utility"]
     old = merge_episode(svmix.get_scenario("merge1", rl_cap_includes_yield=False), seed=0,
-                        policy="const")
-    assert old["utility"] > 0.15
+                        policy="const")["utility"]
+    assert new < 0.05 and old > new + 0.1
 
 
 def _agent_gaps(sc, steps: int = 300, seed: int = 0) -> np.ndarray:

@@ -17,7 +17,7 @@ from reference_merge import ReferenceMerge
 
 TOL = 1e-9
 #: the project's merge before issue 10 (main road's right of way, identical drivers)
-OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0)
+OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0, junction="none")
 
 
 def _check(k, refs, ev, outs, t):
@@ -75,7 +75,7 @@ def _run(sc, k, steps, rng, human_every=0, all_human=False, noise_rng=None, lo=-
 def test_merge_matches_reference_flow_right_of_way(human_every):
     """The default (Flow's network): the ramp's right of way, main-road drivers yielding at
     the merge, each vehicle its own desired speed."""
-    sc = svmix.get_scenario("merge1")
+    sc = svmix.get_scenario("merge1", junction="none")  # the reference has no junction lanes
     assert sc.right_of_way == "ramp" and sc.speed_dev == 0.1
     k = make_kernel(sc, 3, seed=0)
     assert len(set(np.round(k._SF[0, :20], 6))) == 20  # factors differ by vehicle
@@ -89,7 +89,8 @@ def test_merge_matches_reference_rl_speed_cap_idm(with_yield):
     """rl_speed_cap="idm": commands above the IDM (here up to +3 m/s^2) are cut back to the RL
     vType's IDM speed, the yield stop included or not (rl_cap_includes_yield); the kernel
     follows the reference through it."""
-    sc = svmix.get_scenario("merge1", rl_speed_cap="idm", rl_cap_includes_yield=with_yield)
+    sc = svmix.get_scenario("merge1", rl_speed_cap="idm", rl_cap_includes_yield=with_yield,
+                            junction="none")
     k = make_kernel(sc, 2, seed=0)
     tot = _run(sc, k, 300, np.random.default_rng(5), lo=0.0, hi=3.0)
     assert tot["agents"] > 0 and tot["exited"] > 50

@@ -63,14 +63,14 @@ def test_merge_point_is_past_the_junction_and_the_ramp_stays_below_it():
     main road's edge and the point where the ramp joins. The SUMO kernel's road is on those
     lengths: its merge point is where the ramp's lanes end, every ramp vehicle (on the
     junction's lane too) is below the main road, and observations are normalised by the
-    scenario's length, as natively."""
+    road's length with Flow's junction, as natively."""
     sc = PRESETS["merge1"]
     mx = network.merge_point(network.network_dir(sc) / "net.net.xml")
     assert 20.0 < mx - sc.merge_x_m < 30.0
     k = make_kernel(sc, 1, 0, "sumo")
     try:
         assert k.road.merge_x == pytest.approx(mx)
-        assert k.half_extent == sc.main_length_m
+        assert k.half_extent == pytest.approx(sc.main_length_m + sc.main_junction_m)
         seen_on_junction = 0
         for _ in range(400):
             k.step(None)
@@ -213,8 +213,9 @@ def test_sumo_starts_where_the_native_kernel_does(start):
 
 
 def test_sumo_merge_starts_with_the_native_kernels_initial_humans():
-    """Flow's 5 initial humans, at rest, at the same places on both backends (SUMO's road
-    runs 0.1 m of junction before `left` and the merge junction's lane before `center`)."""
+    """Flow's 5 initial humans, at rest, at the same places on both backends (both run the
+    merge junction's lane before `center`; SUMO's road has 0.1 m of junction before `left`
+    too)."""
     sc = PRESETS["merge1"]
     k = make_kernel(sc, 1, 0, "sumo")
     try:
@@ -223,8 +224,7 @@ def test_sumo_merge_starts_with_the_native_kernels_initial_humans():
         x = np.sort(k.x[0][rest])
         assert len(x) == sc.initial_humans == 5
         want = np.sort(native.x[0][:5])
-        junction = k.road.merge_x - sc.merge_x_m
-        np.testing.assert_allclose(x, want + [0.0, 0.1, 0.1, 0.1, junction], atol=0.11)
+        np.testing.assert_allclose(x, want + [0.0, 0.1, 0.1, 0.1, 0.1], atol=0.02)
         assert not k.is_rl[0][rest].any()
     finally:
         k.close()

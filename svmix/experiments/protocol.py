@@ -144,12 +144,13 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
 LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False,
                                           "rl_speed_cap": "failsafe",
                                           "rl_cap_includes_yield": False,
-                                          "initial_humans": 0}
+                                          "initial_humans": 0,
+                                          "junction": "none"}
 #: scenario fields whose default changed after runs had been made (figure eight, 2026-12-16:
 #: crossing "fcfs" -> "link_leader", rl_speed_cap "failsafe" -> "auto"; merge, 2026-12-18:
-#: rl_speed_cap "failsafe" -> "auto"): a run is rebuilt with the value its config.yaml
-#: records, not with today's default
-CHANGED_DEFAULT_FIELDS: tuple[str, ...] = ("crossing", "rl_speed_cap")
+#: rl_speed_cap "failsafe" -> "auto", main_yield_gap_s 6 -> 7 s): a run is rebuilt with the
+#: value its config.yaml records, not with today's default
+CHANGED_DEFAULT_FIELDS: tuple[str, ...] = ("crossing", "rl_speed_cap", "main_yield_gap_s")
 
 
 def protocol_with_legacy_fields(cfg: dict) -> dict:

@@ -33,7 +33,7 @@ from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, id
 from .jit_cache import module_cache_depends_on
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
                            IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP,
-                           RLCAP_YIELD, SIN, SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
+                           RLCAP_YIELD, RJL, RJV, MJ, SIN, SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -44,7 +44,7 @@ FAR = 1e6  # x of empty slots (as the NumPy kernel)
 
 # -- one env, one simulation step (the NumPy kernel's _move, _exit, _insert, _update) ---------
 @jit
-def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
+def move(b, F, I, Z, P, prm, V0, SF, cmd, has_cmd, noise, sub, has_noise):
     """IDM + failsafe against the leaders and gaps of the last `update` (all from the
     speeds before this step: new speeds go to a buffer first); ramp drivers that have not
     committed stop at the zone entry; then ramp vehicles whose front passed the merge point
@@ -91,9 +91,15 @@ def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
             if alive[m] and ramp[m] and x[m] > x_c:
                 x_c, c = x[m], m
     t_c = np.inf
-    if c < M:
-        t_c = time_to_cover(prm[MX] - x[c], v[c], a, vdes[c])
-    line = prm[MX] - prm[LV]  # a yielding main-road driver's front stays behind this
+    rjv = prm[RJV]
+    lane0 = prm[MX] - prm[RJL]  # where the ramp's junction lane starts
+    entry = I[b, ENTRY]
+    if c < M:  # (it cannot pass its junction lane faster than that lane's limit)
+        vc = _min(vdes[c], _ramp_lane_limit(prm, SF, b, entry[c])) if rjv > 0.0 else vdes[c]
+        t_c = time_to_cover(prm[MX] - x[c], v[c], a, vc)
+    # a yielding main-road driver's front stays behind this: the start of the junction's
+    # main-road lane (Flow's junction), or a vehicle length before the merge point
+    line = prm[MX] - _max(prm[LV], prm[MJ])
     for m in range(K):
         if not alive[m]:
             continue
@@ -119,21 +125,34 @@ def move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise):
         is_agent = has_cmd and agent[m] >= 0
         vn = v_new[m]
         v_idm = vn  # the vType's own IDM speed behind the leader
-        if stop or has_noise or is_agent:  # another acceleration than plain IDM
-            acc = a * (idm_free(vm, vdes[m], delta) - inter[m])
+        vd = vdes[m]  # the desired speed here (lower on the ramp's junction lane)
+        v_lane = np.inf  # the speed that slows a ramp driver for that lane's limit
+        jl = False
+        if rjv > 0.0 and ramp[m]:
+            vlim = _ramp_lane_limit(prm, SF, b, entry[m])
+            if x[m] >= lane0:
+                jl = vlim < vd
+                vd = _min(vd, vlim)
+            else:
+                v_lane = _slow_for_limit(vm, vlim, lane0 - x[m], vdes[m], a, th, sq, delta, dt)
+        if stop or has_noise or is_agent or jl:  # another acceleration than plain IDM
+            acc = a * (idm_free(vm, vd, delta) - inter[m])
             if stop:  # IDM against a standing obstacle at the zone entry too
-                acc = a * (idm_free(vm, vdes[m], delta)
+                acc = a * (idm_free(vm, vd, delta)
                            - _max(inter[m], idm_inter(vm, 0.0, d_r, s0, th, sq)))
                 if prm[RLCAP_YIELD] != 0.0:  # SUMO's vSafe holds the junction's stop too
-                    v_idm = _min(vm + acc * dt, vdes[m])
+                    v_idm = _min(vm + acc * dt, vd)
+            if jl and not stop:
+                v_idm = _min(vm + acc * dt, vd)
             if has_noise:
                 acc += prm[NOISE] * noise[sub, b, m]
             if is_agent:  # np.clip(command, lo, hi)
                 acc = _min(_max(cmd[b, agent[m]], prm[AMIN]), prm[AMAX])
-            vn = _min(vm + acc * dt, vdes[m])
+            vn = _min(vm + acc * dt, vd)
             if is_agent and prm[RLCAP] != 0.0:
                 # rl_speed_cap="idm": SUMO's safe speed caps a command at the IDM speed
                 vn = _min(vn, v_idm)
+        vn = _min(vn, v_lane)
         if not failsafe_slack(vn, g, vl[m], dt, u, lb_fac):
             vn = _min(vn, safe_speed(g, vl[m], be, dt))
         if stop:
@@ -203,11 +222,39 @@ def _due(t, period):  # InflowSchedule.due for one stream
 
 
 @jit
+def _speed_factor(SF, b, e):
+    """SUMO's speedFactor of env b's e-th vehicle to enter (drawn at reset; 1 past the draws)."""
+    return SF[b, e] if e < SF.shape[1] else 1.0
+
+
+@jit
 def _desired_speed(prm, SF, b, e):
-    """The desired speed of env b's e-th vehicle to enter: its speed factor (drawn at reset)
-    times the limit, capped at the limit and at IDM's v0."""
-    f = SF[b, e] if e < SF.shape[1] else 1.0
+    """The desired speed of env b's e-th vehicle to enter: its speed factor times the limit,
+    capped at the limit and at IDM's v0."""
+    f = _speed_factor(SF, b, e)
     return _min(prm[IV0], prm[VMAX] * f) if f < 1.0 else _min(prm[IV0], prm[VMAX])
+
+
+@jit
+def _ramp_lane_limit(prm, SF, b, e):
+    """A ramp driver's speed on the junction's ramp lane: SUMO's lane limit times the
+    driver's speed factor (not capped at the road's limit), at most IDM's v0."""
+    return _min(prm[IV0], prm[RJV] * _speed_factor(SF, b, e))
+
+
+@jit
+def _slow_for_limit(v, vlim, seen, vdes, a, th, sq, delta, dt):
+    """The most a driver may take with a lower limit `seen` metres ahead, as SUMO's IDM has
+    it (MSCFModel_IDM::freeSpeed): above the limit, IDM against a standing obstacle (no jam
+    gap) at `seen`, or at the limit's secure gap if that is farther; at or below it, no
+    bound (IDM's own free speed); and the limit itself once within the secure gap (no
+    overshoot)."""
+    secure = vlim * th + vlim * vlim / sq
+    out = np.inf
+    if v > vlim:
+        r = (v * th + v * v / sq) / _max(seen, secure)
+        out = v + a * (idm_free(v, vdes, delta) - r * r) * dt
+    return _min(out, vlim) if seen < secure else out
 
 
 @jit
@@ -311,7 +358,7 @@ def decide_ramp_priority(b, F, I, Z, P, prm):
     d_r = _max(prm[ZS] - x_c, 0.0)
     if not d_r < brake_lookahead(v_c, prm[IB], prm[DT], prm[IS0]):
         return
-    line = mx - L
+    line = mx - _max(L, prm[MJ])
     f = M
     x_f = -np.inf
     for m in range(P[b, KB]):  # argmax: the lowest slot on ties
@@ -528,7 +575,7 @@ def env_step(b, F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, no
     rear = conflict = False
     n_in = n_out = 0
     for sub in range(int(prm[SUBSTEPS])):
-        stale, leaving = move(b, F, I, Z, P, prm, V0, cmd, has_cmd, noise, sub, has_noise)
+        stale, leaving = move(b, F, I, Z, P, prm, V0, SF, cmd, has_cmd, noise, sub, has_noise)
         T[b] = T[b] + prm[DT]
         if leaving:
             n_out += exit_main(b, F, I, Z, XY, P, AV, prm)

@@ -7,8 +7,8 @@ import numpy as np
 
 (DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, NOISE, PATIENCE,
  IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC, RAMP_PRIO, GAP_ACC,
- RLCAP, RLCAP_YIELD) = range(27)
-NPARAM = 27
+ RLCAP, RLCAP_YIELD, RJV, RJL, MJ) = range(30)
+NPARAM = 30
 # inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
 S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
 
@@ -32,4 +32,8 @@ def params(sc, road, zone_start: float) -> np.ndarray:
     out[GAP_ACC] = sc.main_yield_gap_s
     out[RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
     out[RLCAP_YIELD] = 1.0 if sc.rl_cap_includes_yield else 0.0
+    # Flow's junction: the ramp's internal lane (its length and speed limit, 0: none) and
+    # the main road's stretch from its yield line to the merge point
+    out[RJV], out[RJL] = sc.ramp_junction_speed_mps, sc.ramp_junction_m
+    out[MJ] = road.junction_m
     return out

@@ -123,18 +123,24 @@ class MergeRoad:
     angle and ends at the merge point. A ramp vehicle's coordinate is its main-road-aligned
     position: ramp start = merge_x - ramp_length, ramp end = merge_x.
 
-    `junction_m`: road the main road runs through before the ramp joins, on top of the
-    scenario's edge lengths (SUMO's junction-internal lane; 0 natively)."""
+    `junction_m`, `ramp_junction_m`: road the main road and the ramp run through inside the
+    merge junction, on top of the scenario's edge lengths (its internal lanes; natively the
+    scenario's `main_junction_m` and `ramp_junction_m`, on SUMO read from the net file)."""
 
-    def __init__(self, sc: Merge, junction_m: float = 0.0):
+    def __init__(self, sc: Merge, junction_m: float | None = None,
+                 ramp_junction_m: float | None = None):
+        junction_m = sc.main_junction_m if junction_m is None else junction_m
+        ramp_junction_m = sc.ramp_junction_m if ramp_junction_m is None else ramp_junction_m
+        self.junction_m = junction_m
         self.merge_x = sc.merge_x_m + junction_m
         self.length = sc.main_length_m + junction_m
-        self.ramp_length = sc.ramp_length_m
+        self.ramp_length = sc.ramp_length_m + ramp_junction_m
         self.ramp_start = self.merge_x - self.ramp_length
         ang = math.radians(sc.merge_angle_deg)
         self.cos, self.sin = math.cos(ang), math.sin(ang)
-        # positions are normalised by the scenario's road length, the same on every backend
-        self.half_extent = sc.main_length_m
+        # positions are normalised by the road's length as the scenario gives it (with
+        # Flow's junction or without), the same on every backend
+        self.half_extent = sc.main_length_m + sc.main_junction_m
         self.sections = (("main_inflow", 0.0, sc.main_inflow_edge_m),
                          ("pre_merge", sc.main_inflow_edge_m, self.merge_x),
                          ("post_merge", self.merge_x, self.length),

@@ -92,9 +92,10 @@ class SumoKernel(Kernel):
         if isinstance(sc, FigureEight):
             self.road = FigureEightRoad(sc)
         else:  # SUMO's lengths: the main road passes the junction before the ramp joins
-            from .network import merge_point, network_dir
-            mx = merge_point(network_dir(sc) / "net.net.xml")
-            self.road = MergeRoad(sc, junction_m=mx - sc.merge_x_m)
+            from .network import merge_point, network_dir, ramp_length
+            net = network_dir(sc) / "net.net.xml"
+            self.road = MergeRoad(sc, junction_m=merge_point(net) - sc.merge_x_m,
+                                  ramp_junction_m=ramp_length(net) - sc.ramp_length_m)
         self.half_extent = self.road.half_extent
         self.seed(seed)
         if B == 1:

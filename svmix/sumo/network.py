@@ -126,6 +126,13 @@ def merge_point(net_file: Path) -> float:
     return float(sum(length for _, length in main[:-1]))
 
 
+def ramp_length(net_file: Path) -> float:
+    """The ramp's lane chain up to the main road's last edge (its edges, and the junction's
+    internal lanes: 22.95 m of curve on merge1)."""
+    ramp = lane_chain(net_file, MERGE_RAMP_EDGES)
+    return float(sum(length for _, length in ramp[:-1]))
+
+
 def _netconvert(d: Path, flow: bool = False) -> None:
     """Flow calls netconvert with its node, edge, type (and connection) files, internal
     links on and turnarounds off, nothing else; the earlier network also switched off the

@@ -145,7 +145,8 @@ class SumoSim:
         self.merge_x = end
         # positions (and the xy the observations see) on SUMO's own lengths: the main road
         # passes the junction's internal lane before the ramp joins it
-        self.road = MergeRoad(sc, junction_m=end - sc.merge_x_m)
+        self.road = MergeRoad(sc, junction_m=end - sc.merge_x_m,
+                              ramp_junction_m=end - back - sc.ramp_length_m)
         self.zone_start = end - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
         self.yields = True
 
