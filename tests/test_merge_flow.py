@@ -107,16 +107,23 @@ def test_old_options_reproduce_the_earlier_kernel_exactly():
     """right_of_way="main", speed_dev=0: the trajectories of the kernel before issue 10
     (sums computed with main at 6502e58 by the same loop: seed 7, 300 steps, random
     commands, every 4th step human-driven)."""
-    sc = svmix.get_scenario("merge1", **OLD)
+    x, v, alive, entered = golden_sums(svmix.get_scenario("merge1", **OLD))
+    assert x == pytest.approx(15786.424250037999, rel=1e-12)
+    assert v == pytest.approx(755.0883525294712, rel=1e-12)
+    assert alive == 49 and entered == [166, 159]
+
+
+def golden_sums(sc) -> tuple[float, float, int, list[int]]:
+    """Sums of a scripted run (2 envs, seed 7, 300 steps, random commands, every 4th step
+    human-driven) that pin a kernel's trajectories: positions, speeds, vehicles present and
+    vehicles entered."""
     k = make_kernel(sc, 2, seed=7)
     rng = np.random.default_rng(1)
     for t in range(300):
         a = rng.uniform(-1.5, 1.5, (2, sc.num_agents))
         k.step(None if t % 4 == 0 else a)
-    assert float(np.where(k.alive, k.x, 0).sum()) == pytest.approx(15786.424250037999,
-                                                                    rel=1e-12)
-    assert float(k.v.sum()) == pytest.approx(755.0883525294712, rel=1e-12)
-    assert int(k.alive.sum()) == 49 and k.entered.tolist() == [166, 159]
+    return (float(np.where(k.alive, k.x, 0).sum()), float(k.v.sum()), int(k.alive.sum()),
+            k.entered.tolist())
 
 
 def test_bad_merge_options_are_clear_errors():

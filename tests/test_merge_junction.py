@@ -12,7 +12,7 @@ import svmix
 from svmix.backends import make_kernel
 from svmix.scenarios import MERGE_JUNCTION
 
-from test_merge_flow import _place
+from test_merge_flow import _place, golden_sums
 
 QUIET = dict(main_inflow_vph=0.0, ramp_inflow_vph=0.0, speed_dev=0.0, initial_humans=0)
 
@@ -84,13 +84,8 @@ def test_junction_none_reproduces_the_merge_before_it_exactly():
     """junction="none" with the 6 s yield gap it had: the trajectories of the kernel before
     Flow's junction (sums computed at 5794130 by the same loop as
     test_old_options_reproduce_the_earlier_kernel_exactly)."""
-    sc = svmix.get_scenario("merge1", junction="none", main_yield_gap_s=6.0)
-    k = make_kernel(sc, 2, seed=7)
-    rng = np.random.default_rng(1)
-    for t in range(300):
-        a = rng.uniform(-1.5, 1.5, (2, sc.num_agents))
-        k.step(None if t % 4 == 0 else a)
-    assert float(np.where(k.alive, k.x, 0).sum()) == pytest.approx(32443.473238688544,
-                                                                    rel=1e-12)
-    assert float(k.v.sum()) == pytest.approx(394.617854854818, rel=1e-12)
-    assert int(k.alive.sum()) == 101 and k.entered.tolist() == [144, 141]
+    x, v, alive, entered = golden_sums(svmix.get_scenario("merge1", junction="none",
+                                                         main_yield_gap_s=6.0))
+    assert x == pytest.approx(32443.473238688544, rel=1e-12)
+    assert v == pytest.approx(394.617854854818, rel=1e-12)
+    assert alive == 101 and entered == [144, 141]

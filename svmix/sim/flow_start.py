@@ -47,19 +47,22 @@ def flow_even_start(sc: FigureEight) -> list[tuple[str, float]]:
                 (":left", 2 * inter + 3 * quarter + 2 * jl + 3 * gap),
                 ("bottom_to_top", inter / 2 + gap), ("right_to_left", jl + 3 * gap)]
     starts = sorted(edges + internal, key=lambda e: e[1])  # stable, as Flow's sort
-    is_internal = {name for name, _ in internal}
     edge_len = {"bottom": straight, "top": straight, "right": straight, "left": straight,
                 "upper_ring": ring, "lower_ring": ring}
     non_internal = sum(edge_len.values())
+    return _even_walk(starts, {name for name, _ in internal}, n, non_internal)
+
+
+def _even_walk(starts: list[tuple[str, float]], is_internal: set[str], n: int,
+               non_internal: float) -> list[tuple[str, float]]:
+    """`gen_even_start_pos`'s walk: n vehicles, (length - n vehicle lengths) / n apart plus a
+    vehicle length, from 0 over Flow's sorted edge starts; one that falls on a junction
+    (an internal edge) moves to the start of the next entry."""
     increment = (non_internal - n * FLOW_VEHICLE_LENGTH_M) / n
-
-    def edge_at(x: float) -> tuple[int, float]:
-        k = max(i for i, (_, s0) in enumerate(starts) if s0 <= x + 1e-12)
-        return k, x - starts[k][1]
-
     out, x = [], 0.0
     for _ in range(n):
-        k, pos = edge_at(x)
+        k = max(i for i, (_, s0) in enumerate(starts) if s0 <= x + 1e-12)
+        pos = x - starts[k][1]
         while starts[k][0] in is_internal:  # on a junction: the next entry's start
             k = (k + 1) % len(starts)
             x, pos = starts[k][1], 0.0
@@ -89,26 +92,9 @@ def flow_merge_start(sc: Merge) -> list[tuple[str, float]]:
              ("inflow_merge", a + pre + post + 22.6), ("bottom", a + ra + pre + post + 22.7)]
     internal = [(":left", a), (":center", a + pre + 0.1), (":bottom", a + ra + pre + post + 22.6)]
     starts = sorted(edges + internal, key=lambda e: e[1])
-    is_internal = {name for name, _ in internal}
-    edge_len = {"inflow_highway": a, "left": pre, "center": post, "inflow_merge": ra,
-                "bottom": sc.ramp_m}
-    non_internal = sum(edge_len.values())
-    increment = (non_internal - n * FLOW_VEHICLE_LENGTH_M) / n
-    if increment < 0:
+    non_internal = a + pre + post + ra + sc.ramp_m
+    if non_internal < n * FLOW_VEHICLE_LENGTH_M:
         raise ValueError(f"initial_humans={n} is invalid: {n} vehicles of "
                          f"{FLOW_VEHICLE_LENGTH_M} m do not fit on the merge's "
                          f"{non_internal:.0f} m of road")
-
-    def edge_at(x: float) -> int:
-        return max(i for i, (_, s0) in enumerate(starts) if s0 <= x + 1e-12)
-
-    out, x = [], 0.0
-    for _ in range(n):
-        k = edge_at(x)
-        pos = x - starts[k][1]
-        while starts[k][0] in is_internal:  # on a junction: the next entry's start
-            k = (k + 1) % len(starts)
-            x, pos = starts[k][1], 0.0
-        out.append((starts[k][0], pos))
-        x = (x + increment + FLOW_VEHICLE_LENGTH_M) % non_internal
-    return out
+    return _even_walk(starts, {name for name, _ in internal}, n, non_internal)
