@@ -92,9 +92,5 @@ def flow_merge_start(sc: Merge) -> list[tuple[str, float]]:
              ("inflow_merge", a + pre + post + 22.6), ("bottom", a + ra + pre + post + 22.7)]
     internal = [(":left", a), (":center", a + pre + 0.1), (":bottom", a + ra + pre + post + 22.6)]
     starts = sorted(edges + internal, key=lambda e: e[1])
-    non_internal = a + pre + post + ra + sc.ramp_m
-    if non_internal < n * FLOW_VEHICLE_LENGTH_M:
-        raise ValueError(f"initial_humans={n} is invalid: {n} vehicles of "
-                         f"{FLOW_VEHICLE_LENGTH_M} m do not fit on the merge's "
-                         f"{non_internal:.0f} m of road")
+    non_internal = a + pre + post + ra + sc.ramp_m  # room for n: Merge checks initial_humans
     return _even_walk(starts, {name for name, _ in internal}, n, non_internal)

@@ -33,7 +33,8 @@ from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, id
 from .jit_cache import module_cache_depends_on
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
                            IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP,
-                           RLCAP_YIELD, RJL, RJV, MJ, SIN, SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
+                           RLCAP_YIELD, RJL, RJV, MJ, SIN, SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD,
+                           S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7

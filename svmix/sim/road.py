@@ -149,10 +149,9 @@ class MergeRoad:
 
     def edge_position(self, edge: str, pos: float) -> tuple[float, bool]:
         """(coordinate, on the ramp) of a front `pos` metres along one of Flow's merge edges."""
-        a, ramp_a = self.sections[0][2], self.sections[3][2] - self.ramp_start
-        starts = {"inflow_highway": (0.0, False), "left": (a, False),
+        starts = {"inflow_highway": (0.0, False), "left": (self.sections[1][1], False),
                   "center": (self.merge_x, False), "inflow_merge": (self.ramp_start, True),
-                  "bottom": (self.ramp_start + ramp_a, True)}
+                  "bottom": (self.sections[4][1], True)}
         if edge not in starts:
             raise ValueError(f"edge {edge!r} is not one of the merge's: {', '.join(starts)}")
         x0, ramp = starts[edge]
