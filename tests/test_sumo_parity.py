@@ -33,6 +33,7 @@ def test_parity_reports_every_figure_and_the_ratios(figureeight1, merge1):
     for res, keys in ((figureeight1, FIGURE_EIGHT_KEYS), (merge1, MERGE_KEYS)):
         assert set(res["summary"]["native"]["idm"]) == set(keys)
         assert set(res["ratio_native_over"]["sumo"]["idm"]) == set(keys)
+        assert set(res["compare_native_over"]["sumo"]["idm"]) == set(keys)
         assert len(res["episodes"]["sumo"]["idm"]) == len(SEEDS)
 
 

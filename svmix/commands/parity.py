@@ -14,8 +14,9 @@ range, seeded) one episode runs, and the figures the issue (10) names are measur
   passing it), vehicles inserted (main road, ramp) and exited, waiting at the end, U,
   collisions.
 
-Means and stds over seeds per backend and policy, and the ratios native / SUMO, are printed
-(`--json`: one object with every per-episode figure too).
+Means and stds over seeds per backend and policy, the ratios native / SUMO with their 95 %
+bootstrap CIs and the verdict against issue 10's targets (experiments.parity_targets) are
+printed (`--json`: one object with every per-episode figure too).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..experiments.parity_targets import compare_backends
 from .argtypes import DefaultsFormatter, field_overrides, nonnegative_int, positive_int
 
 POLICIES = ("idm", "const", "random")
@@ -229,7 +231,8 @@ def parity(sc, seeds: list[int], policies: list[str], backends: list[str]) -> di
     keys = FIGURE_EIGHT_KEYS if isinstance(sc, FigureEight) else MERGE_KEYS
     out: dict[str, Any] = {"scenario": sc.name, "seeds": seeds, "policies": policies,
                            "backends": backends, "scenario_config": sc.to_dict(),
-                           "episodes": {}, "summary": {}, "ratio_native_over": {}}
+                           "episodes": {}, "summary": {}, "ratio_native_over": {},
+                           "compare_native_over": {}}
     try:
         from importlib.metadata import version
         out["sumo_version"] = version("eclipse-sumo")
@@ -251,18 +254,33 @@ def parity(sc, seeds: list[int], policies: list[str], backends: list[str]) -> di
                       for key, n, o in ((key, out["summary"]["native"][pol][key],
                                          out["summary"][b][pol][key]) for key in keys)}
                 for pol in policies}
+            out["compare_native_over"][b] = compare_backends(
+                out["episodes"]["native"], out["episodes"][b], keys)
     return out
+
+
+def _comparison_cell(c: dict[str, Any]) -> str:
+    """'0.94 [0.88, 1.01] missed, within noise'; a difference is signed ('+0.084 [...]')."""
+    if c["point"] is None:
+        return "-"
+    fmt = "{:+.3f}" if c["kind"] == "difference" else "{:.3f}"
+    lo, hi = c["ci"]
+    cell = f"{fmt.format(c['point'])} [{fmt.format(lo)}, {fmt.format(hi)}]"
+    return cell if c["verdict"] == "-" else f"{cell} {c['verdict']}"
 
 
 def _table(res: dict[str, Any]) -> str:
     lines = [f"parity {res['scenario']}: seeds {res['seeds'][0]}-{res['seeds'][-1]} "
-             f"({len(res['seeds'])}), SUMO {res['sumo_version']}"]
+             f"({len(res['seeds'])}), SUMO {res['sumo_version']}",
+             "native/SUMO: the ratio of means (a signed difference for the alternation and for "
+             "a U near 0), its 95 % bootstrap CI over the episodes, and the target's verdict "
+             "(5 %; 0.05 on the alternation); 'within noise': the CI contains equality"]
     backends = res["backends"]
     for pol in res["policies"]:
         lines.append(f"\npolicy {pol}")
         head = f"{'':24s}" + "".join(f"{b:>18s}" for b in backends)
         others = [b for b in backends if b != "native"] if "native" in backends else []
-        head += "".join(f"{'native/' + b:>14s}" for b in others)
+        head += "".join(f"   {'native/' + b}" for b in others)
         lines.append(head)
         keys = list(res["summary"][backends[0]][pol])
         for key in keys:
@@ -272,8 +290,7 @@ def _table(res: dict[str, Any]) -> str:
                 row += f"{'-':>18s}" if s["mean"] is None else \
                     f"{s['mean']:11.3f} ± {s['std']:<5.3f}"[:18].rjust(18)
             for b in others:
-                r = res["ratio_native_over"][b][pol][key]
-                row += f"{'-':>14s}" if r is None else f"{r:14.3f}"
+                row += "   " + _comparison_cell(res["compare_native_over"][b][pol][key])
             lines.append(row)
     return "\n".join(lines)
 
