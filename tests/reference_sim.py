@@ -52,6 +52,10 @@ class ReferenceFigureEight:
 
     def idm_free(self, v):
         p = self.sc.human
+        if p.delta == 4.0:  # the kernel's operations (formulas.idm_free), to the last bit
+            q = v / p.v0_mps
+            q = q * q
+            return 1.0 - q * q
         return 1.0 - (v / p.v0_mps) ** p.delta
 
     def stop_dist(self, v, decel, dt):
@@ -205,7 +209,12 @@ class ReferenceFigureEight:
                     if on_junction and not in_way and not earlier:
                         continue
                     g = d_edge - q.min_gap_m - back - width
-                    if g >= 0:
+                    if g >= 0 and sc.junction_follow == "idm":
+                        s_j = q.min_gap_m + max(0.0, v[i] * q.time_headway_s
+                                                + v[i] * (v[i] - v[f]) / sq_j)
+                        r = max(0.0, v[i] + dt * q.accel_mps2 * (
+                            self.idm_free(v[i]) - (s_j / max(g + q.min_gap_m, 1e-3)) ** 2))
+                    elif g >= 0:
                         r = self.safe_speed(g, v[f], be, dt)
                     elif not on_junction:
                         r = self.safe_speed(dc - half, 0.0, be, dt)

@@ -138,6 +138,34 @@ def test_old_options_reproduce_the_earlier_kernel_exactly():
         assert float(k.v.sum()) == pytest.approx(vs, rel=1e-12)
 
 
+def _scripted_sums(sc) -> tuple[float, float]:
+    """Position and speed sums after 400 steps (2 envs, seed 7, random commands, every 4th
+    step human-driven): they pin a kernel's trajectories."""
+    k = make_kernel(sc, 2, seed=7)
+    rng = np.random.default_rng(1)
+    for t in range(400):
+        a = rng.uniform(-3, 3.5, (2, sc.num_agents))
+        k.step(None if t % 4 == 0 else a)
+    return float(k.x.sum()), float(k.v.sum())
+
+
+def test_junction_follow_failsafe_reproduces_the_kernel_before_it_exactly():
+    """junction_follow="failsafe" gives the trajectories of the default kernel before the IDM
+    follow speed (sums computed with main at 316a834 by _scripted_sums), and the default
+    (IDM) differs from it."""
+    golden = {"figureeight1": (4980.1537684816685, 138.32886627524786),
+              "figureeight2": (5278.69279732137, 104.86978579550603)}
+    for name, (xs, vs) in golden.items():
+        old = _scripted_sums(svmix.get_scenario(name, junction_follow="failsafe"))
+        assert old == pytest.approx((xs, vs), rel=1e-12)
+        assert _scripted_sums(svmix.get_scenario(name)) != pytest.approx((xs, vs), rel=1e-6)
+
+
+def test_junction_follow_is_checked():
+    with pytest.raises(ValueError, match="junction_follow='krauss' is invalid"):
+        svmix.get_scenario("figureeight1", junction_follow="krauss")
+
+
 def test_vehicles_that_start_inside_the_junction_are_first_come_first_served():
     """Flow's start (start="flow") puts an RL car just past the major conflict point, its rear
     still in the conflict zone, and a human at the minor approach's door: both start inside a

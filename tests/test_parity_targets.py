@@ -50,7 +50,8 @@ def test_a_utility_near_zero_is_compared_by_its_difference_without_a_verdict():
 
 def test_collisions_and_missing_figures_get_no_verdict():
     c = compare_figure("collided", _rows("collided", [0, 1]), _rows("collided", [1, 1]))
-    assert c["verdict"] == NO_TARGET and c["point"] == pytest.approx(0.5)
+    assert c["verdict"] == NO_TARGET and c["kind"] == "difference"
+    assert c["point"] == pytest.approx(-0.5)
     empty = compare_figure("crossing_speed_major", _rows("crossing_speed_major", [None]),
                            _rows("crossing_speed_major", [4.0]))
     assert empty["point"] is None and empty["verdict"] == NO_TARGET

@@ -64,16 +64,19 @@ def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie, cap):
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
 @pytest.mark.parametrize("cap", ["failsafe", "idm"])
-def test_kernel_matches_reference_link_leader(name, cap):
+@pytest.mark.parametrize("follow", ["idm", "failsafe"])
+def test_kernel_matches_reference_link_leader(name, cap, follow):
     """crossing="link_leader" (SUMO's link leaders): the same trajectories through commands,
-    all-human steps and the clear start's first crossings, and foes were followed."""
+    all-human steps and the clear start's first crossings, and foes were followed, at the
+    IDM speed and at the failsafe speed (junction_follow)."""
     sc = svmix.get_scenario(name, human_noise_std=0.0, crossing="link_leader",
-                            rl_speed_cap=cap)
+                            rl_speed_cap=cap, junction_follow=follow)
     k = make_kernel(sc, 3, seed=0)
-    # the drive-up speed divides by the squared distance left to the stop point, which
-    # magnifies the last-bit differences of the two IDM implementations near a stop
+    # the drive-up speed and the IDM speed behind a junction foe divide by the squared
+    # distance left, which magnifies the last-bit differences of the two IDM implementations
+    # near a stop (1e-15 at step 52 grows to 3e-7 by step 278)
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0, all_human_every=4,
-                  atol=1e-7)
+                  atol=1e-6)
     assert ev["foe_brake"] > 0
 
 

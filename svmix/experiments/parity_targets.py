@@ -25,7 +25,7 @@ ALTERNATION_TOLERANCE = 0.05
 NEAR_ZERO_UTILITY = 0.1
 #: figures compared by their difference, with an absolute tolerance
 ABSOLUTE = {"alternation": ALTERNATION_TOLERANCE}
-#: figures without a target (counts of rare events)
+#: figures without a target (rates of rare events: compared by their difference)
 UNTARGETED = ("collided",)
 
 MET, MISSED, MISSED_NOISE, NO_TARGET = "met", "missed", "missed, within noise", "-"
@@ -48,7 +48,8 @@ def compare_figure(key: str, native: Sequence[dict[str, Any]], other: Sequence[d
     if a.size == 0 or b.size == 0:
         return out
     mb = float(b.mean())
-    if key in ABSOLUTE or (key.startswith("utility") and abs(mb) < NEAR_ZERO_UTILITY):
+    if key in ABSOLUTE or key in UNTARGETED or (
+            key.startswith("utility") and abs(mb) < NEAR_ZERO_UTILITY):
         kind, equal = "difference", 0.0
         point, lo, hi = two_sample_bootstrap_ci(a, b, lambda x, y: float(x.mean() - y.mean()),
                                                 seed=seed)

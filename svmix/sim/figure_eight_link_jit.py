@@ -14,7 +14,7 @@ from .jit_cache import module_cache_depends_on
 from .formulas import idm_free, idm_inter, safe_speed
 from .figure_eight_rules import (P_DT, P_L, P_LEN, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0,
     P_DELTA, P_NOISE, P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MAX, P_ILEN, P_JA, P_JS0,
-    P_JT, P_JSQ, _commands, _failsafe_and_move, _ahead)
+    P_JT, P_JSQ, P_JFOLLOW, _commands, _failsafe_and_move, _ahead)
 
 
 @njit(cache=True)
@@ -30,7 +30,9 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     internal lane every such foe counts and ego may stop at the stop line without a
     deceleration limit; on its internal lane only a foe that entered earlier (the same step:
     the faster, the higher index on equal speeds) or whose front is past the crossing point
-    counts, and ego brakes at most at the emergency deceleration. tin (B, M): time since the
+    counts, and ego brakes at most at the emergency deceleration. Following a foe, ego keeps
+    to its vType's IDM speed behind it (SUMO's followSpeed; junction_follow="idm") or to the
+    failsafe speed at the emergency deceleration ("failsafe"). tin (B, M): time since the
     front entered an internal lane (0 off it). lane_j, lane_n, acc, lim: (B, M) scratch."""
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
@@ -39,6 +41,7 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     hw = 0.5 * (P[P_ZONE] - ln)
     half = 0.5 * P[P_ILEN]
     gmin = P[P_JS0]  # SUMO's minGap
+    idm_follow = P[P_JFOLLOW] != 0.0
     width = 2.0 * hw  # the conflict's size along a lane
     c_maj = P[P_MAJ] + hw
     c_min = P[P_MIN] + hw
@@ -84,8 +87,11 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
                             v[b, f] > w or (v[b, f] == w and f > m)))):
                     continue  # ego came first: the foe waits for ego
                 g = d_edge - gmin - back - width
-                if g >= 0.0:
-                    r = safe_speed(g, v[b, f], be, dt)  # follow it through the crossing
+                if g >= 0.0 and idm_follow:  # follow it through the crossing, at the IDM speed
+                    r = max(0.0, w + dt * P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - idm_inter(
+                        w, v[b, f], g + gmin, gmin, P[P_JT], P[P_JSQ])))
+                elif g >= 0.0:  # junction_follow="failsafe"
+                    r = safe_speed(g, v[b, f], be, dt)
                 elif not on_junction:
                     r = safe_speed(dc - half, 0.0, be, dt)  # wait at the stop line
                 else:
