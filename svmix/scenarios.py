@@ -181,11 +181,13 @@ class FigureEight(Scenario):
     #: Flow's speed mode 1, except with crossing="priority", where it is "failsafe"
     rl_speed_cap: str = "auto"
     rl_protected: bool = True  #: RL commands are capped at the junction like human drivers
-    #: link_leader: the speed at which a driver follows a junction foe through the crossing,
-    #: "idm" (SUMO's: its car-following model's follow speed, the vType's IDM, as
-    #: adaptToJunctionLeader computes it; the default since 2026-12-22) or "failsafe" (the
-    #: speed from which it can still stop behind the foe at emergency_decel_mps2; before)
-    junction_follow: str = "idm"
+    #: link_leader: the speeds of a driver held by a junction foe. "idm" (SUMO's, the default
+    #: since 2026-12-22): its car-following model's, the vType's IDM, as
+    #: adaptToJunctionLeader computes them: the IDM follow speed behind the foe, the IDM
+    #: stop speed to POSITION_EPS (0.1 m) before the stop line, and to the drive-up point.
+    #: "failsafe" (before): the speeds from which it can still stop at
+    #: emergency_decel_mps2, behind the foe and right at the stop line
+    junction_speeds: str = "idm"
     #: length of each crossing's internal lane in Flow's SUMO network (adds to the loop)
     junction_length_m: float = 9.4
     #: the short internal lanes where a straight meets a ring (4 of them; Flow's loop: 421.9 m)
@@ -233,8 +235,8 @@ class FigureEight(Scenario):
                  "one of 'none', 'nearer_first', 'sumo'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
-        _require(self.junction_follow in ("idm", "failsafe"), "junction_follow",
-                 "one of 'idm', 'failsafe'", self.junction_follow)
+        _require(self.junction_speeds in ("idm", "failsafe"), "junction_speeds",
+                 "one of 'idm', 'failsafe'", self.junction_speeds)
         _require(self.rl_speed_cap != "idm" or self.crossing != "priority", "rl_speed_cap",
                  "'failsafe' or 'auto' with crossing='priority'", self.rl_speed_cap)
         for name in ("junction_length_m", "joint_length_m"):

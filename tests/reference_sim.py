@@ -103,6 +103,25 @@ class ReferenceFigureEight:
         a_j = q.accel_mps2 * (self.idm_free(v) - r_j)
         return max(v + a_j * dt, max(v - be * dt, 0.0))
 
+    def idm_stop_speed(self, v, gap, dt):
+        """SUMO's MSCFModel_IDM::stopSpeed with the vType junction_human (no jam gap; from
+        rest, the Euler maximumSafeStopSpeed with a one-step headway; at most gap / dt)."""
+        q = self.sc.junction_human
+        if gap < 0.01:
+            return 0.0
+        s = max(0.0, v * q.time_headway_s + v * v / (2 * math.sqrt(q.accel_mps2 * q.decel_mps2)))
+        r = max(0.0, v + dt * q.accel_mps2 * (self.idm_free(v) - (s / gap) ** 2))
+        if v < 1e-3 and r < 1e-3:
+            g = gap - 1e-3
+            if g < 0:
+                return 0.0
+            b = q.decel_mps2 * dt
+            n = math.floor(0.5 - (dt - 0.5 * math.sqrt(dt * dt + 4 * (dt * (2 * g / b - dt)
+                                                                     + dt * dt))) / dt)
+            h = 0.5 * n * (n - 1) * b * dt + n * b * dt
+            r = n * b + (g - h) / (n * dt + dt)
+        return min(r, gap / dt)
+
     def time_to_cover(self, dist, v, accel, vmax):
         v = min(v, vmax)
         t_acc = (vmax - v) / accel
@@ -209,22 +228,27 @@ class ReferenceFigureEight:
                     if on_junction and not in_way and not earlier:
                         continue
                     g = d_edge - q.min_gap_m - back - width
-                    if g >= 0 and sc.junction_follow == "idm":
+                    if g >= 0 and sc.junction_speeds == "idm":
                         s_j = q.min_gap_m + max(0.0, v[i] * q.time_headway_s
                                                 + v[i] * (v[i] - v[f]) / sq_j)
                         r = max(0.0, v[i] + dt * q.accel_mps2 * (
                             self.idm_free(v[i]) - (s_j / max(g + q.min_gap_m, 1e-3)) ** 2))
                     elif g >= 0:
                         r = self.safe_speed(g, v[f], be, dt)
+                    elif not on_junction and sc.junction_speeds == "idm":
+                        r = self.idm_stop_speed(v[i], dc - half - 0.1, dt)  # POSITION_EPS
                     elif not on_junction:
                         r = self.safe_speed(dc - half, 0.0, be, dt)
                     else:
                         r = max(v[i] - be * dt, 0.0)
                     dd = d_edge - q.min_gap_m
                     if dd > 0:
-                        s_stop = max(0.0, v[i] * q.time_headway_s + v[i] * v[i] / sq_j)
-                        v_stop = max(0.0, v[i] + dt * q.accel_mps2 * (
-                            self.idm_free(v[i]) - (s_stop / dd) ** 2))
+                        if sc.junction_speeds == "idm":
+                            v_stop = self.idm_stop_speed(v[i], dd, dt)
+                        else:
+                            s_stop = max(0.0, v[i] * q.time_headway_s + v[i] * v[i] / sq_j)
+                            v_stop = max(0.0, v[i] + dt * q.accel_mps2 * (
+                                self.idm_free(v[i]) - (s_stop / dd) ** 2))
                         t_clear = (d_edge - g) / max(v[f], 0.1)
                         v_final = max(v[i], 2 * dd / t_clear - v[i])
                         r = max(r, min(v[i] + (v_final - v[i]) / t_clear * dt, v_stop))

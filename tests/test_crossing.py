@@ -149,21 +149,48 @@ def _scripted_sums(sc) -> tuple[float, float]:
     return float(k.x.sum()), float(k.v.sum())
 
 
-def test_junction_follow_failsafe_reproduces_the_kernel_before_it_exactly():
-    """junction_follow="failsafe" gives the trajectories of the default kernel before the IDM
+def test_junction_speeds_failsafe_reproduces_the_kernel_before_it_exactly():
+    """junction_speeds="failsafe" gives the trajectories of the default kernel before the IDM
     follow speed (sums computed with main at 316a834 by _scripted_sums), and the default
     (IDM) differs from it."""
     golden = {"figureeight1": (4980.1537684816685, 138.32886627524786),
               "figureeight2": (5278.69279732137, 104.86978579550603)}
     for name, (xs, vs) in golden.items():
-        old = _scripted_sums(svmix.get_scenario(name, junction_follow="failsafe"))
+        old = _scripted_sums(svmix.get_scenario(name, junction_speeds="failsafe"))
         assert old == pytest.approx((xs, vs), rel=1e-12)
         assert _scripted_sums(svmix.get_scenario(name)) != pytest.approx((xs, vs), rel=1e-6)
 
 
-def test_junction_follow_is_checked():
-    with pytest.raises(ValueError, match="junction_follow='krauss' is invalid"):
-        svmix.get_scenario("figureeight1", junction_follow="krauss")
+def _stop_and_go_before_an_occupied_junction(junction_speeds: str) -> float:
+    """An RL car 1 m before its stop line, commanded +3 and -3 m/s^2 in turn (so that it
+    starts from rest every other step), while an RL foe stands 1 m into the other approach's
+    internal lane, in the way. Returns the car's distance to its stop line after 200 steps."""
+    sc = FigureEight(num_vehicles=2, num_rl=2, human_noise_std=0.0,
+                     junction_speeds=junction_speeds)
+    k = make_kernel(sc, 1, seed=0)
+    half = 0.5 * sc.junction_length_m
+    k.x[0, 0] = k.road.major_conflict - half - 1.0
+    k.x[0, 1] = k.road.minor_conflict - half + 1.0
+    k.v[0] = 0.0
+    k._refresh()
+    for t in range(200):
+        ev = k.step(np.array([[3.0 if t % 2 == 0 else -3.0, -3.0]]))
+        assert not ev.collided[0]
+    assert k.x[0, 1] == pytest.approx(k.road.minor_conflict - half + 1.0)  # the foe stood
+    return float(k.road.major_conflict - half - k.x[0, 0])
+
+
+def test_a_car_held_by_a_junction_foe_stops_just_before_its_stop_line():
+    """SUMO's stop for a foe in the way (junction_speeds="idm"): the IDM stop speed to
+    POSITION_EPS = 0.1 m before the stop line, so a car that keeps starting from rest stays
+    off its internal lane; "failsafe" (before) let it reach the line itself."""
+    assert _stop_and_go_before_an_occupied_junction("idm") == pytest.approx(0.1, abs=1e-3)
+    assert _stop_and_go_before_an_occupied_junction("failsafe") == pytest.approx(0.0, abs=1e-3)
+
+
+def test_junction_speeds_is_checked():
+    with pytest.raises(ValueError, match="junction_speeds='krauss' is invalid"):
+        svmix.get_scenario("figureeight1", junction_speeds="krauss")
 
 
 def test_vehicles_that_start_inside_the_junction_are_first_come_first_served():

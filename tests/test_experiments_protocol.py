@@ -129,18 +129,18 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
            "scenario": {"name": "figureeight1", "crossing": "fcfs"}}
     pc, _ = configs_from_dict(old)
     assert pc.overrides() == {"occupied_zone_blocks": False, "rl_speed_cap": "failsafe",
-                              "junction_follow": "failsafe", "crossing": "fcfs"}
+                              "junction_speeds": "failsafe", "crossing": "fcfs"}
     built = get_scenario(pc.scenario, **pc.overrides())
     assert built.crossing == "fcfs" and not built.rl_cap_is_idm
     new = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
            "scenario": {"name": "figureeight1", "occupied_zone_blocks": True,
                         "crossing": "link_leader", "rl_speed_cap": "auto",
-                        "junction_follow": "idm"}}
+                        "junction_speeds": "idm"}}
     assert configs_from_dict(new)[0].overrides() == {}
-    # a link_leader run made before junction_follow existed followed foes at the failsafe
+    # a link_leader run made before junction_speeds existed followed foes at the failsafe
     before = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
-              "scenario": {k: v for k, v in new["scenario"].items() if k != "junction_follow"}}
-    assert configs_from_dict(before)[0].overrides() == {"junction_follow": "failsafe"}
+              "scenario": {k: v for k, v in new["scenario"].items() if k != "junction_speeds"}}
+    assert configs_from_dict(before)[0].overrides() == {"junction_speeds": "failsafe"}
     mine = {"protocol": {"scenario": "figureeight1", "algo": "qmix",
                          "scenario_overrides": {"occupied_zone_blocks": True,
                                                 "crossing": "priority"}},
@@ -148,7 +148,7 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
                          "rl_speed_cap": "failsafe"}}
     assert configs_from_dict(mine)[0].overrides() == {
         "occupied_zone_blocks": True, "crossing": "priority", "rl_speed_cap": "failsafe",
-        "junction_follow": "failsafe"}
+        "junction_speeds": "failsafe"}
     # the merge: occupied_zone_blocks is not a merge field; its cap was the failsafe until
     # 2026-12-18, so a merge run that lacks the field or records "failsafe" keeps it
     merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}

@@ -16,8 +16,11 @@ from reference_sim import ReferenceFigureEight
 OLD = dict(crossing="priority", rl_protected=False, junction_length_m=0.0, joint_length_m=0.0)
 
 
-def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-9):
-    """Step kernel and one reference per env side by side; assert the trajectories agree."""
+def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-9,
+             resync=False):
+    """Step kernel and one reference per env side by side; assert the trajectories agree
+    (resync: the reference restarts from the kernel's state after every step, so that only
+    one-step differences count)."""
     B = k.num_envs
     refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], k.committed[b], k.time_in_junction[b])
             for b in range(B)]
@@ -39,6 +42,9 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-
             assert k.committed[b].tolist() == ref.committed, (b, t)
             np.testing.assert_allclose(k.time_in_junction[b], ref.t_in, rtol=0, atol=1e-9)
             events["conflict"] += conflict
+            if resync:
+                ref.x, ref.v = k.x[b].tolist(), k.v[b].tolist()
+                ref.t_in = k.time_in_junction[b].tolist()
         events["committed"] += int(k.committed.sum())
         events["stopped"] += int((k.v < 0.1).sum())
     events["foe_brake"] = sum(r.n_foe_brake for r in refs)
@@ -68,15 +74,16 @@ def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie, cap):
 def test_kernel_matches_reference_link_leader(name, cap, follow):
     """crossing="link_leader" (SUMO's link leaders): the same trajectories through commands,
     all-human steps and the clear start's first crossings, and foes were followed, at the
-    IDM speed and at the failsafe speed (junction_follow)."""
+    IDM speed and at the failsafe speed (junction_speeds)."""
     sc = svmix.get_scenario(name, human_noise_std=0.0, crossing="link_leader",
-                            rl_speed_cap=cap, junction_follow=follow)
+                            rl_speed_cap=cap, junction_speeds=follow)
     k = make_kernel(sc, 3, seed=0)
-    # the drive-up speed and the IDM speed behind a junction foe divide by the squared
-    # distance left, which magnifies the last-bit differences of the two IDM implementations
-    # near a stop (1e-15 at step 52 grows to 3e-7 by step 278)
+    # the drive-up speed divides by the squared distance left to the stop point, which
+    # magnifies the last-bit differences of the two IDM implementations near a stop; SUMO's
+    # speeds (junction_speeds="idm") approach the stop line in explicit IDM steps, where a
+    # difference of 1e-13 grows tenfold per step: there only one-step differences count
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0, all_human_every=4,
-                  atol=1e-6)
+                  atol=1e-7 if follow == "failsafe" else 1e-9, resync=follow == "idm")
     assert ev["foe_brake"] > 0
 
 

@@ -14,7 +14,36 @@ from .jit_cache import module_cache_depends_on
 from .formulas import idm_free, idm_inter, safe_speed
 from .figure_eight_rules import (P_DT, P_L, P_LEN, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0,
     P_DELTA, P_NOISE, P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MAX, P_ILEN, P_JA, P_JS0,
-    P_JT, P_JSQ, P_JFOLLOW, _commands, _failsafe_and_move, _ahead)
+    P_JT, P_JSQ, P_JSPEEDS, _commands, _failsafe_and_move, _ahead)
+
+
+#: SUMO's POSITION_EPS: a driver held before its junction stops this far before the stop line
+POSITION_EPS = 0.1
+#: SUMO's NUMERICAL_EPS
+NUMERICAL_EPS = 0.001
+
+
+@njit(cache=True)
+def _idm_stop_speed(w, gap, P):
+    """SUMO's MSCFModel_IDM::stopSpeed for the vType (junction_human): one IDM step against a
+    standing obstacle `gap` ahead, without the jam gap; from rest, where IDM gives nothing,
+    the Euler maximumSafeStopSpeed (headway one step); never more than covers the gap."""
+    dt = P[P_DT]
+    if gap < 0.01:
+        return 0.0
+    s = max(0.0, w * P[P_JT] + w * w / P[P_JSQ])
+    r = max(0.0, w + dt * P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - (s / gap) ** 2))
+    if w < NUMERICAL_EPS and r < NUMERICAL_EPS:
+        g = gap - NUMERICAL_EPS
+        if g < 0.0:
+            return 0.0
+        b = 0.25 * P[P_JSQ] * P[P_JSQ] / P[P_JA] * dt  # the vType's decel, per step
+        t = dt  # the action step as headway
+        n = math.floor(0.5 - (t - 0.5 * math.sqrt(dt * dt + 4.0 * (dt * (2.0 * g / b - t)
+                                                                   + t * t))) / dt)
+        h = 0.5 * n * (n - 1.0) * b * dt + n * b * t
+        r = n * b + (g - h) / (n * dt + t)
+    return min(r, gap / dt)
 
 
 @njit(cache=True)
@@ -30,9 +59,11 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     internal lane every such foe counts and ego may stop at the stop line without a
     deceleration limit; on its internal lane only a foe that entered earlier (the same step:
     the faster, the higher index on equal speeds) or whose front is past the crossing point
-    counts, and ego brakes at most at the emergency deceleration. Following a foe, ego keeps
-    to its vType's IDM speed behind it (SUMO's followSpeed; junction_follow="idm") or to the
-    failsafe speed at the emergency deceleration ("failsafe"). tin (B, M): time since the
+    counts, and ego brakes at most at the emergency deceleration. junction_speeds="idm"
+    (SUMO's): ego follows a foe at its vType's IDM speed behind it (followSpeed), stops
+    POSITION_EPS before its stop line and drives up at the IDM stop speed (stopSpeed);
+    "failsafe" (before 2026-12-22): the failsafe speeds at the emergency deceleration, the
+    stop right at the line, and the drive-up at one IDM step. tin (B, M): time since the
     front entered an internal lane (0 off it). lane_j, lane_n, acc, lim: (B, M) scratch."""
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
@@ -41,7 +72,7 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     hw = 0.5 * (P[P_ZONE] - ln)
     half = 0.5 * P[P_ILEN]
     gmin = P[P_JS0]  # SUMO's minGap
-    idm_follow = P[P_JFOLLOW] != 0.0
+    sumo_speeds = P[P_JSPEEDS] != 0.0
     width = 2.0 * hw  # the conflict's size along a lane
     c_maj = P[P_MAJ] + hw
     c_min = P[P_MIN] + hw
@@ -87,20 +118,25 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
                             v[b, f] > w or (v[b, f] == w and f > m)))):
                     continue  # ego came first: the foe waits for ego
                 g = d_edge - gmin - back - width
-                if g >= 0.0 and idm_follow:  # follow it through the crossing, at the IDM speed
+                if g >= 0.0 and sumo_speeds:  # follow it through the crossing, at the IDM speed
                     r = max(0.0, w + dt * P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - idm_inter(
                         w, v[b, f], g + gmin, gmin, P[P_JT], P[P_JSQ])))
-                elif g >= 0.0:  # junction_follow="failsafe"
+                elif g >= 0.0:  # junction_speeds="failsafe"
                     r = safe_speed(g, v[b, f], be, dt)
+                elif not on_junction and sumo_speeds:  # wait just before the stop line
+                    r = _idm_stop_speed(w, dc - half - POSITION_EPS, P)
                 elif not on_junction:
-                    r = safe_speed(dc - half, 0.0, be, dt)  # wait at the stop line
+                    r = safe_speed(dc - half, 0.0, be, dt)
                 else:
                     r = max(w - P[P_BE_DT], 0.0)
                 dd = d_edge - gmin
                 if dd > 0.0:  # drive up, arriving when the foe has cleared the crossing
-                    s_stop = max(0.0, w * P[P_JT] + w * w / P[P_JSQ])
-                    v_stop = max(0.0, w + dt * P[P_JA] * (
-                        idm_free(w, P[P_V0], P[P_DELTA]) - (s_stop / dd) ** 2))
+                    if sumo_speeds:
+                        v_stop = _idm_stop_speed(w, dd, P)
+                    else:
+                        s_stop = max(0.0, w * P[P_JT] + w * w / P[P_JSQ])
+                        v_stop = max(0.0, w + dt * P[P_JA] * (
+                            idm_free(w, P[P_V0], P[P_DELTA]) - (s_stop / dd) ** 2))
                     t_clear = (d_edge - g) / max(v[b, f], 0.1)
                     v_final = max(w, 2.0 * dd / t_clear - w)
                     r = max(r, min(w + (v_final - w) / t_clear * dt, v_stop))
