@@ -347,6 +347,12 @@ class Merge(Scenario):
     #: merge point and main-road drivers yield a vehicle length before it (the native merge
     #: until 2026-12-18, 18:30 UTC; runs without this field ran on it)
     junction: str = "flow"
+    #: when an entry is clear for the next vehicle: "idm" (SUMO's, the default since
+    #: 2026-12-22): where the vType's IDM would not brake from the depart speed, i.e. the
+    #: gap to the entry's last vehicle, less minGap, is at least IDM's desired gap
+    #: (MSCFModel_IDM::insertionFollowSpeed); "failsafe" (before): where the depart speed is
+    #: within the failsafe speed behind it at the IDM's comfortable deceleration
+    insertion: str = "idm"
     dt_s: float = 1.0
     sim_substeps: int = 2
     horizon_steps: int = 750
@@ -390,6 +396,8 @@ class Merge(Scenario):
         _require(self.main_yield_gap_s >= 0, "main_yield_gap_s", ">= 0", self.main_yield_gap_s)
         _require(self.junction in ("flow", "none"), "junction", "one of 'flow', 'none'",
                  self.junction)
+        _require(self.insertion in ("idm", "failsafe"), "insertion", "one of 'idm', 'failsafe'",
+                 self.insertion)
         _require(0.0 <= self.rl_fraction <= 1.0, "rl_fraction", "in [0, 1]", self.rl_fraction)
         _require(self.main_inflow_vph >= 0, "main_inflow_vph", ">= 0", self.main_inflow_vph)
         _require(self.ramp_inflow_vph >= 0, "ramp_inflow_vph", ">= 0", self.ramp_inflow_vph)

@@ -285,8 +285,13 @@ class ReferenceMerge:
             last = view[0] if view else None
             gap = self.gap_to(Vehicle(-1, entry_x, 0.0, on_ramp, False), last)
             v_last = 0.0 if last is None else last.v
-            if not (gap >= p.min_gap_m and v_dep <= self.safe_speed(gap, v_last, p.decel_mps2,
-                                                                    self.dt)):
+            if sc.insertion == "idm":
+                s_star = max(0.0, v_dep * p.time_headway_s + v_dep * (v_dep - v_last)
+                             / (2.0 * math.sqrt(p.accel_mps2 * p.decel_mps2)))
+                if gap < math.inf and gap - p.min_gap_m < s_star:
+                    continue
+            elif not (gap >= p.min_gap_m and v_dep <= self.safe_speed(gap, v_last, p.decel_mps2,
+                                                                      self.dt)):
                 continue
             free = [m for m in range(self.M) if m not in self.vehicles]
             if not free:

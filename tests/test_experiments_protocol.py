@@ -153,7 +153,7 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
     # 2026-12-18, so a merge run that lacks the field or records "failsafe" keeps it
     merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}
     legacy = {"rl_speed_cap": "failsafe", "rl_cap_includes_yield": False, "initial_humans": 0,
-              "junction": "none"}
+              "junction": "none", "insertion": "failsafe"}
     assert configs_from_dict(merge)[0].overrides() == legacy
     merge["scenario"]["rl_speed_cap"] = "failsafe"
     pc, _ = configs_from_dict(merge)
@@ -163,15 +163,20 @@ def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
     # ... and a run on the IDM cap made before the cap saw the yield keeps the cap it had
     pc, _ = configs_from_dict(merge)
     assert pc.overrides() == {"rl_cap_includes_yield": False, "initial_humans": 0,
-                              "junction": "none"}
+                              "junction": "none", "insertion": "failsafe"}
     assert not get_scenario(pc.scenario, **pc.overrides()).rl_cap_includes_yield
     merge["scenario"]["rl_cap_includes_yield"] = True
     # ... a run made before Flow's initial humans keeps its empty road, one made before
     # Flow's junction its merge without it, and one on the 6 s yield gap that gap
-    assert configs_from_dict(merge)[0].overrides() == {"initial_humans": 0, "junction": "none"}
+    assert configs_from_dict(merge)[0].overrides() == {"initial_humans": 0, "junction": "none",
+                                                       "insertion": "failsafe"}
     merge["scenario"]["initial_humans"] = 5
-    assert configs_from_dict(merge)[0].overrides() == {"junction": "none"}
+    assert configs_from_dict(merge)[0].overrides() == {"junction": "none",
+                                                       "insertion": "failsafe"}
     merge["scenario"]["junction"] = "flow"
+    # ... and one made before SUMO's insertion rule its failsafe entry
+    assert configs_from_dict(merge)[0].overrides() == {"insertion": "failsafe"}
+    merge["scenario"]["insertion"] = "idm"
     assert configs_from_dict(merge)[0].overrides() == {}
     merge["scenario"]["main_yield_gap_s"] = 6.0
     assert configs_from_dict(merge)[0].overrides() == {"main_yield_gap_s": 6.0}

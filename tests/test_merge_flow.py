@@ -14,7 +14,8 @@ from svmix.scenarios import Merge
 from svmix.backends import make_kernel
 
 #: the project's merge before issue 10
-OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0, junction="none")
+OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0, junction="none",
+           insertion="failsafe")
 #: SPEC 1.2: the Flow-faithful SUMO 1.28 replica's point speed std 100 m before the merge
 #: (human-only merge1, seeds 0-9) is 3.3 m/s; the earlier native model gave 1.1. Waves are
 #: there when it exceeds 60 % of the replica's.

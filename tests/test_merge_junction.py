@@ -85,7 +85,55 @@ def test_junction_none_reproduces_the_merge_before_it_exactly():
     Flow's junction (sums computed at 5794130 by the same loop as
     test_old_options_reproduce_the_earlier_kernel_exactly)."""
     x, v, alive, entered = golden_sums(svmix.get_scenario("merge1", junction="none",
-                                                         main_yield_gap_s=6.0))
+                                                         main_yield_gap_s=6.0,
+                                                         insertion="failsafe"))
     assert x == pytest.approx(32443.473238688544, rel=1e-12)
     assert v == pytest.approx(394.617854854818, rel=1e-12)
     assert alive == 101 and entered == [144, 141]
+
+
+def test_insertion_failsafe_reproduces_the_merge_before_it_exactly():
+    """insertion="failsafe": the trajectories of the default merge before SUMO's insertion
+    rule (sums computed at 15ad791 by golden_sums), for both presets."""
+    golden = {"merge1": (35776.426709011444, 410.7683544242264, 108, [144, 136]),
+              "merge2": (38033.774274091054, 362.1814660214918, 117, [136, 137])}
+    for name, (xs, vs, n, entered) in golden.items():
+        x, v, alive, ent = golden_sums(svmix.get_scenario(name, insertion="failsafe"))
+        assert (x, v) == pytest.approx((xs, vs), rel=1e-12) and (alive, ent) == (n, entered)
+        assert golden_sums(svmix.get_scenario(name))[:2] != pytest.approx((xs, vs), rel=1e-6)
+
+
+
+def _insertion_gaps(insertion: str) -> list[tuple[float, float]]:
+    """(bumper gap less the jam gap, IDM's desired gap s* from the depart speed) of every
+    main-road vehicle found where it was inserted (front at the vehicle length) at the end of
+    a step of a human-only merge1 episode: the state the entry was judged on."""
+    sc = svmix.get_scenario("merge1", insertion=insertion)
+    p = sc.human
+    k = make_kernel(sc, 1, seed=3)
+    L, v_dep = sc.vehicle_length_m, sc.main_depart_speed_mps
+    out = []
+    for _ in range(300):
+        k.step(None)
+        for m in np.flatnonzero(k.alive[0] & ~k.on_ramp[0] & (k.x[0] == L)):
+            lead = k.leader[0, m]
+            if lead < 0:
+                continue
+            s_star = max(0.0, v_dep * p.time_headway_s + v_dep * (v_dep - k.v[0, lead])
+                         / (2 * np.sqrt(p.accel_mps2 * p.decel_mps2)))
+            out.append((float(k.gap[0, m]) - p.min_gap_m, s_star))
+    return out
+
+
+def test_a_vehicle_is_inserted_only_where_idm_would_not_brake_from_its_depart_speed():
+    """insertion="idm" (SUMO's insertionFollowSpeed): every newcomer has at least IDM's
+    desired gap behind the entry's last vehicle; "failsafe" (before) inserted closer."""
+    idm = _insertion_gaps("idm")
+    assert len(idm) > 20 and all(g >= s - 1e-9 for g, s in idm)
+    old = _insertion_gaps("failsafe")
+    assert any(g < s - 1.0 for g, s in old)
+
+
+def test_insertion_is_checked():
+    with pytest.raises(ValueError, match="insertion='sumo' is invalid"):
+        svmix.get_scenario("merge1", insertion="sumo")

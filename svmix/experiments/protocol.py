@@ -146,7 +146,8 @@ LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False,
                                           "rl_cap_includes_yield": False,
                                           "initial_humans": 0,
                                           "junction": "none",
-                                          "junction_speeds": "failsafe"}
+                                          "junction_speeds": "failsafe",
+                                          "insertion": "failsafe"}
 #: scenario fields whose default changed after runs had been made (figure eight, 2026-12-16:
 #: crossing "fcfs" -> "link_leader", rl_speed_cap "failsafe" -> "auto"; merge, 2026-12-18:
 #: rl_speed_cap "failsafe" -> "auto", main_yield_gap_s 6 -> 7 s): a run is rebuilt with the

@@ -34,7 +34,7 @@ from .jit_cache import module_cache_depends_on
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
                            IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP,
                            RLCAP_YIELD, RJL, RJV, MJ, SIN, SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD,
-                           S_RAMP, S_RL)
+                           S_RAMP, S_RL, INS_IDM)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -281,7 +281,10 @@ def place_initial(b, F, I, Z, P, E, prm, V0, SF, INIT):
 @jit
 def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
     """InflowSchedule.next_on_road + insertion_clear + the lowest free slot, main entry
-    then ramp entry: the newcomer is the back of its view."""
+    then ramp entry: the newcomer is the back of its view. The entry is clear, with
+    insertion="idm" (SUMO's), where the IDM would not brake from the depart speed behind
+    the entry's last vehicle; with "failsafe" (before 2026-12-22), where the depart speed is
+    below the failsafe speed behind it and the jam gap is free."""
     M = F.shape[2] - 1
     x, v = F[b, X], F[b, V]
     alive = Z[b, ALIVE]
@@ -302,7 +305,13 @@ def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
         tail = P[b, tp]
         gap = x[tail] - L - entry_x  # inf: empty road
         v_dep = ST[s, S_DEP]
-        if not (gap >= prm[IS0] and v_dep <= safe_speed(gap, v[tail], prm[IB], prm[DT])):
+        if prm[INS_IDM] != 0.0:
+            # SUMO's IDM insertionFollowSpeed: the depart speed only where IDM would not
+            # brake from it, i.e. at least its desired gap s* behind the back of the entry
+            if gap < np.inf and gap - prm[IS0] < max(
+                    0.0, v_dep * prm[IT] + v_dep * (v_dep - v[tail]) / prm[ISQ]):
+                continue
+        elif not (gap >= prm[IS0] and v_dep <= safe_speed(gap, v[tail], prm[IB], prm[DT])):
             continue
         m = 0
         while m < M and alive[m]:

@@ -7,8 +7,8 @@ import numpy as np
 
 (DT, BE, LV, ZS, MX, END, RAMP0, VMAX, AMIN, AMAX, NOISE, PATIENCE,
  IA, IB, IV0, IT, IS0, IDELTA, ISQ, COS, SIN, SUBSTEPS, LBFAC, RAMP_PRIO, GAP_ACC,
- RLCAP, RLCAP_YIELD, RJV, RJL, MJ) = range(30)
-NPARAM = 30
+ RLCAP, RLCAP_YIELD, RJV, RJL, MJ, INS_IDM) = range(31)
+NPARAM = 31
 # inflow streams, (S, 4) float64: period, on ramp, is RL, depart speed
 S_PERIOD, S_RAMP, S_RL, S_DEP = 0, 1, 2, 3
 
@@ -36,4 +36,5 @@ def params(sc, road, zone_start: float) -> np.ndarray:
     # the main road's stretch from its yield line to the merge point
     out[RJV], out[RJL] = sc.ramp_junction_speed_mps, sc.ramp_junction_m
     out[MJ] = road.junction_m
+    out[INS_IDM] = 1.0 if sc.insertion == "idm" else 0.0
     return out
