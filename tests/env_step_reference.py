@@ -31,9 +31,9 @@ import numpy as np
 #: rules are checked against tests/reference_sim.py instead)
 _FE = {"occupied_zone_blocks": False, "crossing": "fcfs", "rl_speed_cap": "failsafe"}
 #: the merge runs were recorded before 2026-12-18, when the merge's cap was the failsafe
-#: its road empty at reset, without Flow's junction lanes
+#: its road empty at reset, without Flow's junction lanes, inserting at the failsafe
 _M = {"rl_speed_cap": "failsafe", "initial_humans": 0, "junction": "none",
-      "main_yield_gap_s": 6.0}
+      "main_yield_gap_s": 6.0, "insertion": "failsafe"}
 RUNS = [
     ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70, **_FE}),
     ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70, **_FE}),

@@ -31,11 +31,13 @@ def test_parallel_seed(name):
 
 
 def test_parallel_env_state_and_infos():
-    env = svmix.parallel_env("merge1", horizon_steps=5)
+    # 10 steps: Flow's initial human at the entry holds the first inflow back, and SUMO's
+    # insertion rule lets the first RL car in only at ~6 s
+    env = svmix.parallel_env("merge1", horizon_steps=10)
     obs, infos = env.reset(seed=0)
     assert env.state().shape == (117,) and env.state_space.shape == (117,)
     assert set(obs) == set(env.possible_agents) and len(env.possible_agents) == 13
-    for _ in range(5):
+    for _ in range(10):
         acts = {a: env.action_space(a).sample() for a in env.agents}
         obs, rew, term, trunc, infos = env.step(acts)
     assert all(trunc.values()) and env.agents == []
