@@ -150,7 +150,8 @@ class FigureEight(Scenario):
     distance to the crossing point; a car before the junction stops at its stop line for it
     (no deceleration limit), one on its internal lane gives way only to foes that entered
     earlier (in the same step: the faster; the higher index on a draw) and brakes at most at
-    emergency_decel_mps2, so a fast near-simultaneous pair can collide. RL commands are
+    emergency_decel_mps2, so a fast near-simultaneous pair can collide. A driver held by a
+    foe keeps its vType's IDM speeds, as SUMO's (junction_speeds="idm"). RL commands are
     capped as SUMO's safe speed caps them (rl_speed_cap="idm"). Measured against SUMO in the
     README's parity section; svmix/sim/figure_eight_jit.py, _env_substep_link.
     crossing="fcfs" is the simpler first-come-first-served model (the default until
@@ -306,8 +307,9 @@ class Merge(Scenario):
     """Flow's on-ramp merge: a single-lane main road with one on-ramp joining at 45 degrees.
 
     The earlier model (main road's right of way, identical drivers, RL commands held only by
-    the failsafe): right_of_way="main", speed_dev=0 ("auto" then resolves rl_speed_cap to
-    "failsafe").
+    the failsafe, an empty road at reset, no junction lanes, insertion at the failsafe):
+    right_of_way="main", speed_dev=0, initial_humans=0, junction="none",
+    insertion="failsafe" ("auto" then resolves rl_speed_cap to "failsafe").
 
     Main road: inflow edge + pre-merge stretch up to the merge point + post-merge stretch;
     vehicles leave at its end. On-ramp: inflow edge + ramp, joining at the merge point.
