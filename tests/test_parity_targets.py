@@ -42,10 +42,13 @@ def test_the_alternation_is_compared_by_its_difference():
     assert c["verdict"] == MISSED
 
 
-def test_a_utility_near_zero_is_compared_by_its_difference_without_a_verdict():
-    c = compare_figure("utility", _rows("utility", [-0.06, -0.05]), _rows("utility", [-0.01, -0.02]))
-    assert c["kind"] == "difference" and c["point"] == pytest.approx(-0.04)
+def test_a_utility_that_crosses_zero_is_compared_by_its_difference_without_a_verdict():
+    c = compare_figure("utility", _rows("utility", [-0.06, -0.05]), _rows("utility", [0.01, -0.03]))
+    assert c["kind"] == "difference" and c["point"] == pytest.approx(-0.045)
     assert c["verdict"] == NO_TARGET
+    # a small U of one sign (the figure eight's under random commands) keeps its ratio
+    c = compare_figure("utility", _rows("utility", [0.070, 0.072]), _rows("utility", [0.071, 0.073]))
+    assert c["kind"] == "ratio" and c["verdict"] == MET
 
 
 def test_collisions_and_missing_figures_get_no_verdict():

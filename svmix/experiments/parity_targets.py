@@ -21,8 +21,6 @@ from .stats import two_sample_bootstrap_ci
 RELATIVE_TOLERANCE = 0.05
 #: absolute tolerance on the alternation difference
 ALTERNATION_TOLERANCE = 0.05
-#: below this |SUMO mean| of U a ratio means nothing (U crosses 0): the difference is shown
-NEAR_ZERO_UTILITY = 0.1
 #: figures compared by their difference, with an absolute tolerance
 ABSOLUTE = {"alternation": ALTERNATION_TOLERANCE}
 #: figures without a target (rates of rare events: compared by their difference)
@@ -40,7 +38,8 @@ def _finite(rows: Sequence[dict[str, Any]], key: str) -> np.ndarray:
 def compare_figure(key: str, native: Sequence[dict[str, Any]], other: Sequence[dict[str, Any]],
                    seed: int = 0) -> dict[str, Any]:
     """Native against another backend on one figure, from per-episode rows: the ratio of
-    means (or, for the alternation and a U near 0, the difference), its 95 % stratified
+    means (or, for the alternation, the collision rate and a U whose episodes on the other
+    backend differ in sign, the difference), its 95 % stratified
     bootstrap CI (episodes redrawn per backend), the target and the verdict."""
     a, b = _finite(native, key), _finite(other, key)
     out: dict[str, Any] = {"kind": None, "point": None, "ci": None, "tolerance": None,
@@ -48,8 +47,9 @@ def compare_figure(key: str, native: Sequence[dict[str, Any]], other: Sequence[d
     if a.size == 0 or b.size == 0:
         return out
     mb = float(b.mean())
-    if key in ABSOLUTE or key in UNTARGETED or (
-            key.startswith("utility") and abs(mb) < NEAR_ZERO_UTILITY):
+    # a U whose SUMO episodes differ in sign crosses 0: a ratio would mean nothing there
+    crosses_zero = key.startswith("utility") and not (np.all(b > 0) or np.all(b < 0))
+    if key in ABSOLUTE or key in UNTARGETED or crosses_zero:
         kind, equal = "difference", 0.0
         point, lo, hi = two_sample_bootstrap_ci(a, b, lambda x, y: float(x.mean() - y.mean()),
                                                 seed=seed)
