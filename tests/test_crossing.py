@@ -128,14 +128,8 @@ def test_old_options_reproduce_the_earlier_kernel_exactly():
     golden = {"figureeight1": (4462.776928015863, 62.22011859365581),
               "figureeight2": (4476.829971979148, 59.26924543694968)}
     for name, (xs, vs) in golden.items():
-        sc = svmix.get_scenario(name, **OLD)
-        k = make_kernel(sc, 2, seed=7)
-        rng = np.random.default_rng(1)
-        for t in range(400):
-            a = rng.uniform(-3, 3.5, (2, sc.num_agents))
-            k.step(None if t % 4 == 0 else a)
-        assert float(k.x.sum()) == pytest.approx(xs, rel=1e-12)
-        assert float(k.v.sum()) == pytest.approx(vs, rel=1e-12)
+        assert _scripted_sums(svmix.get_scenario(name, **OLD)) == pytest.approx((xs, vs),
+                                                                                rel=1e-12)
 
 
 def _scripted_sums(sc) -> tuple[float, float]:
@@ -150,9 +144,9 @@ def _scripted_sums(sc) -> tuple[float, float]:
 
 
 def test_junction_speeds_failsafe_reproduces_the_kernel_before_it_exactly():
-    """junction_speeds="failsafe" gives the trajectories of the default kernel before the IDM
-    follow speed (sums computed with main at 316a834 by _scripted_sums), and the default
-    (IDM) differs from it."""
+    """junction_speeds="failsafe" gives the trajectories of the default kernel before SUMO's
+    junction speeds (sums computed with main at 316a834 by _scripted_sums), and the default
+    ("idm") differs from it."""
     golden = {"figureeight1": (4980.1537684816685, 138.32886627524786),
               "figureeight2": (5278.69279732137, 104.86978579550603)}
     for name, (xs, vs) in golden.items():

@@ -103,7 +103,6 @@ def test_insertion_failsafe_reproduces_the_merge_before_it_exactly():
         assert golden_sums(svmix.get_scenario(name))[:2] != pytest.approx((xs, vs), rel=1e-6)
 
 
-
 def _insertion_gaps(insertion: str) -> list[tuple[float, float]]:
     """(bumper gap less the jam gap, IDM's desired gap s* from the depart speed) of every
     main-road vehicle found where it was inserted (front at the vehicle length) at the end of

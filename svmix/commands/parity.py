@@ -272,8 +272,9 @@ def _comparison_cell(c: dict[str, Any]) -> str:
 def _table(res: dict[str, Any]) -> str:
     lines = [f"parity {res['scenario']}: seeds {res['seeds'][0]}-{res['seeds'][-1]} "
              f"({len(res['seeds'])}), SUMO {res['sumo_version']}",
-             "native/SUMO: the ratio of means (a signed difference for the alternation and for "
-             "a U near 0), its 95 % bootstrap CI over the episodes, and the target's verdict "
+             "native/SUMO: the ratio of means (a signed difference for the alternation, the "
+             "collision rate and a U that crosses 0), its 95 % bootstrap CI over the episodes, "
+             "and the target's verdict "
              "(5 %; 0.05 on the alternation); 'within noise': the CI contains equality"]
     backends = res["backends"]
     for pol in res["policies"]:
