@@ -24,30 +24,21 @@ import sys
 
 import numpy as np
 
-#: (run name, preset, num_envs, overrides); figureeight "unprotected" lets RL commands
-#: through the crossing, so that random actions cause crossing collisions there too. The
-#: figure-eight runs were recorded before occupied_zone_blocks existed and on the defaults
-#: before 2026-12-16 (crossing "fcfs", rl_speed_cap "failsafe"): they pin those (the other
-#: rules are checked against tests/reference_sim.py instead)
-_FE = {"occupied_zone_blocks": False, "crossing": "fcfs", "rl_speed_cap": "failsafe"}
-#: the merge runs were recorded before 2026-12-18, when the merge's cap was the failsafe
-#: its road empty at reset, without Flow's junction lanes, inserting at the failsafe
-_M = {"rl_speed_cap": "failsafe", "initial_humans": 0, "junction": "none",
-      "main_yield_gap_s": 6.0, "insertion": "failsafe"}
+#: (run name, benchmark, num_envs, variant fields): short horizons so that episodes end by
+#: the horizon too; "unprotected" lets RL commands through the crossing, so that random
+#: actions cause crossing collisions there as well.
 RUNS = [
-    ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70, **_FE}),
-    ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70, **_FE}),
-    ("fe2_b1", "figureeight2", 1, {"horizon_steps": 90, **_FE}),
-    ("fe2_b3_unprotected", "figureeight2", 3,
-     {"horizon_steps": 90, "rl_protected": False, **_FE, "crossing": "priority"}),
-    ("fe1_b3_unprotected", "figureeight1", 3,
-     {"horizon_steps": 300, "rl_protected": False, **_FE}),
-    ("m1_b1", "merge1", 1, {"horizon_steps": 100, **_M}),
-    ("m1_b3", "merge1", 3, {"horizon_steps": 100, **_M}),
-    ("m2_b1", "merge2", 1, {"horizon_steps": 110, **_M}),
-    ("m2_b3", "merge2", 3, {"horizon_steps": 110, **_M}),
+    ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70}),
+    ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70}),
+    ("fe2_b1", "figureeight2", 1, {"horizon_steps": 90}),
+    ("fe2_b3_unprotected", "figureeight2", 3, {"horizon_steps": 400, "rl_protected": False}),
+    ("fe1_b3_unprotected", "figureeight1", 3, {"horizon_steps": 300, "rl_protected": False}),
+    ("m1_b1", "merge1", 1, {"horizon_steps": 100}),
+    ("m1_b3", "merge1", 3, {"horizon_steps": 100}),
+    ("m2_b1", "merge2", 1, {"horizon_steps": 110}),
+    ("m2_b3", "merge2", 3, {"horizon_steps": 110}),
 ]
-STEPS = 300
+STEPS = 600
 SCALAR_KEYS = ("reward", "terminated", "truncated", "info.mean_speed", "info.num_vehicles",
                "info.collided", "info.t", "info.episode_utility", "info.episode_length",
                "info.episode_mean_speed", "info.reward_terms.speed",
