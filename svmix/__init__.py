@@ -7,10 +7,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from .scenarios import PRESETS, FigureEight, IDMParams, Merge, Scenario, get_scenario
+from .registry import PRESETS, VERSIONS, get_scenario
+from .scenarios import FigureEight, IDMParams, Merge, Scenario
 
 __version__ = "0.1.0"
-__all__ = ["FigureEight", "Merge", "IDMParams", "Scenario", "PRESETS", "get_scenario",
+__all__ = ["FigureEight", "Merge", "IDMParams", "Scenario", "PRESETS", "VERSIONS", "get_scenario",
            "make_vec_env", "parallel_env"]
 
 

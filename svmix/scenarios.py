@@ -65,6 +65,17 @@ class Scenario:
     desired_gap_m: float = 10.0  #: C2 of the distance penalty (front to front)
     comm_range_m: float = 100.0  #: V2V range for the graph G_t
     obs_mode: str = "paper"  #: "paper" (v, x, y of ahead/self/behind) or "relative" (Flow)
+    #: the version of the benchmark `name` these fields are (svmix.registry; 0: hand-built)
+    version: int = 0
+    #: "flow": Flow's reward of the benchmark. Figure eight (Flow's AccelEnv): the
+    #: desired-velocity term alone. Merge (Flow's WaveAttenuationMergePOEnv): that term plus
+    #: penalty_coef * sum over the controlled RL vehicles with a leader and v > 0 of
+    #: min((h / v - headway_time_s) / headway_time_s, 0), h the bumper-to-bumper gap, the
+    #: whole floored at 0. "distance": the paper's penalty form of eq. (2), the speed term
+    #: minus penalty_coef * sum over all vehicles with a leader of max(desired_gap_m - the
+    #: front-to-front distance, 0). Both are 0 on a collision
+    reward: str = "flow"
+    headway_time_s: float = 1.0  #: t_min of Flow's merge reward, the smallest good headway
     #: the SUMO backend's model: "flow" (Flow's network, vTypes, start and controllers, as
     #: Flow's TraCI kernel builds them; SPEC 1.1-1.3) or "earlier" (the project's first one)
     sumo_mode: str = "flow"
@@ -96,6 +107,11 @@ class Scenario:
         _require(self.human_noise_std >= 0, "human_noise_std", ">= 0", self.human_noise_std)
         _require(self.gap_acceptance_s >= 0, "gap_acceptance_s", ">= 0", self.gap_acceptance_s)
         _require(self.penalty_coef >= 0, "penalty_coef", ">= 0", self.penalty_coef)
+        _require(self.reward in ("flow", "distance"), "reward", "one of 'flow', 'distance'",
+                 self.reward)
+        _require(self.headway_time_s > 0, "headway_time_s", "> 0", self.headway_time_s)
+        _require(isinstance(self.version, int) and self.version >= 0, "version",
+                 "an integer >= 0", self.version)
         _require(self.obs_mode in ("paper", "relative"), "obs_mode",
                  "one of 'paper', 'relative'", self.obs_mode)
         _require(self.sumo_mode in ("flow", "earlier"), "sumo_mode", "one of 'flow', 'earlier'",
@@ -223,6 +239,9 @@ class FigureEight(Scenario):
     def __post_init__(self) -> None:
         super().__post_init__()
         _require(self.radius_m > 0, "radius_m", "> 0", self.radius_m)
+        _require(self.reward == "distance" or self.penalty_coef == 0, "penalty_coef",
+                 "0 with reward='flow' (Flow's figure-eight reward is the speed term alone; "
+                 "reward='distance' adds the paper's penalty)", self.penalty_coef)
         _require(self.crossing in ("fcfs", "priority", "link_leader"), "crossing",
                  "one of 'fcfs', 'priority', 'link_leader'", self.crossing)
         _require(self.crossing != "link_leader" or self.junction_length_m > 0,
@@ -470,37 +489,10 @@ class Merge(Scenario):
         return [s for s in streams if s[1] > 0]
 
 
-PRESETS: dict[str, Scenario] = {
-    "figureeight0": FigureEight(name="figureeight0", num_rl=1),
-    "figureeight1": FigureEight(name="figureeight1", num_rl=7),
-    "figureeight2": FigureEight(name="figureeight2", num_rl=14),
-    "merge0": Merge(name="merge0", rl_fraction=0.1, agents=5),
-    "merge1": Merge(name="merge1", rl_fraction=0.25, agents=13),
-    "merge2": Merge(name="merge2", rl_fraction=1.0 / 3.0, agents=17),
-}
-
-
-def get_scenario(scenario: str | Scenario, **overrides: Any) -> Scenario:
-    """A preset by name (or a scenario object), with fields replaced by `overrides`."""
-    if isinstance(scenario, str):
-        if scenario not in PRESETS:
-            raise ValueError(f"scenario={scenario!r} is unknown: must be one of "
-                             f"{', '.join(sorted(PRESETS))}")
-        base = PRESETS[scenario]
-    elif isinstance(scenario, Scenario):
-        base = scenario
-    else:
-        raise ValueError(f"scenario={scenario!r} is invalid: must be a preset name or a "
-                         "FigureEight / Merge object")
-    if not overrides:
-        return base
-    names = {f.name for f in dataclasses.fields(base)}
-    unknown = sorted(set(overrides) - names)
-    if unknown:
-        raise ValueError(f"unknown {type(base).__name__} field(s) {', '.join(unknown)}: "
-                         f"valid fields are {', '.join(sorted(names))}")
-    for name in ("human", "junction_human"):
-        if isinstance(overrides.get(name), dict):
-            overrides = {**overrides,
-                         name: dataclasses.replace(getattr(base, name), **overrides[name])}
-    return dataclasses.replace(base, **overrides)
+def __getattr__(name: str):
+    # The benchmarks live in svmix.registry (which imports this module); these two names are
+    # kept importable from here, where the scenario classes are.
+    if name in ("PRESETS", "get_scenario"):
+        from . import registry
+        return getattr(registry, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

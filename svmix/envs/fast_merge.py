@@ -16,8 +16,8 @@ from .mdp import _EPS32
 
 @njit(cache=True, error_model="numpy")
 def _step(F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise, has_noise,
-          evb, evi, vmax, half, r2, vd, coef, desired_gap, eps, obs, mask, g, close, out, t,
-          acc, horizon):
+          evb, evi, vmax, half, r2, vd, coef, desired_gap, t_min, flow, eps, obs, mask, g,
+          close, out, t, acc, horizon):
     """One VecEnv step in one call: the kernel step (MergeKernel.step), the MDP outputs
     (merge_mdp.outputs) and the episode bookkeeping (fast_step). evb rows: rear-end,
     conflict, collided, terminated, truncated; evi rows: inserted, exited, waiting, vehicles
@@ -32,8 +32,8 @@ def _step(F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise, h
         for m in range(M):
             n += Z[b, ALIVE, m]
         evi[3, b] = n
-    merge_mdp.outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, eps,
-                      evb[2], obs, mask, g, close, out)
+    merge_mdp.outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, t_min, flow,
+                      eps, evb[2], obs, mask, g, close, out)
     return count_episode_ends(t, acc, horizon, out[:, 0], out[:, 3], evb[3], evb[4])
 
 
@@ -52,7 +52,8 @@ class MergeFast:
         self._obs_consts = (float(sc.speed_limit_mps), float(k.half_extent),
                             float(sc.comm_range_m) ** 2)
         self._rew_consts = (float(sc.desired_speed_mps), float(sc.penalty_coef),
-                            float(sc.desired_gap_m), _EPS32)
+                            float(sc.desired_gap_m), float(sc.headway_time_s),
+                            sc.reward == "flow", _EPS32)
 
     def _buffers(self, k):
         B, N = k.num_envs, k.num_agents
@@ -68,7 +69,7 @@ class MergeFast:
 
     def rewards(self, k, collided):
         out = np.empty((k.num_envs, 4))
-        merge_mdp.rewards(k._F, k._I, k._Z, k._xy, k._P, *self._rew_consts,
+        merge_mdp.rewards(k._F, k._I, k._Z, k._xy, k._P, k.agent_vehicle, *self._rew_consts,
                           np.ascontiguousarray(collided, bool), out)
         return {"reward": out[:, 0], "speed": out[:, 1], "headway_penalty": out[:, 2]}, out[:, 3]
 

@@ -77,14 +77,20 @@ def global_state(k, obs: np.ndarray, feats: np.ndarray | None = None) -> np.ndar
 
 
 def reward_terms(k, collided: np.ndarray) -> dict[str, np.ndarray]:
-    """Eq. (2) as named terms, each (B,): `speed` (Flow's desired-velocity term, clipped at
-    0), `headway_penalty` (alpha * D), and their difference `reward`, 0 on a collision."""
+    """The reward as named terms, each (B,): `speed` (Flow's desired-velocity term, clipped at
+    0), `headway_penalty` (>= 0) and `reward`, 0 on a collision. reward="flow": Flow's
+    reward, speed - penalty floored at 0, the penalty over the controlled RL vehicles' time
+    headways; reward="distance": the paper's speed - alpha * D (see Scenario.reward)."""
     sc = k.scenario
     vd = sc.desired_speed_mps
     n = k.alive.sum(axis=1)
     cost = np.sqrt(np.sum(np.where(k.alive, (vd - k.v) ** 2, 0.0), axis=1))
     max_cost = vd * np.sqrt(n)
     speed = np.where(n > 0, np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32), 0.0)
+    if sc.penalty_coef > 0 and sc.reward == "flow":
+        penalty = sc.penalty_coef * time_headway_shortfall(k)
+        reward = np.where(collided, 0.0, np.maximum(speed - penalty, 0.0))
+        return {"reward": reward, "speed": speed, "headway_penalty": penalty}
     if sc.penalty_coef > 0:
         lead_xy = _gather(k.xy, k.leader)
         dist = np.linalg.norm(lead_xy - k.xy, axis=-1)
@@ -95,6 +101,22 @@ def reward_terms(k, collided: np.ndarray) -> dict[str, np.ndarray]:
         penalty = np.zeros_like(speed)
     reward = np.where(collided, 0.0, speed - penalty)
     return {"reward": reward, "speed": speed, "headway_penalty": penalty}
+
+
+def time_headway_shortfall(k) -> np.ndarray:
+    """(B,) >= 0: Flow's merge cost, -sum over the controlled RL vehicles with a leader and
+    v > 0 of min((h / v - t_min) / t_min, 0), h the bumper-to-bumper gap; each term is at
+    most 1 (a zero headway)."""
+    t_min = k.scenario.headway_time_s
+    me = k.agent_vehicle
+    present = me >= 0
+    v = _gather(k.v, me)
+    has_leader = present & (_gather(k.leader.astype(np.float64), me) >= 0)
+    counted = has_leader & (v > 0)
+    gap = np.where(counted, _gather(np.where(np.isfinite(k.gap), k.gap, 0.0), me), 0.0)
+    t = np.maximum(gap / np.where(counted, v, 1.0), 0.0)
+    short = np.where(counted, np.minimum((t - t_min) / t_min, 0.0), 0.0)
+    return -short.sum(axis=1)
 
 
 def agent_graph(mask: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .merge_jit import ALIVE, FOL, LEAD, V
+from .merge_jit import ALIVE, FOL, GAP, LEAD, V
 
 # error_model='numpy': a division by zero gives inf / nan as in NumPy (the kernel this
 # replaces) instead of raising, and costs no test per division; IEEE arithmetic otherwise.
@@ -82,9 +82,12 @@ def observe(F, I, XY, AV, vmax, half, r2, obs, mask, g, close):
 
 
 @jit
-def _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out):
-    """Eq. (2) of env b: out[b] = (reward, speed term, headway penalty, mean speed). The sums
-    run over the slots in order (NumPy's bincount over the vehicles present did so too)."""
+def _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, collided,
+                 out):
+    """The reward of env b: out[b] = (reward, speed term, headway penalty, mean speed). The
+    speed term's sums run over the slots in order (as NumPy's bincount over the vehicles
+    present did). flow: Flow's merge reward (the controlled RL vehicles' time-headway
+    penalty, the reward floored at 0); else the paper's distance penalty (svmix.envs.mdp)."""
     M = F.shape[2] - 1
     v = F[b, V]
     alive = Z[b, ALIVE]
@@ -100,7 +103,7 @@ def _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out):
         dv = vd - v[m]
         sq += dv * dv
         vs += v[m]
-        if coef > 0:
+        if coef > 0 and not flow:
             ld = lead[m]
             d = 0.0
             if ld < M:
@@ -114,23 +117,37 @@ def _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out):
         max_cost = vd * math.sqrt(n)
         s = max_cost - math.sqrt(sq)
         speed = (s if s > 0.0 else 0.0) / (max_cost + eps)
+    if coef > 0 and flow:
+        for j in range(AV.shape[1]):  # the controlled RL vehicles, in slot order
+            m = AV[b, j]
+            if m < 0 or lead[m] >= M or v[m] <= 0.0:
+                continue
+            t = F[b, GAP, m] / v[m]
+            t = t if t > 0.0 else 0.0
+            short = (t - t_min) / t_min
+            close -= short if short < 0.0 else 0.0
     pen = coef * close if coef > 0 else 0.0
-    out[b, 0] = 0.0 if collided[b] else speed - pen
+    r = speed - pen
+    if flow and r < 0.0:
+        r = 0.0
+    out[b, 0] = 0.0 if collided[b] else r
     out[b, 1] = speed
     out[b, 2] = pen
     out[b, 3] = vs / n if n > 0 else 0.0
 
 
 @jit
-def rewards(F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out):
+def rewards(F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, collided, out):
     for b in range(F.shape[0]):
-        _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out)
+        _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps,
+                     collided, out)
 
 
 @jit
-def outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, eps, collided,
-            obs, mask, g, close, out):
+def outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, t_min, flow, eps,
+            collided, obs, mask, g, close, out):
     """Everything VecEnv.step needs after the kernel step, in one call."""
     for b in range(F.shape[0]):
         _observe_env(b, F, I, XY, AV, vmax, half, r2, obs, mask, g, close)
-        _rewards_env(b, F, I, Z, XY, P, vd, coef, desired_gap, eps, collided, out)
+        _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps,
+                     collided, out)
