@@ -198,9 +198,12 @@ def label(sc: Scenario) -> str:
 
 # -- runs made before a version existed -------------------------------------------------
 
-#: fields a run recorded before versions existed may lack, with the value those runs had:
-#: the merge's reward was the distance penalty until Flow's reward became the default
-_UNRECORDED_BEFORE_VERSIONS = {"reward": "distance"}
+def _unrecorded_before_versions(name: str) -> dict[str, Any]:
+    """Fields a run recorded before versions existed lacks, with the values it ran on: the
+    merge's reward was the distance penalty (the figure eight's, with alpha = 0, is the speed
+    term either way)."""
+    return {"reward": "distance" if name.startswith("merge") else "flow",
+            "headway_time_s": 1.0}
 #: fields that selected models svmix no longer has, with the values under which such a run
 #: ran on today's model (None: the field acted only with a removed model, any value does)
 _REMOVED_FIELDS: dict[str, tuple | None] = {
@@ -231,7 +234,7 @@ def version_of_recorded(recorded: dict[str, Any], commit: str | None = None) -> 
         raise ValueError(f"the run was made on scenario {name!r}, which svmix does not have; "
                          f"it was made by {made_by}")
     fields = {f.name for f in dataclasses.fields(registered(name))} - {"version"}
-    rec = {**_UNRECORDED_BEFORE_VERSIONS, **recorded}
+    rec = {**_unrecorded_before_versions(name), **recorded}
     best: tuple[int, str, list[str]] | None = None
     for vid, (sc, _) in VERSIONS.items():
         if sc.name != name:

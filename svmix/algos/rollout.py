@@ -19,7 +19,7 @@ import torch
 from .segment import Segment
 from .vd_ppo import VDPPO
 
-__all__ = ["train_round", "evaluate", "episode_record", "current_mask", "successor"]
+__all__ = ["train_round", "evaluate", "episode_record", "TestTally", "current_mask", "successor"]
 
 
 def current_mask(env) -> np.ndarray:
@@ -50,6 +50,33 @@ def episode_record(info: dict, b: int, terminated: np.ndarray) -> dict:
         "collided": int(bool(terminated[b])),
         "length": int(info["episode_length"][b]),
     }
+
+
+class TestTally:
+    """What a test episode reports beyond U, accumulated step by step: U's two reward terms
+    (each summed and divided by L, as U is), the vehicles that left the network and those
+    still waiting to enter at the end (merge; 0 on the figure eight)."""
+
+    def __init__(self, env) -> None:
+        B = env.num_envs
+        self.horizon = env.horizon
+        self.speed = np.zeros(B)
+        self.penalty = np.zeros(B)
+        self.exited = np.zeros(B, np.int64)
+        self.waiting = np.zeros(B, np.int64)
+
+    def add(self, info: dict, terminated: np.ndarray, pending: np.ndarray) -> None:
+        counted = pending & ~terminated  # a collision's step earns no reward
+        terms = info["reward_terms"]
+        self.speed += np.where(counted, terms["speed"], 0.0)
+        self.penalty += np.where(counted, terms["headway_penalty"], 0.0)
+        self.exited += np.where(pending, info["exited"], 0)
+        self.waiting = np.where(pending, info["waiting"], self.waiting)
+
+    def record(self, b: int) -> dict:
+        return {"speed_term": float(self.speed[b] / self.horizon),
+                "headway_penalty": float(self.penalty[b] / self.horizon),
+                "exited": int(self.exited[b]), "waiting_end": int(self.waiting[b])}
 
 
 class _Buffer:
@@ -115,15 +142,18 @@ def train_round(learner: VDPPO, env) -> tuple[list[dict], list[dict], int]:
 def evaluate(act: Callable[[np.ndarray], np.ndarray | None], env) -> list[dict]:
     """One test episode per env of ``env`` (reset first), actions from ``act(obs)``.
 
-    Returns one record per env (utility, mean_speed, collided, length), in env order.
+    Returns one record per env (utility, mean_speed, collided, length and TestTally's), in
+    env order.
     """
     B = env.num_envs
     obs, _, _ = env.reset()
     pending = np.ones(B, dtype=bool)
     out: list[dict | None] = [None] * B
+    tally = TestTally(env)
     while pending.any():
         obs, _, _, term, trunc, info = env.step(act(obs))
+        tally.add(info, term, pending)
         for b in np.flatnonzero((term | trunc) & pending):
-            out[b] = episode_record(info, b, term)
+            out[b] = {**episode_record(info, b, term), **tally.record(b)}
         pending &= ~(term | trunc)
     return out  # type: ignore[return-value]

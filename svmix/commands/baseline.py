@@ -28,7 +28,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--horizon", type=positive_int, default=None,
                    help="MDP steps per episode (default: the scenario's L)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a scenario field, e.g. --set crossing=fcfs (repeatable)")
+                   help="a variant of the benchmark, e.g. --set rl_protected=false "
+                        "(repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -67,12 +68,19 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
         # Vehicles placed at reset (figure eight: all of them; merge: those due at t = 0).
         inserted = k.alive.sum(axis=1).astype(np.int64)
         exited = np.zeros(B, np.int64)
+        speed_sum = np.zeros(B)
+        penalty_sum = np.zeros(B)
+        waiting_end = np.zeros(B, np.int64)
         running = np.ones(B, bool)
         while running.any():
             _, _, _, term, trunc, info = env.step(None)
             # Envs already finished keep stepping with the batch; their numbers are frozen.
             inserted += np.where(running, info["inserted"], 0)
             exited += np.where(running, info["exited"], 0)
+            speed_sum += np.where(running & ~term, info["reward_terms"]["speed"], 0.0)
+            penalty_sum += np.where(running & ~term, info["reward_terms"]["headway_penalty"],
+                                    0.0)
+            waiting_end = np.where(running, info["waiting"], waiting_end)
             done = running & (term | trunc)
             utility[done] = info["episode_utility"][done]
             mean_speed[done] = info["episode_mean_speed"][done]
@@ -83,9 +91,10 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
     finally:
         env.close()
 
+    from ..registry import label
     sc = env.scenario
     result: dict[str, Any] = {
-        "scenario": scenario if isinstance(scenario, str) else type(scenario).__name__,
+        "scenario": label(sc),
         "policy": "idm",
         "episodes": B,
         "seed": seed,
@@ -95,6 +104,11 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
         "utility_mean": float(np.mean(utility)),
         "utility_std": float(np.std(utility)),
         "utility": utility.tolist(),
+        # U's two terms, each summed over the episode and divided by L as U is
+        "speed_term_mean": float(np.mean(speed_sum / sc.horizon_steps)),
+        "headway_penalty_mean": float(np.mean(penalty_sum / sc.horizon_steps)),
+        "reward": sc.reward,
+        # Flow's evaluation metric: the mean speed of the vehicles present, over the rollout
         "mean_speed_mps": float(np.mean(mean_speed)),
         "final_mean_speed_mps": float(np.mean(final_speed)),
         "episode_length_mean": float(np.mean(length)),
@@ -104,6 +118,7 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
     if hasattr(k, "on_ramp"):  # merge: inflow bookkeeping
         result["inserted_mean"] = float(np.mean(inserted))
         result["exited_mean"] = float(np.mean(exited))
+        result["waiting_end_mean"] = float(np.mean(waiting_end))
     return result
 
 
@@ -111,26 +126,30 @@ def format_result(r: dict[str, Any]) -> str:
     lines = [
         f"IDM baseline on {r['scenario']}: {r['episodes']} episodes x {r['horizon_steps']} steps "
         f"(dt {r['dt_s']} s), seed {r['seed']}",
-        f"  utility U        {r['utility_mean']:.4f} ± {r['utility_std']:.4f}",
-        f"  mean speed       {r['mean_speed_mps']:.2f} m/s (episode average); "
+        f"  utility U        {r['utility_mean']:.4f} ± {r['utility_std']:.4f} (speed term "
+        f"{r['speed_term_mean']:.4f}, headway penalty {r['headway_penalty_mean']:.4f}; "
+        f"{r['reward']} reward)",
+        f"  mean speed       {r['mean_speed_mps']:.2f} m/s (Flow's metric: the episode "
+        "average); "
         f"{r['final_mean_speed_mps']:.2f} m/s at the end",
         f"  collisions       {r['collisions']}/{r['episodes']} episodes "
         f"(rate {r['collision_rate']:.2f})",
     ]
     if "inserted_mean" in r:
         lines.append(f"  inserted/exited  {r['inserted_mean']:.1f} / {r['exited_mean']:.1f} "
-                     "vehicles per episode")
+                     f"vehicles per episode; {r['waiting_end_mean']:.1f} waiting at the end")
     return "\n".join(lines)
 
 
 def run(args) -> int:
     from .common import emit
     from ..backends import check_backend
-    from ..scenarios import get_scenario
+    from ..registry import check_variants, get_scenario, resolve
     overrides = field_overrides(args.set)
+    check_variants(args.scenario, overrides)
     get_scenario(args.scenario, **overrides)  # every check before the progress line
     check_backend(args.backend)
-    print(f"svmix baseline: running {args.episodes} episode(s) of {args.scenario} ...",
+    print(f"svmix baseline: running {args.episodes} episode(s) of {resolve(args.scenario)} ...",
           file=sys.stderr)
     r = run_baseline(args.scenario, args.episodes, args.seed, args.horizon, args.backend,
                      overrides)

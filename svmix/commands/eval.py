@@ -41,6 +41,11 @@ def run(args: argparse.Namespace) -> int:
     text = (f"{r['run_dir']} [{r['checkpoint']}, {r['episodes_trained']} training episodes, "
             f"{r['backend']}, {mode}]: test U {r['utility_mean']:.4f} +- "
             f"{r['utility_std']:.4f} over {args.episodes} episodes, collision rate "
-            f"{r['collision_rate']:.2f}, mean speed {r['mean_speed']:.2f} m/s")
+            f"{r['collision_rate']:.2f}, mean speed {r['mean_speed']:.2f} m/s (Flow's "
+            f"metric); U's terms: speed {r['speed_term']:.4f}, headway penalty "
+            f"{r['headway_penalty']:.4f}")
+    if r["scenario"].startswith("merge"):
+        text += (f"; {r['exited']:.1f} vehicles left the network and {r['waiting_end']:.1f} "
+                 "were waiting to enter at the end, per episode")
     emit(r, args.json, text)
     return 0

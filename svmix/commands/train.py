@@ -78,9 +78,10 @@ def add_parser(subparsers) -> None:
                    help="simulator (sumo needs svmix[sumo])")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    dest="scenario_set",
-                   help="change a scenario field for this run, e.g. --set "
-                        "occupied_zone_blocks=true (repeatable; recorded in config.yaml; the "
-                        "run folder is the preset's, so give such runs their own --runs-dir)")
+                   help="a variant of the benchmark for this run, e.g. --set "
+                        "rl_protected=false or --set reward=\"distance\" (repeatable; "
+                        "recorded in config.yaml; the run folder is the version's, so give "
+                        "such runs their own --runs-dir); docs/benchmarks.md lists them")
     p.add_argument("--resume", action="store_true", help="continue from checkpoints/latest.pt")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing run folder (the old run is deleted only once the "
@@ -167,7 +168,7 @@ def _configs_from_file(args, given: set[str]) -> tuple[protocol.ProtocolConfig, 
     from ..algos.registry import LearnerConfig
     from ..experiments import protocol
     cfg = _from_file(args.config)
-    proto = protocol.protocol_with_legacy_fields(cfg)
+    proto = protocol.protocol_of_config(cfg)
     learner = dict(cfg.get("learner") or {})
     for f in _PROTOCOL_FLAGS:
         if f in given or f not in proto:
@@ -201,10 +202,11 @@ def _checked_configs(args, given: set[str] | None):
 
 def _check_scenario_set(scenario: str, overrides: dict) -> None:
     """A bad --set names --set, not a flag of the field's name."""
-    from ..scenarios import get_scenario
+    from ..registry import check_variants, get_scenario
     if not overrides:
         return
     try:
+        check_variants(scenario, overrides)
         get_scenario(scenario, **overrides)
     except (TypeError, ValueError) as exc:
         raise CLIError(f"--set: {exc}") from None

@@ -107,6 +107,8 @@ class _Member:
             except (OSError, KeyError, TypeError, AttributeError) as exc:
                 raise ValueError(f"cannot resume: {self.path / 'config.yaml'} is missing or "
                                  f"not a run config ({exc})") from None
+            except ValueError as exc:  # made on a benchmark version svmix no longer has
+                raise ValueError(f"cannot resume {self.path}: {exc}") from None
             pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes
                                      if resume_episodes is None else resume_episodes)
             self.ck = _load_checkpoint(self.path / "checkpoints" / "latest.pt")

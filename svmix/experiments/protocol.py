@@ -27,7 +27,7 @@ from ..algos import registry
 from ..algos.registry import LearnerConfig
 from ..algos.vd_config import VDPPOConfig
 from ..envs.vec import make_vec_env
-from ..scenarios import get_scenario
+from .. import registry as benchmarks
 from . import provenance, runs
 
 __all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "train",
@@ -51,7 +51,7 @@ class ProtocolConfig:
     test_episodes: int = 5  #: test episodes per evaluation (actions mu_i)
     horizon: int | None = None  #: override the scenario's horizon L (quick runs)
     backend: str = "native"  #: simulator: "native" or "sumo" (svmix[sumo])
-    #: scenario fields that differ from the preset's (``svmix train --set FIELD=VALUE``)
+    #: the benchmark's variant fields this run sets (``svmix train --set FIELD=VALUE``)
     scenario_overrides: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -72,7 +72,10 @@ class ProtocolConfig:
         if not isinstance(self.scenario_overrides, dict):
             raise ValueError(f"scenario_overrides={self.scenario_overrides!r} is invalid: "
                              "must be a mapping of scenario fields to values")
-        get_scenario(self.scenario, **self.overrides())  # a bad field fails here, by name
+        # the full versioned ID, so that run folders, configs and reports name it
+        object.__setattr__(self, "scenario", benchmarks.resolve(self.scenario))
+        benchmarks.check_variants(self.scenario, self.scenario_overrides)
+        benchmarks.get_scenario(self.scenario, **self.overrides())  # a bad value fails here
 
     def overrides(self) -> dict[str, Any]:
         """The scenario fields this run changes (the horizon last: --horizon wins)."""
@@ -125,7 +128,9 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
     cfg = {"protocol": dataclasses.asdict(pc)}
     if pc.algo != "idm":
         cfg["learner"] = dataclasses.asdict(lc)
-    cfg["scenario"] = {"name": pc.scenario, "type": type(env.scenario).__name__,
+    cfg["scenario"] = {"id": pc.scenario, "label": benchmarks.label(env.scenario),
+                       "variants": benchmarks.variant_fields(env.scenario),
+                       "type": type(env.scenario).__name__,
                        **dataclasses.asdict(env.scenario)}
     cfg["env"] = {"num_agents": env.num_agents, "obs_dim": env.obs_dim,
                   "state_dim": env.state_dim, "horizon": env.horizon}
@@ -139,42 +144,27 @@ def resolved_config(pc: ProtocolConfig, lc: VDPPOConfig, env, policy=None) -> di
     return cfg
 
 
-#: scenario fields added after runs had been made, with the value those runs had: a run whose
-#: config.yaml does not record the field is rebuilt (eval, --resume, --config) with it
-LEGACY_SCENARIO_FIELDS: dict[str, Any] = {"occupied_zone_blocks": False,
-                                          "rl_speed_cap": "failsafe",
-                                          "rl_cap_includes_yield": False,
-                                          "initial_humans": 0,
-                                          "junction": "none",
-                                          "junction_speeds": "failsafe",
-                                          "insertion": "failsafe"}
-#: scenario fields whose default changed after runs had been made (figure eight, 2026-12-16:
-#: crossing "fcfs" -> "link_leader", rl_speed_cap "failsafe" -> "auto"; merge, 2026-12-18:
-#: rl_speed_cap "failsafe" -> "auto", main_yield_gap_s 6 -> 7 s): a run is rebuilt with the
-#: value its config.yaml records, not with today's default
-CHANGED_DEFAULT_FIELDS: tuple[str, ...] = ("crossing", "rl_speed_cap", "main_yield_gap_s")
-
-
-def protocol_with_legacy_fields(cfg: dict) -> dict:
-    """The protocol section of a run config, with the scenario it ran on pinned: the values
-    its recorded scenario has for CHANGED_DEFAULT_FIELDS, and LEGACY_SCENARIO_FIELDS that it
-    lacks, added to its scenario overrides (the run's own overrides win)."""
+def protocol_of_config(cfg: dict) -> dict:
+    """The protocol section of a run config, naming the benchmark version it ran on: the one
+    it records, or, for a run made before versions existed, the version its recorded fields
+    match (with the variants it set). A one-line ValueError when that version is gone."""
     proto = dict(cfg["protocol"])
     recorded = cfg.get("scenario")
     if not isinstance(recorded, dict):
         return proto
-    sc = get_scenario(proto.get("scenario", "figureeight1"))
-    pinned = {k: v for k, v in LEGACY_SCENARIO_FIELDS.items()
-              if k not in recorded and hasattr(sc, k) and v != getattr(sc, k)}
-    pinned.update({k: recorded[k] for k in CHANGED_DEFAULT_FIELDS
-                   if k in recorded and hasattr(sc, k) and recorded[k] != getattr(sc, k)})
-    if pinned:
-        proto["scenario_overrides"] = {**pinned, **(proto.get("scenario_overrides") or {})}
+    commit = (cfg.get("provenance") or {}).get("git_commit")
+    fields = {k: v for k, v in recorded.items() if k not in ("id", "label", "variants")}
+    vid = benchmarks.version_of_recorded(fields, commit)
+    proto["scenario"] = vid
+    if "id" not in recorded:  # made before versions: its variants from its fields
+        proto["scenario_overrides"] = {**benchmarks.overrides_of_recorded(fields, vid),
+                                       **(proto.get("scenario_overrides") or {})}
+        proto["scenario_overrides"].pop("horizon_steps", None)  # --horizon records it
     return proto
 
 
 def configs_from_dict(cfg: dict) -> tuple[ProtocolConfig, LearnerConfig]:
-    pc = ProtocolConfig(**protocol_with_legacy_fields(cfg))
+    pc = ProtocolConfig(**protocol_of_config(cfg))
     lc = LearnerConfig.from_dict(cfg.get("learner", {"algo": "svmix"}))
     return pc, lc
 
@@ -269,6 +259,8 @@ def train(
         except (OSError, KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"cannot resume: {path / 'config.yaml'} is missing or not a run "
                              f"config ({exc})") from None
+        except ValueError as exc:  # made on a benchmark version svmix no longer has
+            raise ValueError(f"cannot resume {path}: {exc}") from None
         pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes if resume_episodes is None
                                  else resume_episodes)
         ck = _load_checkpoint(path / "checkpoints" / "latest.pt")
@@ -486,6 +478,8 @@ def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
         pc, lc = configs_from_dict(runs.read_config(cfg_path))
     except (KeyError, TypeError, AttributeError) as exc:
         raise ValueError(f"--run {path}: config.yaml is not a run config ({exc})") from None
+    except ValueError as exc:  # made on a benchmark version svmix no longer has
+        raise ValueError(f"--run {path}: {exc}") from None
     if backend is not None:
         pc = dataclasses.replace(pc, backend=backend)
     env = build_env(pc, num_envs, seed=None, **env_kw)
@@ -520,4 +514,7 @@ def evaluate_checkpoint(run: str | Path, episodes: int = 5, checkpoint: str = "f
             "backend": pc.backend, "seed": seed, "stochastic": stochastic,
             "utility_mean": float(u.mean()), "utility_std": float(u.std()),
             "collision_rate": float(np.mean([r["collided"] for r in recs])),
-            "mean_speed": float(np.mean([r["mean_speed"] for r in recs]))}
+            "mean_speed": float(np.mean([r["mean_speed"] for r in recs])),
+            "scenario": pc.scenario,
+            **{k: float(np.mean([r[k] for r in recs]))
+               for k in ("speed_term", "headway_penalty", "exited", "waiting_end")}}

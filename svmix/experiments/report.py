@@ -23,7 +23,8 @@ from .report_data import Run, discover
 from .stats import iqm, stratified_bootstrap_ci
 
 RESULT_COLUMNS = ["scenario", "algo", "seed", "episode", "test_index", "utility",
-                  "mean_speed", "collided", "length", "variant", "run"]
+                  "mean_speed", "collided", "length", "speed_term", "headway_penalty",
+                  "exited", "waiting_end", "variant", "run"]
 
 
 def write_results_csv(runs: list[Run], path: Path) -> int:
@@ -36,7 +37,8 @@ def write_results_csv(runs: list[Run], path: Path) -> int:
             for m in sorted(r.metrics, key=lambda m: (m["episode"], m["test_index"])):
                 w.writerow([r.scenario, r.algo, r.seed, m["episode"], m["test_index"],
                             m["utility"], m["mean_speed"], m["collided"], m["length"],
-                            r.variant, r.rel])
+                            m["speed_term"], m["headway_penalty"], m["exited"],
+                            m["waiting_end"], r.variant, r.rel])
                 n += 1
     return n
 

@@ -18,7 +18,8 @@ import yaml
 from .sweep import MANIFEST, SWEEP_DIR, VARIANTS_DIR
 from .sweep_grid import parse_run_name
 
-METRIC_FLOATS = ("utility", "mean_speed", "collided", "length")
+METRIC_FLOATS = ("utility", "mean_speed", "collided", "length", "speed_term", "headway_penalty",
+                 "exited", "waiting_end")
 
 # Hyperparameter aliases: the report's short names (paper notation) -> keys we may meet in
 # a manifest's params or in config.yaml's learner section.

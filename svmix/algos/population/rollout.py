@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..rollout import _Buffer, current_mask, episode_record, successor
+from ..rollout import TestTally, _Buffer, current_mask, episode_record, successor
 from .learner import PopulationLearner
 
 __all__ = ["population_round", "population_evaluate"]
@@ -91,12 +91,14 @@ def population_evaluate(L: PopulationLearner, eval_envs: dict[int, object], memb
     obs = {k: eval_envs[k].reset()[0] for k in members}
     pending = {k: np.ones(eval_envs[k].num_envs, dtype=bool) for k in members}
     out = {k: [None] * eval_envs[k].num_envs for k in members}
+    tally = {k: TestTally(eval_envs[k]) for k in members}
     while any(p.any() for p in pending.values()):
         live = [k for k in members if pending[k].any()]
         actions, _ = L.act(np.stack([obs[k] for k in live]), live, deterministic=True)
         for j, k in enumerate(live):
             obs[k], _, _, term, trunc, info = eval_envs[k].step(actions[j])
+            tally[k].add(info, term, pending[k])
             for b in np.flatnonzero((term | trunc) & pending[k]):
-                out[k][b] = episode_record(info, b, term)
+                out[k][b] = {**episode_record(info, b, term), **tally[k].record(b)}
             pending[k] &= ~(term | trunc)
     return out
