@@ -32,7 +32,7 @@ def _backends(backend: str) -> list[str]:
 def check_backend(backend: str, scenarios: Iterable[str]) -> None:
     """Fail before any timing if a backend cannot build a kernel (SUMO not installed or not
     implemented), so `--backend both` does not spend minutes on native first."""
-    from .scenarios import get_scenario
+    from .registry import get_scenario
     from .backends import make_kernel
     for name in scenarios:
         sc = get_scenario(name)
@@ -89,7 +89,7 @@ def run_bench(scenarios: Iterable[str] = DEFAULT_SCENARIOS,
     for name, val, lo in (("steps", steps, 1), ("repeats", repeats, 1), ("warmup", warmup, 0)):
         if not isinstance(val, int) or val < lo:
             raise ValueError(f"{name}={val!r} is invalid: must be an integer >= {lo}")
-    from .scenarios import get_scenario
+    from .registry import get_scenario
     for name in scenarios:
         get_scenario(name)  # unknown names fail here, before any timing
     backends = _backends(backend)

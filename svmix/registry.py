@@ -114,6 +114,19 @@ def resolve(name: str) -> str:
                      f"{', '.join(VERSIONS)}")
 
 
+def family(scenario: str) -> str:
+    """The bare benchmark name of an ID: 'merge1-v2' -> 'merge1' ('merge1' -> 'merge1')."""
+    base, sep, ver = scenario.rpartition("-v")
+    return base if sep and ver.isdigit() else scenario
+
+
+def same_benchmark(runs_scenario: str, wanted: str) -> bool:
+    """Whether a run's scenario is the benchmark ``wanted``: the same ID, or, for a bare
+    name, any version of it (a report groups runs by their own full ID)."""
+    return runs_scenario == wanted or (family(wanted) == wanted
+                                       and family(runs_scenario) == wanted)
+
+
 def registered(name: str) -> Scenario:
     """The frozen scenario of a benchmark ID or bare name."""
     return VERSIONS[resolve(name)][0]

@@ -487,12 +487,3 @@ class Merge(Scenario):
                    ("main", main_rl, True, self.main_depart_speed_mps),
                    ("ramp", self.ramp_inflow_vph, False, self.ramp_depart_speed_mps)]
         return [s for s in streams if s[1] > 0]
-
-
-def __getattr__(name: str):
-    # The benchmarks live in svmix.registry (which imports this module); these two names are
-    # kept importable from here, where the scenario classes are.
-    if name in ("PRESETS", "get_scenario"):
-        from . import registry
-        return getattr(registry, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

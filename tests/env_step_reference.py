@@ -25,7 +25,7 @@ import sys
 import numpy as np
 
 #: (run name, benchmark, num_envs, variant fields): short horizons so that episodes end by
-#: the horizon too; "unprotected" lets RL commands through the crossing, so that random
+#: the horizon too; the merge runs were recorded with the distance reward; "unprotected" lets RL commands through the crossing, so that random
 #: actions cause crossing collisions there as well.
 RUNS = [
     ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70}),
@@ -33,10 +33,10 @@ RUNS = [
     ("fe2_b1", "figureeight2", 1, {"horizon_steps": 90}),
     ("fe2_b3_unprotected", "figureeight2", 3, {"horizon_steps": 400, "rl_protected": False}),
     ("fe1_b3_unprotected", "figureeight1", 3, {"horizon_steps": 300, "rl_protected": False}),
-    ("m1_b1", "merge1", 1, {"horizon_steps": 100}),
-    ("m1_b3", "merge1", 3, {"horizon_steps": 100}),
-    ("m2_b1", "merge2", 1, {"horizon_steps": 110}),
-    ("m2_b3", "merge2", 3, {"horizon_steps": 110}),
+    ("m1_b1", "merge1-v1", 1, {"horizon_steps": 100}),
+    ("m1_b3", "merge1-v1", 3, {"horizon_steps": 100}),
+    ("m2_b1", "merge2", 1, {"horizon_steps": 110, "reward": "distance"}),
+    ("m2_b3", "merge2", 3, {"horizon_steps": 110, "reward": "distance"}),
 ]
 STEPS = 600
 SCALAR_KEYS = ("reward", "terminated", "truncated", "info.mean_speed", "info.num_vehicles",

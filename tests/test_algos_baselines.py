@@ -14,6 +14,7 @@ from svmix.algos.registry import (LearnerConfig, algo_names, build_learner,
                                   communication_overhead)
 from svmix.algos.vd_ppo import VDPPO, Segment, bootstrap_rows, segment_returns
 from svmix.cli import main
+from svmix.registry import resolve
 from svmix.nn.mixers import MIXERS, CentralCritic, Mixer, make_mixer, register_mixer
 
 N, D, S = 4, 5, 6
@@ -259,7 +260,7 @@ def test_new_algo_smoke_runs(tmp_path, algo, scenario, capsys):
             "2", "--tau", "2", "--runs-dir", str(tmp_path), *QUICK]
     assert main(argv) == 0
     s = json.loads(capsys.readouterr().out)
-    run = tmp_path / scenario / algo / "seed0"
+    run = tmp_path / resolve(scenario) / algo / "seed0"
     for name in ("config.yaml", "metrics.csv", "train.csv", "curve.png", "summary.json",
                  "checkpoints/latest.pt", "checkpoints/final.pt"):
         assert (run / name).is_file(), name
@@ -296,11 +297,11 @@ def test_firl_resume_restores_the_consensus_state(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["train", *common, "--episodes", "4", "--runs-dir", str(a)]) == 0
     assert main(["train", *common, "--episodes", "2", "--runs-dir", str(b)]) == 0
-    mid = torch.load(b / "figureeight1/firl/seed0/checkpoints/latest.pt", weights_only=False)
+    mid = torch.load(b / "figureeight1-v1/firl/seed0/checkpoints/latest.pt", weights_only=False)
     assert {k: v for k, v in mid["policy"]["firl"].items() if k != "numbers_sent"} == {
         "updates_done": 8, "consensus_rounds": 2, "tau": 3}
     assert main(["train", *common, "--episodes", "4", "--runs-dir", str(b), "--resume"]) == 0
-    ra, rb = (p / "figureeight1" / "firl" / "seed0" for p in (a, b))
+    ra, rb = (p / "figureeight1-v1" / "firl" / "seed0" for p in (a, b))
     assert (ra / "metrics.csv").read_text() == (rb / "metrics.csv").read_text()
     fa = torch.load(ra / "checkpoints" / "final.pt", weights_only=False)["policy"]
     fb = torch.load(rb / "checkpoints" / "final.pt", weights_only=False)["policy"]

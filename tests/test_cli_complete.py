@@ -19,7 +19,7 @@ QUICK = ["--horizon", "15", "--no-progress", "--no-tensorboard", "--episodes", "
 def run_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("cli-complete")
     assert main(["train", "--runs-dir", str(root), *QUICK]) == 0
-    return root / "figureeight1" / "svmix" / "seed0"
+    return root / "figureeight1-v1" / "svmix" / "seed0"
 
 
 def _eval(capsys, run_dir, *extra):
@@ -86,5 +86,5 @@ def test_reproduce_dry_run_lists_its_runs(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("reproduce plan: 15 runs")
     listed = [ln for ln in lines if ln.strip().startswith("new ")]
-    assert len(listed) == 15 and any("figureeight1/mgan/seed2" in ln for ln in listed)
+    assert len(listed) == 15 and any("figureeight1-v1/mgan/seed2" in ln for ln in listed)
     assert not any(tmp_path.iterdir())

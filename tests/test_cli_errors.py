@@ -33,7 +33,7 @@ def world(tmp_path_factory):
     (base / "afile").write_text("not a folder\n")
     (base / "empty").mkdir()
     return {"base": base, "runs": runs,
-            "run": runs / "figureeight1" / "svmix" / "seed0"}
+            "run": runs / "figureeight1-v1" / "svmix" / "seed0"}
 
 
 @pytest.fixture

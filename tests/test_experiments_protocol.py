@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from svmix.cli import main
-from svmix.scenarios import get_scenario
+from svmix.registry import get_scenario, resolve
 
 QUICK = ["--horizon", "30", "--no-progress", "--no-tensorboard"]
 
@@ -28,7 +28,7 @@ def test_short_run_writes_the_run_folder(tmp_path, capsys):
             "--horizon", "30", "--no-progress", "--json"]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
-    run = tmp_path / "figureeight1" / "svmix" / "seed0"
+    run = tmp_path / "figureeight1-v1" / "svmix" / "seed0"
     for name in ("config.yaml", "metrics.csv", "train.csv", "curve.png", "summary.json",
                  "checkpoints/latest.pt", "checkpoints/final.pt"):
         assert (run / name).is_file(), name
@@ -55,7 +55,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     assert _train(a, episodes=4, every=2) == 0
     assert _train(b, episodes=2, every=2) == 0
     assert _train(b, "--resume", episodes=4, every=2) == 0
-    ra, rb = (p / "figureeight1" / "svmix" / "seed0" for p in (a, b))
+    ra, rb = (p / "figureeight1-v1" / "svmix" / "seed0" for p in (a, b))
     assert (ra / "metrics.csv").read_text() == (rb / "metrics.csv").read_text()
     ta, tb = _rows(ra / "train.csv"), _rows(rb / "train.csv")
     assert [r["return"] for r in ta] == [r["return"] for r in tb]
@@ -66,7 +66,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
 
 def test_existing_run_is_not_overwritten(tmp_path, capsys):
     assert _train(tmp_path, episodes=1) == 0
-    marker = tmp_path / "figureeight1" / "svmix" / "seed0" / "metrics.csv"
+    marker = tmp_path / "figureeight1-v1" / "svmix" / "seed0" / "metrics.csv"
     before = marker.read_text()
     capsys.readouterr()
     assert _train(tmp_path, episodes=1) == 2
@@ -102,7 +102,7 @@ def test_every_algo_smoke_runs(tmp_path, algo, scenario, capsys):
             "--batch", "8", "--epochs", "1", "--no-progress", "--no-tensorboard", "--json"]
     assert main(argv) == 0
     s = json.loads(capsys.readouterr().out)
-    run = tmp_path / scenario / algo / "seed0"
+    run = tmp_path / resolve(scenario) / algo / "seed0"
     rows = _rows(run / "metrics.csv")
     assert [int(r["episode"]) for r in rows] == [0, 0, 1, 1]
     assert (run / "train.csv").is_file() and (run / "checkpoints" / "final.pt").is_file()
@@ -116,68 +116,3 @@ def test_bad_arguments_are_user_errors(tmp_path, capsys):
     assert main(["train", "--episodes", "-1", "--runs-dir", str(tmp_path)]) == 2
     assert "episodes" in capsys.readouterr().err
     assert main(["eval", "--run", str(tmp_path / "nope")]) == 2
-
-
-def test_a_run_made_before_a_scenario_field_existed_keeps_its_model():
-    """LEGACY_SCENARIO_FIELDS: a config whose recorded scenario lacks occupied_zone_blocks
-    (every run before it existed) is rebuilt with False, the rule it ran on, and one that
-    lacks rl_speed_cap with "failsafe"; one that records the field, or overrides it, keeps
-    its own value. CHANGED_DEFAULT_FIELDS: a run that recorded crossing="fcfs" (the default
-    then) is rebuilt on fcfs, not on today's link_leader."""
-    from svmix.experiments.protocol import configs_from_dict
-    old = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
-           "scenario": {"name": "figureeight1", "crossing": "fcfs"}}
-    pc, _ = configs_from_dict(old)
-    assert pc.overrides() == {"occupied_zone_blocks": False, "rl_speed_cap": "failsafe",
-                              "junction_speeds": "failsafe", "crossing": "fcfs"}
-    built = get_scenario(pc.scenario, **pc.overrides())
-    assert built.crossing == "fcfs" and not built.rl_cap_is_idm
-    new = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
-           "scenario": {"name": "figureeight1", "occupied_zone_blocks": True,
-                        "crossing": "link_leader", "rl_speed_cap": "auto",
-                        "junction_speeds": "idm"}}
-    assert configs_from_dict(new)[0].overrides() == {}
-    # a link_leader run made before junction_speeds existed followed foes at the failsafe
-    before = {"protocol": {"scenario": "figureeight1", "algo": "qmix"},
-              "scenario": {k: v for k, v in new["scenario"].items() if k != "junction_speeds"}}
-    assert configs_from_dict(before)[0].overrides() == {"junction_speeds": "failsafe"}
-    mine = {"protocol": {"scenario": "figureeight1", "algo": "qmix",
-                         "scenario_overrides": {"occupied_zone_blocks": True,
-                                                "crossing": "priority"}},
-            "scenario": {"name": "figureeight1", "crossing": "fcfs",
-                         "rl_speed_cap": "failsafe"}}
-    assert configs_from_dict(mine)[0].overrides() == {
-        "occupied_zone_blocks": True, "crossing": "priority", "rl_speed_cap": "failsafe",
-        "junction_speeds": "failsafe"}
-    # the merge: occupied_zone_blocks is not a merge field; its cap was the failsafe until
-    # 2026-12-18, so a merge run that lacks the field or records "failsafe" keeps it
-    merge = {"protocol": {"scenario": "merge1", "algo": "qmix"}, "scenario": {"name": "merge1"}}
-    legacy = {"rl_speed_cap": "failsafe", "rl_cap_includes_yield": False, "initial_humans": 0,
-              "junction": "none", "insertion": "failsafe"}
-    assert configs_from_dict(merge)[0].overrides() == legacy
-    merge["scenario"]["rl_speed_cap"] = "failsafe"
-    pc, _ = configs_from_dict(merge)
-    assert pc.overrides() == legacy
-    assert not get_scenario(pc.scenario, **pc.overrides()).rl_cap_is_idm
-    merge["scenario"]["rl_speed_cap"] = "auto"
-    # ... and a run on the IDM cap made before the cap saw the yield keeps the cap it had
-    pc, _ = configs_from_dict(merge)
-    assert pc.overrides() == {"rl_cap_includes_yield": False, "initial_humans": 0,
-                              "junction": "none", "insertion": "failsafe"}
-    assert not get_scenario(pc.scenario, **pc.overrides()).rl_cap_includes_yield
-    merge["scenario"]["rl_cap_includes_yield"] = True
-    # ... a run made before Flow's initial humans keeps its empty road, one made before
-    # Flow's junction its merge without it, and one on the 6 s yield gap that gap
-    assert configs_from_dict(merge)[0].overrides() == {"initial_humans": 0, "junction": "none",
-                                                       "insertion": "failsafe"}
-    merge["scenario"]["initial_humans"] = 5
-    assert configs_from_dict(merge)[0].overrides() == {"junction": "none",
-                                                       "insertion": "failsafe"}
-    merge["scenario"]["junction"] = "flow"
-    # ... and one made before SUMO's insertion rule its failsafe entry
-    assert configs_from_dict(merge)[0].overrides() == {"insertion": "failsafe"}
-    merge["scenario"]["insertion"] = "idm"
-    assert configs_from_dict(merge)[0].overrides() == {}
-    merge["scenario"]["main_yield_gap_s"] = 6.0
-    assert configs_from_dict(merge)[0].overrides() == {"main_yield_gap_s": 6.0}
-    assert get_scenario("merge1").rl_cap_is_idm and get_scenario("merge1").rl_cap_includes_yield

@@ -43,20 +43,26 @@ def split_small_batches(monkeypatch):
 # appear (the penalty on, a short range), the action bound, the steps, and how many to skip
 # first (the merge road starts empty).
 _OUTPUT_CASES = {
-    "figureeight1": (dict(desired_gap_m=30.0, comm_range_m=60.0), 3.0, 120, 0),
-    "merge1": (dict(desired_gap_m=40.0, comm_range_m=80.0), 1.5, 300, 100),
+    "figureeight1": (dict(reward="distance", desired_gap_m=30.0, comm_range_m=60.0), 3.0, 120,
+                     0),
+    "merge1": (dict(reward="distance", desired_gap_m=40.0, comm_range_m=80.0), 1.5, 300, 100),
+    # Flow's reward: its time-headway penalty is rare under the IDM cap (a capped RL car
+    # keeps about IDM's gap); a longer headway time makes it appear
+    "merge1-flow": (dict(headway_time_s=3.0, comm_range_m=80.0), 1.5, 300, 100),
 }
 
 
 # "split" runs the step and the outputs over two threads
 @pytest.mark.parametrize("name,num_envs,split", [
     ("figureeight1", 1, False), ("figureeight1", 5, False), ("figureeight1", 7, True),
-    ("merge1", 1, False), ("merge1", 4, False), ("merge1", 5, True)])
+    ("merge1", 1, False), ("merge1", 4, False), ("merge1", 5, True),
+    ("merge1-flow", 1, False), ("merge1-flow", 4, False)])
 def test_outputs_match_generic_functions(name, num_envs, split, request):
     if split:
         request.getfixturevalue("split_small_batches")
     overrides, bound, steps, skip = _OUTPUT_CASES[name]
-    env = svmix.make_vec_env(name, num_envs=num_envs, seed=1, penalty_coef=0.1, **overrides)
+    env = svmix.make_vec_env(name.removesuffix("-flow"), num_envs=num_envs, seed=1,
+                             penalty_coef=0.1, **overrides)
     env.reset(seed=1)
     assert env.kernel._split == split
     rng = np.random.default_rng(0)

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from svmix.scenarios import PRESETS
+from svmix.registry import PRESETS
 import svmix
 from svmix.sim.flow_start import flow_even_start, flow_merge_start
 from svmix.sim.merge import MergeKernel

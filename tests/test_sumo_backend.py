@@ -11,7 +11,9 @@ import pytest
 libsumo = pytest.importorskip(
     "libsumo", reason="SUMO is not installed: pip install 'svmix[sumo]' to run these tests")
 
-from svmix.scenarios import PRESETS, FigureEight  # noqa: E402
+from svmix.scenarios import FigureEight  # noqa: E402
+
+from svmix.registry import PRESETS
 from svmix.backends import make_kernel  # noqa: E402
 from svmix.sim.road import FigureEightRoad  # noqa: E402
 from svmix.sumo import network  # noqa: E402

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from svmix.scenarios import PRESETS
+from svmix.registry import PRESETS
 from svmix.backends import make_kernel
 
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from ..scenarios import get_scenario
+from ..registry import get_scenario
 from ._extras import require
 from .torchrl import GROUP, SvmixTorchRLEnv
 

@@ -46,7 +46,7 @@ def run(args) -> int:
     from ..backends import check_backend
     from .common import emit
     from ..render import check_out, render_episode
-    from ..scenarios import get_scenario
+    from ..registry import get_scenario
     check_out(args.out)  # every check before the progress line and the simulation
     env, policy, scenario, seed = None, args.policy, args.scenario, args.seed
     if args.run:

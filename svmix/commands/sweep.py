@@ -124,10 +124,10 @@ def cells_from_args(args: argparse.Namespace) -> tuple[list, str]:
 
 def _check_scenarios(grids) -> None:
     """A misspelt scenario would fail every one of its runs twice; say so once, up front."""
-    from ..scenarios import PRESETS
-    bad = sorted({s for g in grids for s in g.scenarios if s not in PRESETS})
-    if bad:
-        raise ValueError(f"unknown scenario(s) {bad}: presets are {sorted(PRESETS)}")
+    from ..registry import resolve
+    for g in grids:
+        for s in g.scenarios:
+            resolve(s)
 
 
 def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None = None):

@@ -6,7 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from ..scenarios import FigureEight, Scenario, get_scenario
+from ..scenarios import FigureEight, Scenario
+
+from ..registry import get_scenario
 from ..backends import make_kernel
 from . import mdp
 from .fast_paths import fast_path

@@ -46,6 +46,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from ..registry import same_benchmark
 from .report_compare import final_scores
 from .report_data import Run
 from .report_figures import BOX_EPISODES, MIN_RUNS_FOR_CI, study_groups
@@ -130,7 +131,11 @@ def evaluate_all(runs: list[Run], reps: int = 2000, seed: int = 0,
 
 
 def evaluate(claim: Claim, runs: list[Run], reps: int = 2000, seed: int = 0) -> Outcome:
-    scen = [r for r in runs if r.scenario == claim.scenario]
+    scen = [r for r in runs if same_benchmark(r.scenario, claim.scenario)]
+    versions = sorted({r.scenario for r in scen})
+    if len(versions) > 1:
+        raise ValueError(f"runs of several versions of {claim.scenario} ({', '.join(versions)})"
+                         ": give each version its own runs dir")
     if claim.kind == "study":
         return _study(claim, scen, reps, seed)
     a, a_out = _complete(scen, "svmix")

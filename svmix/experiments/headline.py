@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..registry import same_benchmark
 from .paper_numbers import PAPER_TABLES, paper_family
 from .report_data import Run, discover
 from .report_tables import idm_reference, seed_value
@@ -47,7 +48,7 @@ def headline_rows(runs_dirs: Sequence[str | Path], labels: Sequence[str], scenar
     fam = paper_family(scenario)
     rows, groups_all = [], {}
     for root, label in zip(runs_dirs, labels):
-        runs = [r for r in discover(root) if r.scenario == scenario and r.finished
+        runs = [r for r in discover(root) if same_benchmark(r.scenario, scenario) and r.finished
                 and r.metrics and r.variant == r.algo and r.algo != "idm"]
         by_algo: dict[str, list[Run]] = {}
         for r in runs:

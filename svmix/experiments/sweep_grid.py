@@ -155,6 +155,8 @@ class Grid:
     def __post_init__(self) -> None:
         if not self.scenarios:
             raise ValueError("scenarios: none given")
+        from ..registry import resolve  # run folders are named by the full versioned ID
+        self.scenarios = [resolve(s) for s in self.scenarios]
         if not self.algos:
             raise ValueError("algos: none given")
         if not self.seeds:
