@@ -58,22 +58,37 @@ def test_baseline_figure_eight_seeds_differ(capsys):
 
 
 def test_baseline_set_changes_the_scenario_and_names_a_bad_field(capsys):
-    """--set FIELD=VALUE: the fcfs crossing of the results made before 2026-12-16 gives a
-    different episode from the default (link_leader), and is recorded in the result; a bad
-    value is one line naming the field."""
+    """--set FIELD=VALUE: a variant (RL vehicles not held at the crossing, Flow's start) gives
+    a different episode from the version, is recorded in the result and labels it; a bad
+    value, or a field that is not a variant, is one line naming the field."""
     args = ["baseline", "--scenario", "figureeight1", "--episodes", "2", "--horizon", "300",
             "--json"]
     rc, out, _ = _run(capsys, args)
     default = json.loads(out)
-    rc2, out2, _ = _run(capsys, args + ["--set", "crossing=fcfs", "--set",
-                                        "rl_speed_cap=failsafe"])
-    fcfs = json.loads(out2)
+    rc2, out2, _ = _run(capsys, args + ["--set", "start=\"flow\""])
+    flow = json.loads(out2)
     assert rc == rc2 == 0
-    assert fcfs["scenario_overrides"] == {"crossing": "fcfs", "rl_speed_cap": "failsafe"}
-    assert default["scenario_overrides"] == {}
-    assert fcfs["utility"] != default["utility"]
-    rc, _, err = _run(capsys, ["baseline", "--set", "crossing=yield"])
-    assert rc == 2 and "crossing='yield' is invalid" in err and "Traceback" not in err
+    assert flow["scenario_overrides"] == {"start": "flow"}
+    assert flow["scenario"] == "figureeight1-v1 (start='flow')"
+    assert default["scenario_overrides"] == {} and default["scenario"] == "figureeight1-v1"
+    assert flow["utility"] != default["utility"]
+    rc, _, err = _run(capsys, ["baseline", "--set", "start=\"yield\""])
+    assert rc == 2 and "start='yield' is invalid" in err and "Traceback" not in err
+    rc, _, err = _run(capsys, ["baseline", "--set", "human_noise_std=0"])
+    assert rc == 2 and "human_noise_std is not a variant of figureeight1-v1" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_baseline_reports_both_reward_terms_and_the_queue(capsys):
+    """Merge: U's speed term and headway penalty apart (U = speed - penalty here, as the
+    floor at 0 is not reached), Flow's metric, exits and the waiting vehicles."""
+    rc, out, _ = _run(capsys, ["baseline", "--scenario", "merge1", "--episodes", "2",
+                               "--horizon", "200", "--json"])
+    r = json.loads(out)
+    assert rc == 0 and r["scenario"] == "merge1-v2" and r["reward"] == "flow"
+    assert r["utility_mean"] == pytest.approx(r["speed_term_mean"] - r["headway_penalty_mean"])
+    assert r["speed_term_mean"] > 0.3 and r["mean_speed_mps"] > 0
+    assert r["exited_mean"] > 0 and "waiting_end_mean" in r
 
 
 def test_bench_json(capsys):

@@ -254,7 +254,7 @@ def test_speed_term_clipped_at_zero():
 
 
 def test_reward_terms_merge_headway_penalty():
-    env = svmix.make_vec_env("merge1", num_envs=2, seed=0)
+    env = svmix.make_vec_env("merge1-v1", num_envs=2, seed=0)
     env.reset(seed=0)
     for t in range(120):  # RL vehicles spread along the road, then all brake
         obs, state, reward, term, trunc, info = env.step(np.full((2, 13), 0.0 if t < 60 else -1.5))

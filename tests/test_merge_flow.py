@@ -176,8 +176,8 @@ def test_constant_commands_congest_the_merge_as_on_sumo():
     they leave the yield line, and the queue stays short (seed 0: U 0.13 against -0.06)."""
     from svmix.commands.parity import merge_episode
 
-    new = merge_episode(svmix.get_scenario("merge1"), seed=0, policy="const")["utility"]
-    old = merge_episode(svmix.get_scenario("merge1", rl_cap_includes_yield=False), seed=0,
+    new = merge_episode(svmix.get_scenario("merge1-v1"), seed=0, policy="const")["utility"]
+    old = merge_episode(svmix.get_scenario("merge1-v1", rl_cap_includes_yield=False), seed=0,
                         policy="const")["utility"]
     assert new < 0.05 and old > new + 0.1
 

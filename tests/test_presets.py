@@ -449,4 +449,4 @@ def test_ablation_collect_follows_symlinked_run_folders(tmp_path):
     groups = collect([tmp_path / "table"])
     # the linked seed folder and the seed folder inside the linked tree are both found
     assert sorted(str(p.relative_to(tmp_path / "table")) for p in groups["qmix-preset=tuned"]) == [
-        "base/figureeight1/qmix-preset=tuned/seed0", "figureeight1-v1/qmix-preset=tuned/seed0"]
+        "base/figureeight1-v1/qmix-preset=tuned/seed0", "figureeight1-v1/qmix-preset=tuned/seed0"]

@@ -106,7 +106,7 @@ def test_yaml_grid_with_subgrids_unites_duplicates(tmp_path):
 
 def test_reproduce_grids_follow_the_protocol():
     cells = paper_cells(["figureeight1", "merge1"], FULL)
-    fe = [c for c in cells if c.scenario == "figureeight1"]
+    fe = [c for c in cells if c.scenario == "figureeight1-v1"]
     assert len(fe) == 5 * 10 and len(cells) - len(fe) == 5 * 5
     assert all(c.episodes == 300 and dict(c.fixed)["eval_every"] == 10 for c in cells)
     study = sgnn_study_cells(FULL)
@@ -304,5 +304,5 @@ def test_cli_grid_file_with_command_line_override(tmp_path, capsys):
     assert argv[argv.index("--test-episodes") + 1] == "2"
     bad = _parse(["--scenarios", "figureight1", "--algos", "svmix", "--seeds", "0",
                   "--episodes", "1"])
-    with pytest.raises(ValueError, match="unknown scenario"):
+    with pytest.raises(ValueError, match="is unknown: must be one of"):
         sweep_cmd.run(bad)

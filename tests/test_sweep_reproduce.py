@@ -37,7 +37,7 @@ def test_reproduce_quick_sweeps_then_reports_reduced(tmp_path, monkeypatch, caps
     # the failed method is named, not dropped
     assert "`figureeight1-v1/firl/seed0` | missing" in md
     assert "failed after 2 attempt(s): exit 3 — fake trainer: failing on purpose" in md
-    assert (runs / "report" / "curves_figureeight1.svg").is_file()
+    assert (runs / "report" / "curves_figureeight1-v1.svg").is_file()
 
 
 def test_reproduce_study_dry_run_lists_the_cells(tmp_path, capsys):

@@ -39,6 +39,10 @@ class RunSpec:
     params: tuple[tuple[str, Any], ...] = ()
     fixed: tuple[tuple[str, Any], ...] = ()
 
+    def __post_init__(self) -> None:
+        from ..registry import resolve  # run folders are named by the full versioned ID
+        object.__setattr__(self, "scenario", resolve(self.scenario))
+
     @property
     def run_name(self) -> str:
         """Folder name under <scenario>/: the algo alone for a plain cell, else
@@ -156,7 +160,7 @@ class Grid:
         if not self.scenarios:
             raise ValueError("scenarios: none given")
         from ..registry import resolve  # run folders are named by the full versioned ID
-        self.scenarios = [resolve(s) for s in self.scenarios]
+        self.scenarios = [resolve(s) for s in self.scenarios]  # a misspelt one fails here
         if not self.algos:
             raise ValueError("algos: none given")
         if not self.seeds:
