@@ -31,6 +31,14 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..experiments import flow_table
+    if flow_table.is_flow_run(args.run):  # a `svmix flow-table` run: its own evaluation
+        r = flow_table.evaluate_run(args.run, args.episodes, args.seed)
+        emit(r, args.json, f"{r['run_dir']} [{r['algo']}, iteration {r['iteration']}/"
+             f"{r['iterations']}, {r['env_steps']:,} env steps]: mean speed "
+             f"{r['mean_speed']:.2f} m/s (human {r['human_mean_speed']:.2f} m/s on the same "
+             f"{args.episodes} episodes)")
+        return 0
     import torch  # here, not at import: building the parser must not load torch
     from ..experiments import protocol
     torch.set_num_threads(args.threads)

@@ -579,3 +579,32 @@ def dry_run_lines(benchmarks, algos, seeds, budget: float, runs_dir: Path) -> li
 __all__ = ["BENCHMARKS", "ALGOS", "FLOW_TABLE", "CSV_COLUMNS", "Plan", "plan_for",
            "parse_names", "parse_budget", "build_learner", "evaluate", "train_run",
            "run_table", "write_table", "collect", "dry_run_lines"]
+
+
+def is_flow_run(folder: Path) -> bool:
+    """A flow-table run folder (as opposed to a `svmix train` one)."""
+    folder = Path(folder)
+    return (folder / "checkpoint" / "state.json").is_file() and (folder / "curve.csv").is_file()
+
+
+def evaluate_run(folder: Path, episodes: int = EVAL_EPISODES,
+                 seed: int | None = None) -> dict[str, Any]:
+    """A flow-table run's checkpointed policy on ``episodes`` test episodes (traffic seed
+    ``seed``, default the table's), beside the human baseline on the same episodes."""
+    import yaml
+    folder = Path(folder)
+    cfg = yaml.safe_load((folder / "config.yaml").read_text())
+    plan = Plan(int(cfg["iterations"]), int(cfg["rollouts_per_iteration"]))
+    learner = build_learner(cfg["algo"], cfg["benchmark"], int(cfg["seed"]), plan)
+    try:
+        meta = load_checkpoint(folder / "checkpoint", learner)
+        seed = EVAL_SEED if seed is None else seed
+        ev = evaluate(cfg["benchmark"], learner.act, episodes, seed)
+        human = evaluate(cfg["benchmark"], None, episodes, seed)
+    finally:
+        learner.close()
+    return {"run_dir": str(folder), "benchmark": cfg["benchmark"], "algo": cfg["algo"],
+            "iteration": meta["iteration"], "iterations": cfg["iterations"],
+            "env_steps": meta["env_steps"], "episodes": episodes, "seed": seed,
+            "mean_speed": ev["mean_speed"], "human_mean_speed": human["mean_speed"],
+            "eval": ev, "human": human}
