@@ -52,7 +52,7 @@ def test_flow_table_end_to_end(tmp_path, capsys):
     assert s["eval"]["episodes"] == 10 and "outflow_vph" in s["eval"]
     assert "speed_waiting_at_0" in s["human"]
     # `svmix eval` reads a flow-table run folder too: the same test episodes, the same speed
-    assert main(["eval", "--run", str(folder), "--json"]) == 0
+    assert main(["eval", "--run", str(folder), "--episodes", "10", "--json"]) == 0
     ev = json.loads(capsys.readouterr().out)
     assert ev["mean_speed"] == s["mean_speed"] and ev["human_mean_speed"] == s["human_mean_speed"]
     # finished runs are not trained again; --dry-run says so
