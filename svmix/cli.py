@@ -15,7 +15,7 @@ from .commands.common import CLIError, OneLineParser, emit  # noqa: F401
 # skipped, so a partial install still has a working CLI.
 _COMMANDS = [
     "train", "population", "eval", "baseline", "render", "bench", "sweep", "reproduce", "report",
-    "parity", "flow_table",
+    "parity", "flow_table", "benchmarks",
 ]
 
 

@@ -60,7 +60,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--backends", default="native,sumo",
                    help="comma-separated backends to run (default native,sumo)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a scenario field, e.g. --set crossing=priority (repeatable)")
+                   help="a variant of the benchmark, e.g. --set start=\"flow\" (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -229,7 +229,8 @@ def parity(sc, seeds: list[int], policies: list[str], backends: list[str]) -> di
     """Every episode, the summaries per backend and policy, and the ratios native / other."""
     from ..scenarios import FigureEight
     keys = FIGURE_EIGHT_KEYS if isinstance(sc, FigureEight) else MERGE_KEYS
-    out: dict[str, Any] = {"scenario": sc.name, "seeds": seeds, "policies": policies,
+    from ..registry import label
+    out: dict[str, Any] = {"scenario": label(sc), "seeds": seeds, "policies": policies,
                            "backends": backends, "scenario_config": sc.to_dict(),
                            "episodes": {}, "summary": {}, "ratio_native_over": {},
                            "compare_native_over": {}}
@@ -324,6 +325,8 @@ def run(args) -> int:
     overrides = field_overrides(args.set)
     if args.horizon is not None:
         overrides["horizon_steps"] = int(args.horizon)
+    from ..registry import check_variants
+    check_variants(args.scenario, overrides)
     sc = svmix.get_scenario(args.scenario, **overrides)
     res = parity(sc, seeds, policies, backends)
     emit(res, args.json, _table(res))
