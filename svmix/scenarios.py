@@ -141,32 +141,20 @@ class FigureEight(Scenario):
     """Flow's figure eight: a closed loop of two 3/4 rings joined by two roads that cross.
 
     Route order (Flow edge names): bottom (0,-r) -> centre -> top (0,r) -> upper_ring ->
-    right (r,0) -> centre -> left (-r,0) -> lower_ring -> bottom. With crossing="priority"
-    the bottom->top road is the major approach; right->left is minor.
+    right (r,0) -> centre -> left (-r,0) -> lower_ring -> bottom.
 
-    The crossing (SPEC 1.1, 1.3), as Flow ran it on SUMO (speed mode 1). By default
-    (crossing="link_leader") it is SUMO's own junction model, read from its source: a foe
-    with any part on the foe internal lane is followed as a leader placed at its rear's
-    distance to the crossing point; a car before the junction stops at its stop line for it
-    (no deceleration limit), one on its internal lane gives way only to foes that entered
-    earlier (in the same step: the faster; the higher index on a draw) and brakes at most at
-    emergency_decel_mps2, so a fast near-simultaneous pair can collide. A driver held by a
-    foe keeps its vType's IDM speeds, as SUMO's (junction_speeds="idm"). RL commands are
-    capped as SUMO's safe speed caps them (rl_speed_cap="idm"). Measured against SUMO in the
-    README's parity section; svmix/sim/figure_eight_jit.py, _env_substep_link.
-    crossing="fcfs" is the simpler first-come-first-served model (the default until
-    2026-12-16; most committed figure-eight results ran on it, with rl_speed_cap="failsafe"):
-    a vehicle enters the junction `junction_entry_m` before the conflict point; one that
-    entered after a foe still inside brakes (without a deceleration limit) to wait before
-    the conflict zone until that foe has left it. Vehicles entering in the same simulation
-    step do not see each other until one of them is in the conflict zone, which then blocks
-    the other (`occupied_zone_blocks`): they collide when both reach the zone in the same
-    step. With either, `rl_protected` (the RL command is capped at the junction like a
-    human's) holds for RL vehicles too. crossing="priority" is the project's earlier model
-    (SUMO's default right of way: the major road goes, minor-road drivers accept gaps);
-    there `rl_protected=True` makes RL vehicles yield too. The earlier model in full:
-    crossing="priority", rl_protected=False, junction_length_m=0, joint_length_m=0,
-    rl_speed_cap="failsafe".
+    The crossing is SUMO's own junction model under Flow's speed mode 1, as SUMO's source has
+    it, because that is what Flow's benchmark ran on: a foe with any part on the foe internal
+    lane is followed as a leader placed at its rear's distance to the crossing point; a car
+    before the junction stops at its stop line for it (no deceleration limit), one on its
+    internal lane gives way only to foes that entered earlier (in the same step: the faster;
+    the higher index on a draw) and brakes at most at emergency_decel_mps2, so a fast
+    near-simultaneous pair can collide. A driver held by a foe keeps its vType's IDM speeds
+    (junction_human), as SUMO's adaptToJunctionLeader computes them. RL commands are capped
+    as SUMO's safe speed caps them: at the RL vType's own IDM speed behind the leader.
+    `rl_protected` (the default) holds RL commands at the junction like a human's; False lets
+    them through. Measured against SUMO in the README's parity section;
+    svmix/sim/figure_eight_link_jit.py.
     """
 
     name: str = "figureeight"
@@ -174,81 +162,33 @@ class FigureEight(Scenario):
     num_vehicles: int = 14
     num_rl: int = 7
     human_noise_std: float = 0.2
-    #: "link_leader" (SUMO's junction model under Flow's speed mode 1, as its source has
-    #: it), "fcfs" (a simpler first come, first served; the default until 2026-12-16) or
-    #: "priority" (the earlier model: SUMO's default right of way)
-    crossing: str = "link_leader"
-    #: "auto" (the default) is "idm", SUMO's safe speed capping the RL command as under
-    #: Flow's speed mode 1, except with crossing="priority", where it is "failsafe"
-    rl_speed_cap: str = "auto"
     rl_protected: bool = True  #: RL commands are capped at the junction like human drivers
-    #: link_leader: the speeds of a driver held by a junction foe. "idm" (SUMO's, the default
-    #: since 2026-12-22): its car-following model's, the vType's IDM, as
-    #: adaptToJunctionLeader computes them: the IDM follow speed behind the foe, the IDM
-    #: stop speed to POSITION_EPS (0.1 m) before the stop line, and to the drive-up point.
-    #: "failsafe" (before): the speeds from which it can still stop at
-    #: emergency_decel_mps2, behind the foe and right at the stop line
-    junction_speeds: str = "idm"
     #: length of each crossing's internal lane in Flow's SUMO network (adds to the loop)
     junction_length_m: float = 9.4
     #: the short internal lanes where a straight meets a ring (4 of them; Flow's loop: 421.9 m)
     joint_length_m: float = 0.1
-    #: where first come, first served starts: this far before the conflict point (fcfs only)
-    junction_entry_m: float = 9.4
     #: SUMO's IDM with Flow's vType: drives a human whose front is on a crossing's internal
-    #: lane (no noise), and gives the RL vType's speed for rl_speed_cap="idm"
+    #: lane (no noise), gives the speeds of a driver held by a junction foe, and caps the RL
+    #: commands
     junction_human: IDMParams = FLOW_JUNCTION_IDM
-    #: fcfs: a foe inside the conflict zone makes a vehicle wait even when the two entered
-    #: their junction regions in the same step (True: the tie lasts only until one of them
-    #: reaches the zone, as SUMO's link leader is whoever is on the crossing; a crossing
-    #: collision then needs both to reach their zones in the same step). False: such a pair
-    #: ignores each other until both have left (the model before 2026-12-16; runs whose
-    #: config lacks the field are re-evaluated with it). Native only: on the SUMO backend
-    #: SUMO's junction model decides
-    occupied_zone_blocks: bool = True
-    #: fcfs: how a same-step pair resolves before either is in the zone. "none": both go
-    #: (they collide if they reach their zones in the same step); "nearer_first": the one
-    #: farther from its zone waits (the major approach goes on equal distances), so that
-    #: protected vehicles never collide on the crossing; "sumo": SUMO's own rule for two
-    #: vehicles that entered a junction in the same step (MSVehicle::isLeader): the slower
-    #: waits (the lower index on equal speeds); and SUMO's braking for a junction foe:
-    #: unlimited before the internal lane, at most emergency_decel_mps2 on it, so a fast
-    #: car may fail to stop and collide. Native only
-    tie_break: str = "none"
     #: where the vehicles stand at reset, on both backends: "clear" (evenly spaced over the
-    #: loop, shifted clear of the crossing; the default, on which the committed results ran)
-    #: or "flow" (where Flow's last commit places them, its "uniform" start)
+    #: loop, shifted clear of the crossing) or "flow" (where Flow's last commit places them,
+    #: its "uniform" start)
     start: str = "clear"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _require(self.radius_m > 0, "radius_m", "> 0", self.radius_m)
-        _require(self.crossing in ("fcfs", "priority", "link_leader"), "crossing",
-                 "one of 'fcfs', 'priority', 'link_leader'", self.crossing)
-        _require(self.crossing != "link_leader" or self.junction_length_m > 0,
-                 "junction_length_m", "> 0 with crossing='link_leader' (its internal lanes)",
-                 self.junction_length_m)
+        _require(self.junction_length_m > 0, "junction_length_m",
+                 "> 0 (the crossing's internal lanes)", self.junction_length_m)
+        _require(self.joint_length_m >= 0, "joint_length_m", ">= 0", self.joint_length_m)
         _require(isinstance(self.rl_protected, bool), "rl_protected", "a bool",
                  self.rl_protected)
-        _require(isinstance(self.occupied_zone_blocks, bool), "occupied_zone_blocks",
-                 "a bool", self.occupied_zone_blocks)
-        _require(self.tie_break in ("none", "nearer_first", "sumo"), "tie_break",
-                 "one of 'none', 'nearer_first', 'sumo'", self.tie_break)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
-        _require(self.junction_speeds in ("idm", "failsafe"), "junction_speeds",
-                 "one of 'idm', 'failsafe'", self.junction_speeds)
-        _require(self.rl_speed_cap != "idm" or self.crossing != "priority", "rl_speed_cap",
-                 "'failsafe' or 'auto' with crossing='priority'", self.rl_speed_cap)
-        for name in ("junction_length_m", "joint_length_m"):
-            _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
         if not isinstance(self.junction_human, IDMParams):
             raise ValueError(f"junction_human={self.junction_human!r} is invalid: must be an "
                              "IDMParams")
-        _require(0.5 * self.lane_width_m + self.human.min_gap_m <= self.junction_entry_m
-                 <= self.radius_m + 0.5 * self.junction_length_m, "junction_entry_m",
-                 "between half a lane plus the jam gap and the straight's half length",
-                 self.junction_entry_m)
         _require(isinstance(self.num_vehicles, int) and self.num_vehicles >= 1,
                  "num_vehicles", "an integer >= 1", self.num_vehicles)
         _require(isinstance(self.num_rl, int) and 0 <= self.num_rl <= self.num_vehicles,
@@ -258,9 +198,6 @@ class FigureEight(Scenario):
         _require(spacing >= need, "num_vehicles",
                  f"<= {int(self.loop_length_m // need)} so that vehicles fit on the "
                  f"{self.loop_length_m:.1f} m loop", self.num_vehicles)
-
-    def _auto_rl_cap_is_idm(self) -> bool:
-        return self.crossing != "priority"  # the priority model has no IDM cap
 
     @property
     def ring_length_m(self) -> float:

@@ -69,17 +69,16 @@ def _outputs(lo, hi, v, xy, rows, agents, lead, collided, vmax, half, vd, desire
 
 
 @njit(cache=True)
-def _step(x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, amax, yields,
-          scratch, gap, xy, time_s, dt, rows, agents, consts, obs, state, f, flags, v2v,
-          t, acc, horizon):
+def _step(x, v, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, protect, scratch,
+          gap, xy, time_s, dt, rows, agents, consts, obs, state, f, flags, v2v, t, acc,
+          horizon):
     """One VecEnv step in one call: the kernel step (FigureEightKernel.step), the MDP
     outputs (_outputs) and the episode bookkeeping (fast_step). f rows: reward, speed
     term, headway penalty, mean speed; flags rows: rear-end, conflict, collided,
     terminated, truncated. Returns the number of envs whose episode ended."""
     B = x.shape[0]
-    step_envs(0, B, x, v, com, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols,
-              amax, yields, scratch[0], scratch[1], scratch[2], scratch[3], gap, xy,
-              flags[0], flags[1])
+    step_envs(0, B, x, v, tin, cmd, use_cmd, noise, use_noise, nsub, P, lead, rl_cols, protect,
+              scratch[0], scratch[1], scratch[2], scratch[3], gap, xy, flags[0], flags[1])
     for b in range(B):
         time_s[b] += dt
         flags[2, b] = flags[0, b] | flags[1, b]
@@ -152,10 +151,10 @@ class FigureEightFast:
         f = np.empty((4, B))
         flags = np.empty((5, B), bool)
         v2v = np.empty((B, N, N), bool)
-        n_done = _step(k.x, k.v, k.committed, k.time_in_junction, cmd, use_cmd, noise,
-                       use_noise, nsub, k._params, self._lead, k._rl_cols, k._accel_max,
-                       k._yields, k._scratch, k.gap, k.xy, k.time_s, sc.dt_s, self._rows,
-                       self._agents, self._consts, obs, state, f, flags, v2v, t, acc, horizon)
+        n_done = _step(k.x, k.v, k.time_in_junction, cmd, use_cmd, noise, use_noise, nsub,
+                       k._params, self._lead, k._rl_cols, k._protect, k._scratch, k.gap, k.xy,
+                       k.time_s, sc.dt_s, self._rows, self._agents, self._consts, obs, state,
+                       f, flags, v2v, t, acc, horizon)
         none = k._no_events
         info = {"reward_terms": {"speed": f[1], "headway_penalty": f[2]}, "mean_speed": f[3],
                 "num_vehicles": self._num_vehicles, "collided": flags[2],

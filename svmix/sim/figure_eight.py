@@ -42,26 +42,27 @@ class FigureEightKernel(Kernel):
             np.full((B, M), -1)
         self._lead_cols = (order + 1) % M
         self.agent_vehicle = np.broadcast_to(self._rl_cols, (B, N)).copy()
-        self._accel_max = np.where(rl, sc.rl_accel_max_mps2, sc.human.accel_mps2)
-        # who is held back at the crossing while the agents command: humans, and RL vehicles
-        # when protected (fcfs: the RL command is capped; priority: RL vehicles yield too)
-        self._yields = np.ones(M, bool) if sc.rl_protected else self._human.copy()
+        # whose speed the junction holds while the agents command: humans, and RL vehicles
+        # when protected (their command is capped like a human's speed)
+        self._protect = np.ones(M, bool) if sc.rl_protected else self._human.copy()
 
         hw = 0.5 * sc.lane_width_m
         self._zone_len = 2 * hw + sc.vehicle_length_m
         self._maj_start = self.road.major_conflict - hw
         self._min_start = self.road.minor_conflict - hw
+        # each internal lane starts this far before its conflict zone (the junction region
+        # whose time time_in_junction counts)
+        self._lane_pre = -(0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m)
         self._params = self._constants()
         self._start = self.road.start_positions(sc)
 
         self.x = np.zeros((B, M))
         self.v = np.zeros((B, M))
-        self.committed = np.zeros((B, M), dtype=bool)  # a yielding driver accepted a gap
-        self.time_in_junction = np.zeros((B, M))  # fcfs: time since entering (0 outside)
+        self.time_in_junction = np.zeros((B, M))  # since the front entered an internal lane
         self.gap = np.zeros((B, M))
         self.xy = np.zeros((B, M, 2))
         self.time_s = np.zeros(B)
-        self._scratch = np.zeros((4, B, M))  # d_maj, d_min, acc, lim of the step
+        self._scratch = np.zeros((4, B, M))  # lane_j, lane_n, acc, lim of the step
         self._rear = np.zeros(B, dtype=bool)
         self._conflict = np.zeros(B, dtype=bool)
         self._no_cmd = np.zeros((B, N))
@@ -87,19 +88,11 @@ class FigureEightKernel(Kernel):
         P[rules.P_BE], P[rules.P_BE_DT] = be, be * dt
         P[rules.P_ZONE], P[rules.P_MAJ], P[rules.P_MIN] = self._zone_len, self._maj_start, \
             self._min_start
-        P[rules.P_GAP_ACC] = sc.gap_acceptance_s
         P[rules.P_CMD_MIN], P[rules.P_CMD_MAX] = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
         P[rules.P_R] = road.r
         P[rules.P_E1], P[rules.P_E2], P[rules.P_E3] = road.edges[1], road.edges[2], road.edges[3]
         P[rules.P_KS], P[rules.P_KR] = road.straight_scale, road.ring_scale
-        P[rules.P_FCFS] = {"priority": 0.0, "fcfs": 1.0, "link_leader": 2.0}[sc.crossing]
-        P[rules.P_PRE] = sc.junction_entry_m - 0.5 * sc.lane_width_m
-        P[rules.P_ILO] = 0.5 * sc.lane_width_m - 0.5 * sc.junction_length_m
         P[rules.P_ILEN] = sc.junction_length_m
-        P[rules.P_OCC] = 1.0 if sc.occupied_zone_blocks else 0.0
-        P[rules.P_TIE] = {"none": 0.0, "nearer_first": 1.0, "sumo": 2.0}[sc.tie_break]
-        P[rules.P_RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
-        P[rules.P_JSPEEDS] = 1.0 if sc.junction_speeds == "idm" else 0.0
         q = sc.junction_human
         P[rules.P_JA], P[rules.P_JS0], P[rules.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s
         P[rules.P_JSQ] = 2.0 * np.sqrt(q.accel_mps2 * q.decel_mps2)
@@ -111,42 +104,31 @@ class FigureEightKernel(Kernel):
         self.x[idx] = self._start
         self.v[idx] = 0.0
         self.time_s[idx] = 0.0
-        self.committed[idx] = False
         self.time_in_junction[idx] = 0.0
         self._refresh()
 
-    def _region_span(self) -> tuple[float, float]:
-        """(how far before a conflict zone's start the junction region starts, its length):
-        fcfs, from the junction entry until the rear is out of the zone; link_leader, the
-        internal lane, which time_in_junction counts."""
-        if self.scenario.crossing == "link_leader":
-            return -self._params[rules.P_ILO], self._params[rules.P_ILEN]
-        pre = self._params[rules.P_PRE]
-        return pre, pre + self._zone_len
-
     def _region_progress(self) -> np.ndarray:
-        """(B, M): how far the front is into the junction region it is in, in metres; -1
-        outside both (see _region_span)."""
+        """(B, M): how far the front is along the internal lane it is on, in metres; -1 off
+        both."""
         L = self.road.length
-        pre, span = self._region_span()
+        pre, span = self._lane_pre, self.scenario.junction_length_m
         rel_maj = np.mod(self.x - (self._maj_start - pre), L)
         rel_min = np.mod(self.x - (self._min_start - pre), L)
         return np.where(rel_maj < span, rel_maj, np.where(rel_min < span, rel_min, -1.0))
 
     def in_junction(self) -> np.ndarray:
-        """(B, M) bool: the front is past a junction entry and the rear not yet out of the
-        conflict zone (the fcfs regions)."""
+        """(B, M) bool: the front is on a crossing's internal lane."""
         return self._region_progress() >= 0.0
 
     def _refresh(self) -> None:
-        """Recompute everything derived from x: gaps and positions. A vehicle written into a
-        junction region (unless it was inside) counts as having entered it one to two steps
-        ago, the deeper in the earlier: two vehicles that start inside (Flow's start puts
-        one just past the crossing and a foe at its door) are then first come, first served
+        """Recompute everything derived from x: gaps and positions. A vehicle written onto an
+        internal lane (unless it was on it) counts as having entered it one to two steps ago,
+        the deeper in the earlier: two vehicles that start on them (Flow's start puts one
+        just past the crossing and a foe at its door) are then first come, first served
         instead of a same-step tie."""
         self.x %= self.road.length  # positions written from outside may be unwrapped
         progress = self._region_progress()
-        span = self._region_span()[1]
+        span = self.scenario.junction_length_m
         placed = self.scenario.sim_dt_s * (1.0 + progress / span)
         self.time_in_junction[:] = np.where(
             progress >= 0.0, np.where(self.time_in_junction > 0, self.time_in_junction,
@@ -168,11 +150,10 @@ class FigureEightKernel(Kernel):
             if use_noise else self._no_noise
         rear = np.empty(self.num_envs, dtype=bool)
         conflict = np.empty(self.num_envs, dtype=bool)
-        d_maj, d_min, acc, lim = self._scratch
-        args = (self.x, self.v, self.committed, self.time_in_junction, cmd, use_cmd, noise,
-                use_noise, sc.sim_substeps, self._params, self._lead_cols, self._rl_cols,
-                self._accel_max, self._yields, d_maj, d_min, acc, lim, self.gap,
-                self.xy, rear, conflict)
+        lane_j, lane_n, acc, lim = self._scratch
+        args = (self.x, self.v, self.time_in_junction, cmd, use_cmd, noise, use_noise,
+                sc.sim_substeps, self._params, self._lead_cols, self._rl_cols, self._protect,
+                lane_j, lane_n, acc, lim, self.gap, self.xy, rear, conflict)
         if self._split:
             threads.run_split(jit.step_envs, self.num_envs, *args)
         else:

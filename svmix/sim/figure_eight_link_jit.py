@@ -1,7 +1,7 @@
-"""The figure eight's crossing="link_leader" step (the default): SUMO's junction model under
-Flow's speed mode 1, as SUMO's source has it (MSLink::getLeaderInfo, MSVehicle::isLeader,
-adaptToJunctionLeader). Compiled into figure_eight_jit.step_envs; the shared rules are in
-figure_eight_rules.py."""
+"""The figure eight's junction model: SUMO's under Flow's speed mode 1, as SUMO's source has
+it (MSLink::getLeaderInfo, MSVehicle::isLeader, adaptToJunctionLeader), one simulation step
+of one environment. Compiled into figure_eight_jit.step_envs; the rules it shares with the
+rest of the step are in figure_eight_rules.py."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ from numba import njit
 
 from . import figure_eight_rules, formulas
 from .jit_cache import module_cache_depends_on
-from .formulas import idm_free, idm_inter, safe_speed
+from .formulas import idm_free, idm_inter
 from .figure_eight_rules import (P_DT, P_L, P_LEN, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0,
-    P_DELTA, P_NOISE, P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MAX, P_ILEN, P_JA, P_JS0,
-    P_JT, P_JSQ, P_JSPEEDS, _commands, _failsafe_and_move, _ahead)
+    P_DELTA, P_NOISE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MAX, P_ILEN, P_JA, P_JS0, P_JT,
+    P_JSQ, _commands, _failsafe_and_move, _ahead)
 
 
 #: SUMO's POSITION_EPS: a driver held before its junction stops this far before the stop line
@@ -49,9 +49,9 @@ def _idm_stop_speed(w, gap, P):
 @njit(cache=True)
 def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols, protect,
                       lane_j, lane_n, acc, lim):
-    """One simulation step of env b under crossing="link_leader": SUMO's junction model under
-    Flow's speed mode 1 (MSLink::getLeaderInfo, MSVehicle::isLeader / adaptToJunctionLeader;
-    the rules of tests/reference_sim.py's substep_link, in its order). A foe that has a part
+    """One simulation step of env b: SUMO's junction model under Flow's speed mode 1
+    (MSLink::getLeaderInfo, MSVehicle::isLeader / adaptToJunctionLeader; the rules of
+    tests/reference_sim.py's substep, in its order). A foe that has a part
     on the foe internal lane and is not past the crossing point is a leader placed on ego's
     path at its rear's distance to the crossing point; crossing points are where the lanes'
     edges first meet (half a lane before the centre). Ego may still drive up to its minimum
@@ -59,20 +59,18 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     internal lane every such foe counts and ego may stop at the stop line without a
     deceleration limit; on its internal lane only a foe that entered earlier (the same step:
     the faster, the higher index on equal speeds) or whose front is past the crossing point
-    counts, and ego brakes at most at the emergency deceleration. junction_speeds="idm"
-    (SUMO's): ego follows a foe at its vType's IDM speed behind it (followSpeed), stops
-    POSITION_EPS before its stop line and drives up at the IDM stop speed (stopSpeed);
-    "failsafe" (before 2026-12-22): the failsafe speeds at the emergency deceleration, the
-    stop right at the line, and the drive-up at one IDM step. tin (B, M): time since the
-    front entered an internal lane (0 off it). lane_j, lane_n, acc, lim: (B, M) scratch."""
+    counts, and ego brakes at most at the emergency deceleration. Its speeds are its vType's
+    IDM ones, as SUMO's car-following model gives them: ego follows a foe at the IDM speed
+    behind it (followSpeed), stops POSITION_EPS before its stop line and drives up at the IDM
+    stop speed (stopSpeed). tin (B, M): time since the front entered an internal lane (0 off
+    it). protect (M,): whose commands the junction holds. lane_j, lane_n, acc, lim: (B, M)
+    scratch."""
     M = x.shape[1]
     dt, L, s0 = P[P_DT], P[P_L], P[P_S0]
-    be = P[P_BE]
     ln = P[P_LEN]
     hw = 0.5 * (P[P_ZONE] - ln)
     half = 0.5 * P[P_ILEN]
     gmin = P[P_JS0]  # SUMO's minGap
-    sumo_speeds = P[P_JSPEEDS] != 0.0
     width = 2.0 * hw  # the conflict's size along a lane
     c_maj = P[P_MAJ] + hw
     c_min = P[P_MIN] + hw
@@ -118,25 +116,16 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
                             v[b, f] > w or (v[b, f] == w and f > m)))):
                     continue  # ego came first: the foe waits for ego
                 g = d_edge - gmin - back - width
-                if g >= 0.0 and sumo_speeds:  # follow it through the crossing, at the IDM speed
+                if g >= 0.0:  # follow it through the crossing, at the IDM speed
                     r = max(0.0, w + dt * P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - idm_inter(
                         w, v[b, f], g + gmin, gmin, P[P_JT], P[P_JSQ])))
-                elif g >= 0.0:  # junction_speeds="failsafe"
-                    r = safe_speed(g, v[b, f], be, dt)
-                elif not on_junction and sumo_speeds:  # wait just before the stop line
+                elif not on_junction:  # wait just before the stop line
                     r = _idm_stop_speed(w, dc - half - POSITION_EPS, P)
-                elif not on_junction:
-                    r = safe_speed(dc - half, 0.0, be, dt)
                 else:
                     r = max(w - P[P_BE_DT], 0.0)
                 dd = d_edge - gmin
                 if dd > 0.0:  # drive up, arriving when the foe has cleared the crossing
-                    if sumo_speeds:
-                        v_stop = _idm_stop_speed(w, dd, P)
-                    else:
-                        s_stop = max(0.0, w * P[P_JT] + w * w / P[P_JSQ])
-                        v_stop = max(0.0, w + dt * P[P_JA] * (
-                            idm_free(w, P[P_V0], P[P_DELTA]) - (s_stop / dd) ** 2))
+                    v_stop = _idm_stop_speed(w, dd, P)
                     t_clear = (d_edge - g) / max(v[b, f], 0.1)
                     v_final = max(w, 2.0 * dd / t_clear - w)
                     r = max(r, min(w + (v_final - w) / t_clear * dt, v_stop))
@@ -150,7 +139,7 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
         acc[b, m] = a
     if use_cmd:
         _commands(b, x, v, cmd, P, lead, rl_cols, acc, lim)
-    _failsafe_and_move(b, x, v, P, lead, acc, lim, True)
+    _failsafe_and_move(b, x, v, P, lead, acc, lim)
     for m in range(M):
         inside = _ahead(x[b, m], c_maj - half, L) < P[P_ILEN] or \
             _ahead(x[b, m], c_min - half, L) < P[P_ILEN]

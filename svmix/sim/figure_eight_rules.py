@@ -1,8 +1,8 @@
-"""The figure eight's compiled rules shared by its three crossings: the parameter layout `P`
+"""The figure eight's compiled rules besides the junction model: the parameter layout `P`
 (one float64 array, one argument to unbox instead of thirty, which matters at B = 1; the
 `P_*` indices name its entries), the geometry and collision check, the commands and their
-caps, the failsafe and the move, and the junction regions. figure_eight_jit.py steps the
-environments with them; figure_eight_link_jit.py holds SUMO's junction model.
+cap, the failsafe and the move. figure_eight_jit.py steps the environments with them;
+figure_eight_link_jit.py holds SUMO's junction model.
 No fastmath: every operation is the IEEE operation the per-vehicle reference
 (tests/reference_sim.py) performs, so trajectories agree with it to rounding.
 """
@@ -18,10 +18,9 @@ from .jit_cache import module_cache_depends_on
 from .formulas import idm_free, idm_inter, safe_speed
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
- P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_GAP_ACC, P_CMD_MIN, P_CMD_MAX, P_R, P_E1,
- P_E2, P_E3, P_KS, P_KR, P_FCFS, P_PRE, P_ILO, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ,
- P_OCC, P_TIE, P_RLCAP, P_JSPEEDS) = range(38)
-NUM_PARAMS = 38
+ P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MIN, P_CMD_MAX, P_R, P_E1, P_E2, P_E3, P_KS,
+ P_KR, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ) = range(30)
+NUM_PARAMS = 30
 
 
 @njit(cache=True, inline="always")
@@ -31,15 +30,6 @@ def _to_zone(x, start, P):
     if rel < 0.0:
         rel += P[P_L]
     return 0.0 if rel < P[P_ZONE] else P[P_L] - rel
-
-
-@njit(cache=True, inline="always")
-def _clearing_time(x, w, start, P):
-    """Time until a vehicle inside a zone has its rear out (at 0.5 m/s at least)."""
-    rel = x - start
-    if rel < 0.0:
-        rel += P[P_L]
-    return (P[P_ZONE] - rel) / max(w, 0.5)
 
 
 @njit(cache=True)
@@ -85,34 +75,31 @@ def _env_geometry(b, x, lead, gap, xy, P):
 
 @njit(cache=True, inline="always")
 def _commands(b, x, v, cmd, P, lead, rl_cols, acc, lim):
-    """The RL commands, clipped, replace the RL vehicles' accelerations; with
-    rl_speed_cap="idm" SUMO's safe speed (speed mode bit 0) caps each at the vType's own IDM
-    speed behind the leader (braking at most at b_e)."""
+    """The RL commands, clipped, replace the RL vehicles' accelerations; SUMO's safe speed
+    (speed mode bit 0) caps each at the vType's own IDM speed behind the leader (braking at
+    most at b_e)."""
     M = x.shape[1]
     dt, L = P[P_DT], P[P_L]
     for n in range(rl_cols.shape[0]):
         m = rl_cols[n]
         acc[b, m] = min(max(cmd[b, n], P[P_CMD_MIN]), P[P_CMD_MAX])
-        if P[P_RLCAP] != 0.0:
-            w = v[b, m]
-            r_j = 0.0
-            if M > 1:
-                gap = x[b, lead[m]] - x[b, m]
-                if gap < 0.0:
-                    gap += L
-                r_j = idm_inter(w, v[b, lead[m]], gap - P[P_LEN], P[P_JS0], P[P_JT],
-                                P[P_JSQ])
-            a_j = P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - r_j)
-            lim[b, m] = min(lim[b, m], max(w + a_j * dt, max(w - P[P_BE_DT], 0.0)))
+        w = v[b, m]
+        r_j = 0.0
+        if M > 1:
+            gap = x[b, lead[m]] - x[b, m]
+            if gap < 0.0:
+                gap += L
+            r_j = idm_inter(w, v[b, lead[m]], gap - P[P_LEN], P[P_JS0], P[P_JT], P[P_JSQ])
+        a_j = P[P_JA] * (idm_free(w, P[P_V0], P[P_DELTA]) - r_j)
+        lim[b, m] = min(lim[b, m], max(w + a_j * dt, max(w - P[P_BE_DT], 0.0)))
 
 
 @njit(cache=True, inline="always")
-def _failsafe_and_move(b, x, v, P, lead, acc, lim, lim_unbounded):
-    """The failsafe behind the leader and lim (the junction's safe speed), at most the
-    emergency deceleration; lim_unbounded: lim applies after that limit (fcfs, link_leader:
-    SUMO brakes for a junction foe without one before the junction). Then the positions
-    (leaders' old state: acc holds accelerations in, and the new speeds until every vehicle
-    has its own)."""
+def _failsafe_and_move(b, x, v, P, lead, acc, lim):
+    """The failsafe behind the leader, at most the emergency deceleration, then lim (the
+    junction's safe speed) after that limit: SUMO brakes for a junction foe without one
+    before the junction. Then the positions (leaders' old state: acc holds accelerations in,
+    and the new speeds until every vehicle has its own)."""
     M = x.shape[1]
     dt, L, be = P[P_DT], P[P_L], P[P_BE]
     for m in range(M):
@@ -125,10 +112,7 @@ def _failsafe_and_move(b, x, v, P, lead, acc, lim, lim_unbounded):
                 gap += L
             gap -= P[P_LEN]
             u_new = min(u_new, safe_speed(gap, v[b, lm], be, dt))
-        if lim_unbounded:
-            acc[b, m] = min(max(u_new, max(w - P[P_BE_DT], 0.0)), lim[b, m])
-        else:
-            acc[b, m] = max(min(u_new, lim[b, m]), max(w - P[P_BE_DT], 0.0))
+        acc[b, m] = min(max(u_new, max(w - P[P_BE_DT], 0.0)), lim[b, m])
     for m in range(M):
         w = acc[b, m]
         s = x[b, m] + w * dt
@@ -136,26 +120,6 @@ def _failsafe_and_move(b, x, v, P, lead, acc, lim, lim_unbounded):
             s -= L
         x[b, m] = s
         v[b, m] = w
-
-
-@njit(cache=True, inline="always")
-def _region(x, start, P):
-    """Progress of a front bumper into a junction region that starts P_PRE before the
-    conflict zone and ends when the rear has left the zone; -1 outside."""
-    rel = x - (start - P[P_PRE])
-    if rel < 0.0:
-        rel += P[P_L]
-    return rel if rel < P[P_PRE] + P[P_ZONE] else -1.0
-
-
-@njit(cache=True, inline="always")
-def _on_internal_lane(x, start, P):
-    """The front is on the crossing's internal lane (P_ILEN long, centred on the conflict
-    point; its start is P_ILO after the conflict zone's start)."""
-    rel = x - (start + P[P_ILO])
-    if rel < 0.0:
-        rel += P[P_L]
-    return rel < P[P_ILEN]
 
 
 @njit(cache=True, inline="always")

@@ -13,6 +13,10 @@ import numpy as np
 
 from ..scenarios import FigureEight, Merge
 
+#: start="clear" keeps every front this far before a conflict point (Flow's internal-lane
+#: length) or the rear past the conflict zone, so that no pair starts in the junction
+CLEAR_START_M = 9.4
+
 
 class FigureEightRoad:
     """The closed figure-eight loop, coordinate s in [0, length).
@@ -90,8 +94,9 @@ class FigureEightRoad:
 
     def start_positions(self, sc: FigureEight) -> np.ndarray:
         """(M,) front-bumper coordinates at reset, for both backends. start="clear": evenly
-        spaced along the loop, shifted so that no vehicle starts inside or right at the
-        crossing (fcfs: inside a junction region). start="flow": where Flow places them."""
+        spaced along the loop, shifted so that vehicles start as far as they can from the
+        stretch from CLEAR_START_M before each conflict point until the rear has left its
+        zone. start="flow": where Flow places them."""
         if sc.start == "flow":
             from .flow_start import flow_even_start
             return np.array([self.edge_start(edge, sc) + pos
@@ -99,8 +104,7 @@ class FigureEightRoad:
         L, M = self.length, sc.num_vehicles
         zone_len, maj_start, min_start = self.crossing_zone(sc)
         spacing = L / M
-        fcfs = sc.crossing != "priority"  # link_leader starts where fcfs does
-        pre = sc.junction_entry_m - 0.5 * sc.lane_width_m if fcfs else 0.0
+        pre = CLEAR_START_M - 0.5 * sc.lane_width_m
         span = pre + zone_len
         best, best_clear = 0.0, -np.inf
         for offset in np.linspace(0.0, spacing, 64, endpoint=False):
@@ -109,7 +113,7 @@ class FigureEightRoad:
             for start in (maj_start - pre, min_start - pre):
                 # distance of each body [s-len, s] from the zone [start, start+span]
                 rel = np.mod(s - start, L)
-                outside_after = rel - span  # rear past the zone (fcfs: region) end
+                outside_after = rel - span  # rear past the zone's end
                 outside_before = L - rel  # front before the zone entry
                 clear = min(clear, np.min(np.maximum(np.minimum(outside_after,
                                                                 outside_before), -1.0)))
