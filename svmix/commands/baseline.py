@@ -28,7 +28,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--horizon", type=positive_int, default=None,
                    help="MDP steps per episode (default: the scenario's L)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a scenario field, e.g. --set crossing=fcfs (repeatable)")
+                   help="override a scenario field, e.g. --set rl_protected=false (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 

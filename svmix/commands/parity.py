@@ -60,7 +60,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--backends", default="native,sumo",
                    help="comma-separated backends to run (default native,sumo)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
-                   help="override a scenario field, e.g. --set crossing=priority (repeatable)")
+                   help="override a scenario field, e.g. --set start=flow (repeatable)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 

@@ -79,7 +79,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    dest="scenario_set",
                    help="change a scenario field for this run, e.g. --set "
-                        "occupied_zone_blocks=true (repeatable; recorded in config.yaml; the "
+                        "rl_protected=false (repeatable; recorded in config.yaml; the "
                         "run folder is the preset's, so give such runs their own --runs-dir)")
     p.add_argument("--resume", action="store_true", help="continue from checkpoints/latest.pt")
     p.add_argument("--overwrite", action="store_true",

@@ -1,7 +1,7 @@
 """numba's on-disk cache, kept honest across files.
 
 numba keys a cached function on its own source file only. A compiled step that calls rules
-from other files (formulas.py, the crossing models) compiles them into itself, so editing
+from other files (formulas.py, the junction model) compiles them into itself, so editing
 those files would leave the cached step running the old dynamics. These helpers add the
 other files' stamps to the cache key."""
 

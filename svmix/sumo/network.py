@@ -52,7 +52,7 @@ def _network_params(sc: Scenario) -> dict:
             "horizon_s": sc.horizon_steps * sc.dt_s, "format": 5, "sumo_mode": sc.sumo_mode}
     if isinstance(sc, FigureEight):
         keep.update(radius_m=sc.radius_m, num_vehicles=sc.num_vehicles,
-                    flow_lengths=sc.junction_length_m > 0,
+                    junction_length_m=sc.junction_length_m,
                     junction_human=sc.to_dict()["junction_human"])
     else:
         d = sc.to_dict()
@@ -86,7 +86,7 @@ def network_dir(sc: Scenario, start_positions=None) -> Path:
         _merge_plain(sc, tmp)
     else:  # pragma: no cover
         raise ValueError(f"no SUMO network for scenario type {type(sc).__name__}")
-    _netconvert(tmp, flow=sc.sumo_mode == "flow")
+    _netconvert(tmp, flow=_flow_mode(sc))
     (tmp / "params.json").write_text(json.dumps(params, indent=1, sort_keys=True))
     try:
         os.replace(tmp, out)
@@ -163,14 +163,20 @@ def _types(sc: Scenario, d: Path) -> None:
         f'width="{sc.lane_width_m}" priority="1"/>'])
 
 
+def _flow_mode(sc: Scenario) -> bool:
+    """Whether the files are Flow's: always on the figure eight, by sumo_mode on the merge."""
+    return isinstance(sc, FigureEight) or sc.sumo_mode == "flow"
+
+
 def _vtypes(sc: Scenario) -> list[str]:
     """Human and RL vehicle types: SUMO's IDM with the SPEC parameters. The RL type only
     differs in its acceleration bounds (used when the RL vehicle is driven by an agent; its
-    speed mode then ignores them anyway). sumo_mode="flow": Flow's SumoCarFollowingParams
-    defaults (speedDev 0.1, impatience 0.5, sigma 0.5), with the figure eight's vType
-    (accel 2.6, decel 1.5: what drives on its internal lanes) or the merge's SUMO IDM."""
-    flow = sc.sumo_mode == "flow"
-    p = sc.junction_human if flow and isinstance(sc, FigureEight) else sc.human
+    speed mode then ignores them anyway). Flow's files (_flow_mode): Flow's
+    SumoCarFollowingParams defaults (speedDev 0.1, impatience 0.5, sigma 0.5), with the
+    figure eight's vType (accel 2.6, decel 1.5: what drives on its internal lanes) or the
+    merge's SUMO IDM."""
+    flow = _flow_mode(sc)
+    p = sc.junction_human if isinstance(sc, FigureEight) else sc.human
     dev = (sc.speed_dev if isinstance(sc, Merge) else 0.1) if flow else 0.0
     extra = ' impatience="0.5" sigma="0.5"' if flow else ""
     common = (f'length="{sc.vehicle_length_m}" minGap="{p.min_gap_m}" '
@@ -197,32 +203,27 @@ def _figure_eight_plain(sc: FigureEight, d: Path) -> None:
     has a radius of (2.9 + 3.3 lanes) / 2 = 3.1 m, which makes its internal lanes 9.4 m;
     every edge has an explicit length (r for the straights, 3 pi r / 2 for the rings, drawn
     with 40 points); edge priorities 78 (bottom, top) against 46 (right, left), so
-    bottom->top is the major road of the priority junction. With junction_length_m = 0 the
-    project's earlier network (default junction radius, edges as long as drawn)."""
+    bottom->top is the major road of the priority junction (Flow's speed mode 1 disregards
+    it: a driver brakes only for foes already in the junction)."""
     r = sc.radius_m
-    flow = sc.junction_length_m > 0
-    radius = f' radius="{0.5 * (sc.junction_length_m - sc.lane_width_m):.4f}"' if flow else ""
+    radius = f' radius="{0.5 * (sc.junction_length_m - sc.lane_width_m):.4f}"'
     nodes = [("center", 0, 0, "priority", radius), ("bottom", 0, -r, "priority", ""),
              ("top", 0, r, "priority", ""), ("right", r, 0, "priority", ""),
              ("left", -r, 0, "priority", "")]
     _write(d / "net.nod.xml", "nodes",
            [f'<node id="{n}" x="{x}" y="{y}" type="{t}"{extra}/>'
             for n, x, y, t, extra in nodes])
-    n_pts = 39 if flow else 72
-    up = _ring(r, r, r, math.pi, -0.5 * math.pi, n_pts)  # (0, r) clockwise round (r, r) to (r, 0)
-    lo = _ring(-r, -r, r, 0.5 * math.pi, 2.0 * math.pi, n_pts)  # (-r, 0) ccw to (0, -r)
-    hi_p, lo_p, ring_p = (78, 46, None) if flow else (3, 1, 2)
-    edges = [("bottom", "bottom", "center", hi_p, None), ("top", "center", "top", hi_p, None),
-             ("upper_ring", "top", "right", ring_p, up), ("right", "right", "center", lo_p, None),
-             ("left", "center", "left", lo_p, None),
-             ("lower_ring", "left", "bottom", ring_p, lo)]
+    up = _ring(r, r, r, math.pi, -0.5 * math.pi, 39)  # (0, r) clockwise round (r, r) to (r, 0)
+    lo = _ring(-r, -r, r, 0.5 * math.pi, 2.0 * math.pi, 39)  # (-r, 0) ccw to (0, -r)
+    edges = [("bottom", "bottom", "center", 78, None), ("top", "center", "top", 78, None),
+             ("upper_ring", "top", "right", None, up), ("right", "right", "center", 46, None),
+             ("left", "center", "left", 46, None), ("lower_ring", "left", "bottom", None, lo)]
     lengths = {"bottom": r, "top": r, "right": r, "left": r,
                "upper_ring": sc.ring_length_m, "lower_ring": sc.ring_length_m}
     _write(d / "net.edg.xml", "edges", [
         f'<edge id="{e}" from="{a}" to="{b}" type="road"'
         + (f' priority="{pr}"' if pr is not None else "")
-        + ("" if flow else ' spreadType="center"')
-        + (f' length="{lengths[e]:.4f}"' if flow else "")
+        + f' length="{lengths[e]:.4f}"'
         + (f' shape="{shape}"' if shape else "") + "/>" for e, a, b, pr, shape in edges])
     cons = [("bottom", "top"), ("top", "upper_ring"), ("upper_ring", "right"),
             ("right", "left"), ("left", "lower_ring"), ("lower_ring", "bottom")]

@@ -26,10 +26,9 @@ _SPEED, _LANE, _POS = 0x40, 0x51, 0x56  # TraCI variable ids: speed, lane id, la
 _SUBSCRIBED = (_SPEED, _LANE, _POS)
 
 SPEED_MODE_DEFAULT = 31
-SPEED_MODE_RL_FREE = 1 | 16  # safe-speed failsafe, no right of way at the crossing
-SPEED_MODE_RL_YIELD = 1 | 8 | 16  # ... and respecting it (Merge, or rl_protected)
-# sumo_mode="flow": Flow's "obey_safe_speed" everywhere on the figure eight (humans and RL),
-# safe speed + right of way on the merge (SPEC 1.1, 1.2)
+SPEED_MODE_RL_YIELD = 1 | 8 | 16  # safe-speed failsafe and right of way (merge, not Flow's)
+# Flow's speed modes: "obey_safe_speed" everywhere on the figure eight (humans and RL),
+# safe speed + right of way on the merge (with sumo_mode="flow")
 SPEED_MODE_FLOW_FIGURE_EIGHT = 1
 SPEED_MODE_FLOW_MERGE = 1 | 8
 _FLOW_COMMAND_S = 1e-3  # Flow applies every acceleration as slowDown(id, v + a dt, 1 ms)
@@ -60,7 +59,7 @@ class SumoSim:
         self.N = sc.num_agents
         self._started = False
         self.fig = isinstance(sc, FigureEight)
-        self.flow = sc.sumo_mode == "flow"
+        self.flow = self.fig or sc.sumo_mode == "flow"  # the figure eight is always Flow's
         self.flow_mode = SPEED_MODE_FLOW_FIGURE_EIGHT if self.fig else SPEED_MODE_FLOW_MERGE
         self.noise_rng = np.random.default_rng(0)
         if self.fig:
@@ -120,7 +119,6 @@ class SumoSim:
         order = np.arange(self.M)
         self.leader = (order + 1) % self.M if self.M > 1 else np.full(self.M, -1)
         self.follower = (order - 1) % self.M if self.M > 1 else np.full(self.M, -1)
-        self.yields = sc.rl_protected
 
     def _setup_merge(self, sc: Merge) -> None:
         d = network.network_dir(sc)
@@ -148,7 +146,6 @@ class SumoSim:
         self.road = MergeRoad(sc, junction_m=end - sc.merge_x_m,
                               ramp_junction_m=end - back - sc.ramp_length_m)
         self.zone_start = end - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
-        self.yields = True
 
     # -- episode --------------------------------------------------------------------------
     def reset(self, seed: int) -> dict:
@@ -343,7 +340,7 @@ class SumoSim:
         ls = client()
         if self.flow:
             return self._command_flow(accel, dt)
-        want_mode = SPEED_MODE_RL_YIELD if self.yields else SPEED_MODE_RL_FREE
+        want_mode = SPEED_MODE_RL_YIELD
         res = ls.vehicle.getAllSubscriptionResults() if accel is not None else None
         for m in range(self.M):
             vid = self.id_of[m]
