@@ -26,7 +26,6 @@ def place_crossing_pair(kernel, v_major: float = 10.0, v_minor: float = 10.0) ->
     kernel.v[:] = 0.0
     kernel.v[:, a] = v_major
     kernel.v[:, b] = v_minor
-    kernel.committed[:] = False
     kernel._refresh()
 
 

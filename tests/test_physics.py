@@ -248,40 +248,16 @@ def test_one_vehicle_through_crossing_is_not_a_collision(move):
 
 def test_human_only_figure_eight_never_collides_on_sumos_junction_model():
     """10 episodes of 1500 steps from the clear start, batched as 10 envs (each with its own
-    noise stream): on the default crossing (link_leader, SUMO's junction model) humans
-    neither rear-end nor collide on the crossing, as on SUMO 1.28 (0 / 10, README parity)."""
+    noise stream): on SUMO's junction model humans neither rear-end nor collide on the
+    crossing, as on SUMO 1.28 (0 / 10, README parity)."""
     sc = svmix.get_scenario("figureeight1")
-    assert sc.crossing == "link_leader" and sc.start == "clear"
+    assert sc.start == "clear" and sc.horizon_steps == 1500 and sc.human_noise_std == 0.2
     k = make_kernel(sc, 10, seed=0)
     for _ in range(1500):
         assert not k.step(None).collided.any()
-    assert np.all(k.v.mean(axis=1) > 2.0)  # and traffic flows
-
-
-def test_human_only_figure_eight_collides_only_at_simultaneous_entry():
-    """10 episodes of 1500 steps, batched as 10 envs (each with its own noise stream). Under
-    the first come, first served crossing (crossing="fcfs"), humans never rear-end, and
-    collide only when two of them entered the junction in the same step (SPEC 1.1: 8/20
-    replica episodes on SUMO 1.28 crash that way); the priority option never collides."""
-    sc = svmix.get_scenario("figureeight1", crossing="fcfs")
-    assert sc.horizon_steps == 1500 and sc.human_noise_std == 0.2
-    k = make_kernel(sc, 10, seed=0)
-    crashed = np.zeros(10, bool)
-    for _ in range(1500):
-        ev = k.step(None)
-        assert not ev.rear_end.any()
-        for b in np.flatnonzero(ev.conflict & ~crashed):
-            t_in = k.time_in_junction[b][k.time_in_junction[b] > 0]
-            # the two in the conflict zones entered together (equal times inside)
-            assert np.any(np.isclose(t_in[:, None], t_in[None, :]) & ~np.eye(len(t_in), dtype=bool))
-        crashed |= ev.conflict
-    assert 0 < crashed.sum() < 10
-    old = make_kernel(svmix.get_scenario("figureeight1", crossing="priority"), 10, seed=0)
-    for _ in range(1500):
-        assert not old.step(None).collided.any()
-    speeds = old.v.mean(axis=1)
+    speeds = k.v.mean(axis=1)
+    assert np.all(speeds > 2.0)  # and traffic flows
     assert len(set(speeds.tolist())) == 10  # the envs' noise differs
-    assert np.all(speeds > 0.5)  # traffic still flows
 
 
 # -- merge inflow --------------------------------------------------------------------------------

@@ -12,20 +12,15 @@ from svmix.backends import make_kernel
 from conftest import place_crossing_pair
 from reference_sim import ReferenceFigureEight
 
-#: the project's earlier figure-eight model (before issue 10), kept as scenario options
-OLD = dict(crossing="priority", rl_protected=False, junction_length_m=0.0, joint_length_m=0.0)
-
-
 def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-9,
              resync=False):
     """Step kernel and one reference per env side by side; assert the trajectories agree
     (resync: the reference restarts from the kernel's state after every step, so that only
     one-step differences count)."""
     B = k.num_envs
-    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], k.committed[b], k.time_in_junction[b])
-            for b in range(B)]
+    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b], k.time_in_junction[b]) for b in range(B)]
     lo, hi = sc.rl_accel_min_mps2 * scale + bias, sc.rl_accel_max_mps2 * scale + bias
-    events = {"conflict": 0, "committed": 0, "stopped": 0}
+    events = {"conflict": 0, "stopped": 0}
     for t in range(steps):
         a = rng.uniform(lo, hi, (B, sc.num_agents))
         human_step = all_human_every and t % all_human_every == 0
@@ -39,61 +34,36 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-
             assert bool(ev.rear_end[b]) == rear, (b, t)
             assert bool(ev.conflict[b]) == conflict, (b, t)
             assert bool(ev.collided[b]) == (rear or conflict), (b, t)
-            assert k.committed[b].tolist() == ref.committed, (b, t)
             np.testing.assert_allclose(k.time_in_junction[b], ref.t_in, rtol=0, atol=1e-9)
             events["conflict"] += conflict
             if resync:
                 ref.x, ref.v = k.x[b].tolist(), k.v[b].tolist()
                 ref.t_in = k.time_in_junction[b].tolist()
-        events["committed"] += int(k.committed.sum())
         events["stopped"] += int((k.v < 0.1).sum())
     events["foe_brake"] = sum(r.n_foe_brake for r in refs)
-    events["yield"] = sum(r.n_yield for r in refs)
     return events
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-@pytest.mark.parametrize("blocks,tie,cap", [(False, "none", "failsafe"),
-                                           (True, "none", "failsafe"),
-                                           (True, "nearer_first", "failsafe"),
-                                           (True, "sumo", "failsafe"), (True, "sumo", "idm")])
-def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie, cap):
-    """The first come, first served crossing (the default until 2026-12-16), with and without
-    occupied_zone_blocks, each tie rule and both RL speed caps: the same trajectories, and
-    the braking for a foe inside the junction was exercised."""
-    sc = svmix.get_scenario(name, human_noise_std=0.0, occupied_zone_blocks=blocks,
-                            tie_break=tie, rl_speed_cap=cap, crossing="fcfs")
-    k = make_kernel(sc, 3, seed=0)
-    ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
-    assert ev["foe_brake"] > 0
-
-
-@pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-@pytest.mark.parametrize("cap", ["failsafe", "idm"])
-@pytest.mark.parametrize("follow", ["idm", "failsafe"])
-def test_kernel_matches_reference_link_leader(name, cap, follow):
-    """crossing="link_leader" (SUMO's link leaders): the same trajectories through commands,
-    all-human steps and the clear start's first crossings, and foes were followed, at the
-    IDM speed and at the failsafe speed (junction_speeds)."""
-    sc = svmix.get_scenario(name, human_noise_std=0.0, crossing="link_leader",
-                            rl_speed_cap=cap, junction_speeds=follow)
+def test_kernel_matches_reference_from_reset(name):
+    """SUMO's link leaders: the same trajectories through commands, all-human steps and the
+    clear start's first crossings, and foes were followed."""
+    sc = svmix.get_scenario(name, human_noise_std=0.0)
     k = make_kernel(sc, 3, seed=0)
     # the drive-up speed divides by the squared distance left to the stop point, which
     # magnifies the last-bit differences of the two IDM implementations near a stop; SUMO's
-    # speeds (junction_speeds="idm") approach the stop line in explicit IDM steps, where a
-    # difference of 1e-13 grows tenfold per step: there only one-step differences count
+    # speeds approach the stop line in explicit IDM steps, where a difference of 1e-13 grows
+    # tenfold per step: only one-step differences count
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0, all_human_every=4,
-                  atol=1e-7 if follow == "failsafe" else 1e-9, resync=follow == "idm")
+                  resync=True)
     assert ev["foe_brake"] > 0
 
 
-@pytest.mark.parametrize("cap", ["failsafe", "auto"])
-def test_kernel_matches_reference_link_leader_noise_and_random_starts(cap):
+def test_kernel_matches_reference_unprotected_noise_and_random_starts():
     """Unprotected RL, noise and random starts. The reference restarts from the kernel's
     state after every step: with the IDM cap, a crawling car's drive-up speed amplifies
     last-bit differences without bound, so only the one-step difference is compared."""
-    sc = svmix.get_scenario("figureeight1", crossing="link_leader", rl_protected=False,
-                            rl_speed_cap=cap)
+    sc = svmix.get_scenario("figureeight1", rl_protected=False)
     B, M = 2, sc.num_vehicles
     k = make_kernel(sc, B, seed=3)
     k.x[:] = np.sort(np.random.default_rng(8).uniform(0, k.road.length, (B, M)), axis=1)
@@ -117,59 +87,9 @@ def test_kernel_matches_reference_link_leader_noise_and_random_starts(cap):
     assert sum(r.n_foe_brake for r in refs) > 0
 
 
-@pytest.mark.parametrize("tie", ["none", "nearer_first", "sumo"])
-def test_kernel_matches_reference_through_a_same_step_tie(tie):
-    """The clear start, human-only without noise: the first cars of both approaches reach
-    the crossing in the same step. tie_break="none" collides there, "nearer_first" lets one
-    wait; the kernel follows the reference through either."""
-    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, tie_break=tie,
-                            crossing="fcfs", rl_speed_cap="failsafe")
-    k = make_kernel(sc, 1, seed=0)
-    ev = _compare(sc, k, 120, np.random.default_rng(0), all_human_every=1)
-    assert (ev["conflict"] > 0) == (tie == "none"), ev
-    assert ev["foe_brake"] > 0
-
-
-def test_kernel_matches_reference_fcfs_unprotected_and_noise():
-    """rl_protected=False (RL commands not capped at the junction), random starts, noise."""
-    sc = svmix.get_scenario("figureeight1", rl_protected=False, crossing="fcfs",
-                            rl_speed_cap="failsafe")
-    B, M = 2, sc.num_vehicles
-    k = make_kernel(sc, B, seed=3)
-    twin = np.random.default_rng(3)
-    refs = [ReferenceFigureEight(sc, k.x[b], k.v[b]) for b in range(B)]
-    rng = np.random.default_rng(4)
-    braked = 0
-    for t in range(400):
-        human = t % 3 == 0
-        a = rng.uniform(-2.0, 3.5, (B, sc.num_agents))
-        z = twin.standard_normal((B, M))
-        k.step(None if human else a)
-        for b, ref in enumerate(refs):
-            ref.step(None if human else a[b].tolist(), noise=[z[b].tolist()])
-            np.testing.assert_allclose(k.x[b], ref.x, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
-            np.testing.assert_allclose(k.v[b], ref.v, rtol=0, atol=1e-9, err_msg=f"{b} {t}")
-    assert sum(r.n_foe_brake for r in refs) > 0
-
-
-@pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-def test_kernel_matches_reference_from_reset(name):
-    sc = svmix.get_scenario(name, human_noise_std=0.0, **OLD)
-    k = make_kernel(sc, 3, seed=0)
-    # commands biased towards accelerating (and beyond the bounds: clipping) so that the
-    # vehicles reach the crossing at speed
-    ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
-    assert ev["foe_brake"] > 0  # the crossing logic was exercised
-    if name == "figureeight1":
-        assert ev["yield"] > 0
-    else:
-        assert ev["conflict"] > 0
-
-
 def test_kernel_matches_reference_random_start():
-    """Random (ordered) positions and speeds, some steps human-driven (gap acceptance and
-    commitment of yielding drivers), some RL."""
-    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, **OLD)
+    """Random (ordered) positions and speeds, some steps human-driven, some RL."""
+    sc = svmix.get_scenario("figureeight1", human_noise_std=0.0)
     B = 3
     k = make_kernel(sc, B, seed=0)
     rng = np.random.default_rng(5)
@@ -181,14 +101,13 @@ def test_kernel_matches_reference_random_start():
         k.x[b] = np.mod(x, L)
         k.v[b] = rng.uniform(0, 15, M)
     k._refresh()
-    ev = _compare(sc, k, 300, rng, all_human_every=3)
-    assert ev["committed"] > 0 and ev["yield"] > 0 and ev["foe_brake"] > 0
+    ev = _compare(sc, k, 300, rng, all_human_every=3, resync=True)  # one-step differences
+    assert ev["foe_brake"] > 0
 
 
-@pytest.mark.parametrize("crossing", ["priority", "fcfs"])
-def test_kernel_matches_reference_crossing_collision(crossing):
-    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0, crossing=crossing,
-                            rl_protected=False)
+def test_kernel_matches_reference_crossing_collision():
+    """Unprotected RL cars driving into the crossing together collide there, on both."""
+    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0, rl_protected=False)
     k = make_kernel(sc, 2, seed=0)
     place_crossing_pair(k)
     # zero commands: the two coast into the crossing together; everyone else stays put
@@ -196,7 +115,7 @@ def test_kernel_matches_reference_crossing_collision(crossing):
     assert ev["conflict"] > 0
     k2 = make_kernel(sc, 2, seed=0)
     place_crossing_pair(k2)
-    refs = [ReferenceFigureEight(sc, k2.x[b], k2.v[b], None, k2.time_in_junction[b])
+    refs = [ReferenceFigureEight(sc, k2.x[b], k2.v[b], k2.time_in_junction[b])
             for b in range(2)]
     a = np.full((2, 14), -3.0)
     a[:, [0, 7]] = 3.0
@@ -209,15 +128,6 @@ def test_kernel_matches_reference_crossing_collision(crossing):
             np.testing.assert_allclose(k2.x[b], refs[b].x, atol=1e-9)
             hit[b] |= conflict
     assert all(hit)
-
-
-def test_reference_rl_protected_priority_option():
-    """crossing="priority" with rl_protected=True: the RL vehicles yield like humans."""
-    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0, crossing="priority",
-                            rl_protected=True)
-    k = make_kernel(sc, 2, seed=0)
-    ev = _compare(sc, k, 200, np.random.default_rng(9), bias=1.0)
-    assert ev["yield"] > 0
 
 
 def test_kernel_matches_reference_with_same_noise():
