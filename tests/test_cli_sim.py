@@ -58,22 +58,20 @@ def test_baseline_figure_eight_seeds_differ(capsys):
 
 
 def test_baseline_set_changes_the_scenario_and_names_a_bad_field(capsys):
-    """--set FIELD=VALUE: the fcfs crossing of the results made before 2026-12-16 gives a
-    different episode from the default (link_leader), and is recorded in the result; a bad
-    value is one line naming the field."""
+    """--set FIELD=VALUE: Flow's start gives a different episode from the default, and is
+    recorded in the result; a bad value is one line naming the field."""
     args = ["baseline", "--scenario", "figureeight1", "--episodes", "2", "--horizon", "300",
             "--json"]
     rc, out, _ = _run(capsys, args)
     default = json.loads(out)
-    rc2, out2, _ = _run(capsys, args + ["--set", "crossing=fcfs", "--set",
-                                        "rl_speed_cap=failsafe"])
-    fcfs = json.loads(out2)
+    rc2, out2, _ = _run(capsys, args + ["--set", "start=flow"])
+    other = json.loads(out2)
     assert rc == rc2 == 0
-    assert fcfs["scenario_overrides"] == {"crossing": "fcfs", "rl_speed_cap": "failsafe"}
+    assert other["scenario_overrides"] == {"start": "flow"}
     assert default["scenario_overrides"] == {}
-    assert fcfs["utility"] != default["utility"]
-    rc, _, err = _run(capsys, ["baseline", "--set", "crossing=yield"])
-    assert rc == 2 and "crossing='yield' is invalid" in err and "Traceback" not in err
+    assert other["utility"] != default["utility"]
+    rc, _, err = _run(capsys, ["baseline", "--set", "start=yield"])
+    assert rc == 2 and "start='yield' is invalid" in err and "Traceback" not in err
 
 
 def test_bench_json(capsys):

@@ -91,7 +91,8 @@ def test_threaded_kernel_step_equals_serial(split_small_batches, name):
     for t in range(300):
         cmd = None if t % 7 == 0 else rng.uniform(-3.0, 3.0, (B, sc.num_agents))
         ea, eb = a.step(cmd), b.step(cmd)
-        for field in ("x", "v", "alive", "committed", "agent_vehicle"):
+        state = ("time_in_junction",) if name.startswith("figureeight") else ("committed",)
+        for field in ("x", "v", "alive", "agent_vehicle") + state:
             np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
         for field in ("collided", "inserted", "exited", "waiting"):
             np.testing.assert_array_equal(getattr(ea, field), getattr(eb, field),

@@ -29,9 +29,6 @@ def test_figure_eight_geometry():
     assert round(sc.loop_length_m, 1) == 421.9
     assert sc.loop_length_m == pytest.approx(2 * (60.0 + 9.4) + 2 * sc.ring_length_m
                                              + 4 * 0.1)
-    old = get_scenario("figureeight1", junction_length_m=0.0, joint_length_m=0.0,
-                       crossing="fcfs")
-    assert round(old.loop_length_m, 2) == 402.74
     assert sc.vehicle_length_m == 5.0
 
 
@@ -53,8 +50,7 @@ def test_figure_eight_presets(name, num_rl):
     assert sc.emergency_decel_mps2 == 9.0
     assert sc.desired_speed_mps == 20.0
     assert sc.penalty_coef == 0.0  # alpha = 0 on the figure eight
-    assert sc.crossing == "link_leader" and sc.rl_protected is True  # Flow's speed mode 1
-    assert sc.rl_cap_is_idm  # SUMO's safe speed caps RL commands
+    assert sc.rl_protected is True  # Flow's speed mode 1 holds RL commands at the junction
     h = sc.human  # Flow's IDMController
     assert (h.v0_mps, h.time_headway_s, h.accel_mps2, h.decel_mps2, h.delta, h.min_gap_m) == \
         (30.0, 1.0, 1.0, 1.5, 4.0, 2.0)

@@ -1,5 +1,4 @@
-"""The SUMO backend (svmix.sumo): network geometry, human-only episodes, crossing collisions,
-determinism. Skipped when SUMO is not installed (pip install 'svmix[sumo]')."""
+"""The SUMO backend (svmix.sumo): network geometry, human-only episodes, determinism. Skipped when SUMO is not installed (pip install 'svmix[sumo]')."""
 
 from __future__ import annotations
 
@@ -11,7 +10,7 @@ import pytest
 libsumo = pytest.importorskip(
     "libsumo", reason="SUMO is not installed: pip install 'svmix[sumo]' to run these tests")
 
-from svmix.scenarios import PRESETS, FigureEight  # noqa: E402
+from svmix.scenarios import PRESETS  # noqa: E402
 from svmix.backends import make_kernel  # noqa: E402
 from svmix.sim.road import FigureEightRoad  # noqa: E402
 from svmix.sumo import network  # noqa: E402
@@ -23,9 +22,9 @@ def _cache(tmp_path_factory, monkeypatch):
 
 
 def test_figure_eight_geometry_matches_native():
-    """Flow's network (the default) and the native loop have the same edges and crossing
-    points; in sumo_mode="earlier" the SUMO kernel also starts where the native one does."""
-    sc = dataclasses.replace(PRESETS["figureeight1"], sumo_mode="earlier")
+    """Flow's network and the native loop have the same edges and crossing points, and the
+    SUMO kernel starts where the native one does."""
+    sc = PRESETS["figureeight1"]
     road = FigureEightRoad(sc)
     d = network.network_dir(sc)
     chain = network.lane_chain(d / "net.net.xml", network.FIGURE_EIGHT_EDGES + ("bottom",))[:-1]
@@ -40,7 +39,8 @@ def test_figure_eight_geometry_matches_native():
     major, minor = sorted(mids.values())
     assert major == pytest.approx(road.major_conflict, abs=0.5)
     assert minor == pytest.approx(road.minor_conflict, abs=0.5)
-    # The major approach has the right of way at the crossing.
+    # The major approach has the right of way at the crossing (which Flow's speed mode 1
+    # disregards: SUMO's junction model decides).
     text = (d / "net.net.xml").read_text()
     import re
     state = dict(re.findall(r'<connection from="(\w+)" to="\w+" fromLane="0" toLane="0" '
@@ -108,42 +108,6 @@ def test_human_only_episode_has_no_collision(name, steps):
             assert k.v.mean() > 1.0  # traffic moves
     finally:
         k.close()
-
-
-def _crossing_duel(rl_protected: bool) -> bool:
-    """A human on the major approach and an RL vehicle on the minor one, both 15 m/s and
-    equally far from the crossing; the RL vehicle keeps accelerating. Collided?"""
-    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100, rl_protected=rl_protected,
-                     crossing="priority", sumo_mode="earlier")
-    k = make_kernel(sc, 1, 0, "sumo")
-    try:
-        sim = k._local
-        human, rl = sim.id_of[0], sim.id_of[1]
-        assert not k.is_rl[0, 0] and k.is_rl[0, 1]
-        for vid, lane in ((human, "bottom_0"), (rl, "right_0")):
-            libsumo.vehicle.moveTo(vid, lane, 9.0)
-            libsumo.vehicle.setSpeedMode(vid, 0)
-            libsumo.vehicle.setSpeed(vid, 15.0)
-        libsumo.simulationStep()
-        for vid in (human, rl):
-            libsumo.vehicle.setSpeedMode(vid, 31)
-            libsumo.vehicle.setSpeed(vid, -1)
-        for _ in range(40):
-            ev = k.step(np.array([[3.0]]))
-            if ev.collided.any():
-                assert ev.conflict.all() and not ev.rear_end.any()
-                return True
-        return False
-    finally:
-        k.close()
-
-
-def test_rl_through_crossing_beside_major_car_collides():
-    assert _crossing_duel(rl_protected=False)
-
-
-def test_rl_that_respects_right_of_way_does_not_collide():
-    assert not _crossing_duel(rl_protected=True)
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "merge1"])
