@@ -123,9 +123,8 @@ class FigureEightKernel(Kernel):
     def _refresh(self) -> None:
         """Recompute everything derived from x: gaps and positions. A vehicle written onto an
         internal lane (unless it was on it) counts as having entered it one to two steps ago,
-        the deeper in the earlier: two vehicles that start on them (Flow's start puts one
-        just past the crossing and a foe at its door) are then first come, first served
-        instead of a same-step tie."""
+        the deeper in the earlier: two vehicles that start on them are then first come,
+        first served instead of a same-step tie."""
         self.x %= self.road.length  # positions written from outside may be unwrapped
         progress = self._region_progress()
         span = self.scenario.junction_length_m
