@@ -66,7 +66,7 @@ CASES = [
      ["merge1-v9", "merge1-v1, merge1-v2"], False),
     (["train", "--runs-dir", "{runs}", "--overwrite", "--set", "nosuchfield=3"],
      ["--set", "nosuchfield"], False),
-    (["train", "--runs-dir", "{runs}", "--overwrite", "--set", "crossing"],
+    (["train", "--runs-dir", "{runs}", "--overwrite", "--set", "rl_protected"],
      ["--set", "FIELD=VALUE"], False),
     (["train", "--runs-dir", "{runs}", "--overwrite", "--backend", "sumo"],
      ["sumo", "pip install"], True),
