@@ -65,18 +65,6 @@ class Scenario:
     desired_gap_m: float = 10.0  #: C2 of the distance penalty (front to front)
     comm_range_m: float = 100.0  #: V2V range for the graph G_t
     obs_mode: str = "paper"  #: "paper" (v, x, y of ahead/self/behind) or "relative" (Flow)
-    #: the SUMO backend's model: "flow" (Flow's network, vTypes, start and controllers, as
-    #: Flow's TraCI kernel builds them; SPEC 1.1-1.3) or "earlier" (the project's first one)
-    sumo_mode: str = "flow"
-    #: what caps an RL command besides the junction. "failsafe" (SPEC 1.3): the speed from
-    #: which the car can still stop behind its leader at emergency_decel_mps2; "idm": SUMO's
-    #: safe speed under Flow's speed modes, the RL vType's own IDM speed behind the leader
-    #: (figure eight: junction_human's parameters; merge: human's), so a command cannot
-    #: drive faster than that IDM would; "auto": the scenario's default ("idm", except with
-    #: the earlier models, crossing="priority" on the figure eight and right_of_way="main"
-    #: on the merge: "failsafe"). Native only (the SUMO backend always does "idm"); read it
-    #: through `rl_cap_is_idm`
-    rl_speed_cap: str = "failsafe"
 
     # -- validation ----------------------------------------------------------------------
     def __post_init__(self) -> None:
@@ -98,23 +86,8 @@ class Scenario:
         _require(self.penalty_coef >= 0, "penalty_coef", ">= 0", self.penalty_coef)
         _require(self.obs_mode in ("paper", "relative"), "obs_mode",
                  "one of 'paper', 'relative'", self.obs_mode)
-        _require(self.sumo_mode in ("flow", "earlier"), "sumo_mode", "one of 'flow', 'earlier'",
-                 self.sumo_mode)
-        _require(self.rl_speed_cap in ("failsafe", "idm", "auto"), "rl_speed_cap",
-                 "one of 'failsafe', 'idm', 'auto'", self.rl_speed_cap)
         if not isinstance(self.human, IDMParams):
             raise ValueError(f"human={self.human!r} is invalid: must be an IDMParams")
-
-    @property
-    def rl_cap_is_idm(self) -> bool:
-        """Whether the native kernel caps an RL command at the IDM speed (rl_speed_cap
-        resolved: "auto" means the scenario's own default)."""
-        if self.rl_speed_cap == "auto":
-            return self._auto_rl_cap_is_idm()
-        return self.rl_speed_cap == "idm"
-
-    def _auto_rl_cap_is_idm(self) -> bool:
-        return False
 
     @property
     def sim_dt_s(self) -> float:
@@ -152,10 +125,10 @@ class FigureEight(Scenario):
     earlier (in the same step: the faster; the higher index on a draw) and brakes at most at
     emergency_decel_mps2, so a fast near-simultaneous pair can collide. A driver held by a
     foe keeps its vType's IDM speeds, as SUMO's (junction_speeds="idm"). RL commands are
-    capped as SUMO's safe speed caps them (rl_speed_cap="idm"). Measured against SUMO in the
+    capped as SUMO's safe speed caps them, at the RL vType's IDM speed. Measured against SUMO in the
     README's parity section; svmix/sim/figure_eight_jit.py, _env_substep_link.
     crossing="fcfs" is the simpler first-come-first-served model (the default until
-    2026-12-16; most committed figure-eight results ran on it, with rl_speed_cap="failsafe"):
+    2026-12-16; most committed figure-eight results ran on it, with the failsafe cap alone):
     a vehicle enters the junction `junction_entry_m` before the conflict point; one that
     entered after a foe still inside brakes (without a deceleration limit) to wait before
     the conflict zone until that foe has left it. Vehicles entering in the same simulation
@@ -165,8 +138,8 @@ class FigureEight(Scenario):
     human's) holds for RL vehicles too. crossing="priority" is the project's earlier model
     (SUMO's default right of way: the major road goes, minor-road drivers accept gaps);
     there `rl_protected=True` makes RL vehicles yield too. The earlier model in full:
-    crossing="priority", rl_protected=False, junction_length_m=0, joint_length_m=0,
-    rl_speed_cap="failsafe".
+    crossing="priority", rl_protected=False, junction_length_m=0, joint_length_m=0 (RL
+    commands there are held by the failsafe alone).
     """
 
     name: str = "figureeight"
@@ -178,9 +151,6 @@ class FigureEight(Scenario):
     #: it), "fcfs" (a simpler first come, first served; the default until 2026-12-16) or
     #: "priority" (the earlier model: SUMO's default right of way)
     crossing: str = "link_leader"
-    #: "auto" (the default) is "idm", SUMO's safe speed capping the RL command as under
-    #: Flow's speed mode 1, except with crossing="priority", where it is "failsafe"
-    rl_speed_cap: str = "auto"
     rl_protected: bool = True  #: RL commands are capped at the junction like human drivers
     #: link_leader: the speeds of a driver held by a junction foe. "idm" (SUMO's, the default
     #: since 2026-12-22): its car-following model's, the vType's IDM, as
@@ -196,7 +166,7 @@ class FigureEight(Scenario):
     #: where first come, first served starts: this far before the conflict point (fcfs only)
     junction_entry_m: float = 9.4
     #: SUMO's IDM with Flow's vType: drives a human whose front is on a crossing's internal
-    #: lane (no noise), and gives the RL vType's speed for rl_speed_cap="idm"
+    #: lane (no noise), and gives the RL vType's speed that caps a command
     junction_human: IDMParams = FLOW_JUNCTION_IDM
     #: fcfs: a foe inside the conflict zone makes a vehicle wait even when the two entered
     #: their junction regions in the same step (True: the tie lasts only until one of them
@@ -238,8 +208,6 @@ class FigureEight(Scenario):
                  self.start)
         _require(self.junction_speeds in ("idm", "failsafe"), "junction_speeds",
                  "one of 'idm', 'failsafe'", self.junction_speeds)
-        _require(self.rl_speed_cap != "idm" or self.crossing != "priority", "rl_speed_cap",
-                 "'failsafe' or 'auto' with crossing='priority'", self.rl_speed_cap)
         for name in ("junction_length_m", "joint_length_m"):
             _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
         if not isinstance(self.junction_human, IDMParams):
@@ -258,9 +226,6 @@ class FigureEight(Scenario):
         _require(spacing >= need, "num_vehicles",
                  f"<= {int(self.loop_length_m // need)} so that vehicles fit on the "
                  f"{self.loop_length_m:.1f} m loop", self.num_vehicles)
-
-    def _auto_rl_cap_is_idm(self) -> bool:
-        return self.crossing != "priority"  # the priority model has no IDM cap
 
     @property
     def ring_length_m(self) -> float:
@@ -306,13 +271,22 @@ MERGE_JUNCTION = {"main_m": 24.53, "ramp_m": 22.95, "ramp_speed_mps": 15.67}
 class Merge(Scenario):
     """Flow's on-ramp merge: a single-lane main road with one on-ramp joining at 45 degrees.
 
-    The earlier model (main road's right of way, identical drivers, RL commands held only by
-    the failsafe, an empty road at reset, no junction lanes, insertion at the failsafe):
-    right_of_way="main", speed_dev=0, initial_humans=0, junction="none",
-    insertion="failsafe" ("auto" then resolves rl_speed_cap to "failsafe").
-
-    Main road: inflow edge + pre-merge stretch up to the merge point + post-merge stretch;
+    Main road: inflow edge + pre-merge stretch up to the merge junction + post-merge stretch;
     vehicles leave at its end. On-ramp: inflow edge + ramp, joining at the merge point.
+
+    The model is Flow's network as netconvert builds it and SUMO drives it:
+
+    - the ramp has the right of way: main-road drivers yield (see `main_yield_gap_s`);
+    - the merge junction has Flow's internal lanes (MERGE_JUNCTION): the main road runs
+      24.53 m past its yield line before the ramp joins; the ramp ends in 22.95 m of curve
+      limited to 15.67 m/s, which its drivers slow down for, as SUMO's IDM does for a lower
+      speed limit ahead;
+    - an entry is clear for the next vehicle where the vType's IDM would not brake from the
+      depart speed, i.e. the gap to the entry's last vehicle, less minGap, is at least IDM's
+      desired gap (SUMO's MSCFModel_IDM::insertionFollowSpeed);
+    - SUMO's safe speed caps an RL command at the RL vType's IDM speed (speed mode 9),
+      including the IDM approach of the stop a commanded main-road car makes when it yields
+      to the ramp, as SUMO's safe speed includes a junction's stop (its vSafe).
     """
 
     name: str = "merge"
@@ -329,32 +303,18 @@ class Merge(Scenario):
     ramp_depart_speed_mps: float = 7.5
     agents: int = 13  #: N, controlled RL slots (first in, first out)
     vehicle_slots: int = 96  #: M, simulator slots; a vehicle with no free slot waits
-    merge_patience_s: float = 5.0  #: wait after which a ramp driver forces its way in
-    #: who has the right of way at the merge: "ramp" (Flow's network as netconvert builds
-    #: it, SPEC 1.2: main-road drivers yield) or "main" (the project's earlier model)
-    right_of_way: str = "ramp"
+    #: wait after which a ramp driver would force its way in. With the ramp's right of way
+    #: a ramp driver never has to (it waits only for room behind the vehicle it would
+    #: follow), so neither kernel reads it: a recorded parameter of the benchmark
+    merge_patience_s: float = 5.0
     #: SUMO's speedDev: each vehicle's desired speed is the limit times a factor drawn from
     #: N(1, speed_dev) clipped to [0.2, 2] (capped at the limit); 0: every vehicle the same
     speed_dev: float = 0.1
-    #: right_of_way="ramp": a main-road driver near the merge stops for the ramp vehicle
-    #: nearest the merge when that one could arrive before the driver has cleared the merge
-    #: point plus this time. SUMO's merging-link logic yields that early: 7 s with Flow's
-    #: junction reproduces the Flow-faithful SUMO 1.28 replica of merge1 (U, speeds, flows;
-    #: `svmix parity`); 6 s was the fit without it (runs record the value they ran on)
+    #: a main-road driver near the merge stops for the ramp vehicle nearest the merge when
+    #: that one could arrive before the driver has cleared the merge point plus this time.
+    #: SUMO's merging-link logic yields that early: 7 s with Flow's junction reproduces the
+    #: Flow-faithful SUMO 1.28 replica of merge1 (U, speeds, flows; `svmix parity`)
     main_yield_gap_s: float = 7.0
-    #: the merge junction: "flow", its internal lanes as netconvert builds Flow's network
-    #: (MERGE_JUNCTION: the main road runs 24.53 m past its yield line before the ramp joins;
-    #: the ramp ends in 22.95 m of curve limited to 15.67 m/s, which its drivers slow down
-    #: for, as SUMO's IDM does for a lower speed limit ahead); "none": the ramp ends at the
-    #: merge point and main-road drivers yield a vehicle length before it (the native merge
-    #: until 2026-12-18, 18:30 UTC; runs without this field ran on it)
-    junction: str = "flow"
-    #: when an entry is clear for the next vehicle: "idm" (SUMO's, the default since
-    #: 2026-12-22): where the vType's IDM would not brake from the depart speed, i.e. the
-    #: gap to the entry's last vehicle, less minGap, is at least IDM's desired gap
-    #: (MSCFModel_IDM::insertionFollowSpeed); "failsafe" (before): where the depart speed is
-    #: within the failsafe speed behind it at the IDM's comfortable deceleration
-    insertion: str = "idm"
     dt_s: float = 1.0
     sim_substeps: int = 2
     horizon_steps: int = 750
@@ -363,23 +323,12 @@ class Merge(Scenario):
     human: IDMParams = SUMO_IDM
     human_noise_std: float = 0.0
     penalty_coef: float = 0.1
-    #: SUMO's safe speed caps an RL command at the IDM speed (speed mode 9, SPEC 1.2); the
-    #: merge's default since 2026-12-18 ("failsafe" before: runs record which they ran on)
-    rl_speed_cap: str = "auto"
-    #: with the IDM cap: the cap also holds a commanded main-road car to the IDM approach of
-    #: the stop it makes when it yields to the ramp, as SUMO's safe speed includes a
-    #: junction's stop (its vSafe). False: the leader alone, the cap as it was from the
-    #: morning to the afternoon of 2026-12-18 (runs without this field ran on that)
-    rl_cap_includes_yield: bool = True
     #: humans on the road at reset, at rest, where Flow's "uniform" start puts them (Flow's
-    #: merge benchmarks start with 5; sim/flow_start.flow_merge_start). 0: an empty road,
-    #: the native kernel until the evening of 2026-12-18 (runs without this field ran on it)
+    #: merge benchmarks start with 5; sim/flow_start.flow_merge_start)
     initial_humans: int = 5
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _require(isinstance(self.rl_cap_includes_yield, bool), "rl_cap_includes_yield",
-                 "true or false", self.rl_cap_includes_yield)
         most = min(self.vehicle_slots,
                    int((self.main_length_m + self.ramp_length_m) // self.vehicle_length_m))
         _require(isinstance(self.initial_humans, int) and not isinstance(self.initial_humans, bool)
@@ -392,14 +341,8 @@ class Merge(Scenario):
         _require(0 < self.merge_angle_deg < 90, "merge_angle_deg", "in (0, 90)",
                  self.merge_angle_deg)
         _require(self.merge_patience_s >= 0, "merge_patience_s", ">= 0", self.merge_patience_s)
-        _require(self.right_of_way in ("ramp", "main"), "right_of_way", "one of 'ramp', 'main'",
-                 self.right_of_way)
         _require(0 <= self.speed_dev <= 0.5, "speed_dev", "in [0, 0.5]", self.speed_dev)
         _require(self.main_yield_gap_s >= 0, "main_yield_gap_s", ">= 0", self.main_yield_gap_s)
-        _require(self.junction in ("flow", "none"), "junction", "one of 'flow', 'none'",
-                 self.junction)
-        _require(self.insertion in ("idm", "failsafe"), "insertion", "one of 'idm', 'failsafe'",
-                 self.insertion)
         _require(0.0 <= self.rl_fraction <= 1.0, "rl_fraction", "in [0, 1]", self.rl_fraction)
         _require(self.main_inflow_vph >= 0, "main_inflow_vph", ">= 0", self.main_inflow_vph)
         _require(self.ramp_inflow_vph >= 0, "ramp_inflow_vph", ">= 0", self.ramp_inflow_vph)
@@ -434,17 +377,17 @@ class Merge(Scenario):
     @property
     def main_junction_m(self) -> float:
         """Main road between the yield line (the pre-merge edge's end) and the merge point."""
-        return MERGE_JUNCTION["main_m"] if self.junction == "flow" else 0.0
+        return MERGE_JUNCTION["main_m"]
 
     @property
     def ramp_junction_m(self) -> float:
         """The ramp's last stretch, inside the junction (after its two edges)."""
-        return MERGE_JUNCTION["ramp_m"] if self.junction == "flow" else 0.0
+        return MERGE_JUNCTION["ramp_m"]
 
     @property
     def ramp_junction_speed_mps(self) -> float:
-        """Speed limit on the ramp's junction lane (0: none)."""
-        return MERGE_JUNCTION["ramp_speed_mps"] if self.junction == "flow" else 0.0
+        """Speed limit on the ramp's junction lane."""
+        return MERGE_JUNCTION["ramp_speed_mps"]
 
     @property
     def ramp_length_m(self) -> float:
@@ -457,9 +400,6 @@ class Merge(Scenario):
     @property
     def max_vehicles(self) -> int:
         return self.vehicle_slots
-
-    def _auto_rl_cap_is_idm(self) -> bool:
-        return self.right_of_way == "ramp"  # the earlier model kept the failsafe alone
 
     def inflow_streams(self) -> list[tuple[str, float, bool, float]]:
         """(road, veh/h, is_rl, depart speed) per stream, as SUMO flows."""

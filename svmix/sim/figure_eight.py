@@ -98,7 +98,7 @@ class FigureEightKernel(Kernel):
         P[rules.P_ILEN] = sc.junction_length_m
         P[rules.P_OCC] = 1.0 if sc.occupied_zone_blocks else 0.0
         P[rules.P_TIE] = {"none": 0.0, "nearer_first": 1.0, "sumo": 2.0}[sc.tie_break]
-        P[rules.P_RLCAP] = 1.0 if sc.rl_cap_is_idm else 0.0
+        P[rules.P_RLCAP] = 1.0 if sc.crossing != "priority" else 0.0
         P[rules.P_JSPEEDS] = 1.0 if sc.junction_speeds == "idm" else 0.0
         q = sc.junction_human
         P[rules.P_JA], P[rules.P_JS0], P[rules.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s

@@ -166,40 +166,27 @@ class MergeKernel(Kernel):
     def _refresh(self) -> tuple[np.ndarray, np.ndarray]:
         """Rebuild the view lists from the positions (state written from outside), then
         recompute leaders, gaps, followers and positions; report collisions. (The lists
-        follow the axis order; with the ramp's right of way a committed ramp vehicle can be
-        linked ahead of a main-road driver waiting at its line though still behind it on the
-        axis, which a rebuild would undo: write states without such pairs.)"""
+        follow the axis order; a committed ramp vehicle can be linked ahead of a main-road
+        driver waiting at its line though still behind it on the axis, which a rebuild would
+        undo: write states without such pairs.)"""
         J.rebuild_all(self._F, self._I, self._Z, self._P)
         res = self._update(decide=False)
         self._publish()
         return res
 
     def _decide_merge(self) -> None:
-        """Gap acceptance at the merge (SUMO's rule for links merging into one lane), taken
-        once per ramp driver, first come first served on the ramp: the front-most ramp driver
-        that has not committed yet, once it is within its brake lookahead of the zone,
-        commits when
-
-        - the main-view vehicle behind it can keep the failsafe behind it braking at most at
-          the comfortable deceleration now (from now on it is that vehicle's leader, at its
-          axis position), and could brake for it landing at the merge point comfortably;
-        - it can itself keep the failsafe behind the main-view vehicle ahead braking at most
-          comfortably, and that vehicle leaves room to land at the merge point.
-
-        A driver who has waited `merge_patience_s` settles for emergency deceleration in
-        these checks — without this, ramp drivers facing 1.8 s headways would wait forever
-        (SUMO would teleport them); as the follower can still brake for it, this never
-        causes a collision. A driver that can no longer stop before the zone goes (the only
-        way a merge collision can happen). A committed driver is linked into the main view
-        between the two vehicles around it and stays committed until it has joined.
-
-        That is right_of_way="main" (the earlier model). With "ramp" (Flow's network, the
-        default) the ramp driver commits unless the main-road driver it would pass (the
-        front-most one behind its line, merge point minus a vehicle length) can no longer
-        stop there at the emergency deceleration, or it cannot follow the vehicle it would
-        land behind; it is linked in ahead of that main-road driver, who waits at its line
-        (main-road drivers also stop there for an approaching ramp vehicle: see
-        Merge.main_yield_gap_s). (merge_jit.decide, for every env.)"""
+        """The merge decision, taken once per ramp driver, first come first served on the
+        ramp. The ramp has the right of way (Flow's network as netconvert builds it): the
+        front-most ramp driver that has not committed yet, once within its brake lookahead of
+        the zone, commits unless the main-road driver it would pass (the front-most one
+        behind its yield line, the start of the junction's main-road lane) can no longer
+        stop there at the emergency deceleration, or it cannot keep the failsafe behind the
+        main-view vehicle it would land behind. A driver that can no longer stop before the
+        zone goes anyway (the only way a merge collision can happen). A committed driver is
+        linked into the main view ahead of that main-road driver, who waits at its line, and
+        stays committed until it has joined. Main-road drivers also stop at their line for
+        an approaching ramp vehicle: see Merge.main_yield_gap_s. (merge_jit.decide, for
+        every env.)"""
         J.decide_all(self._F, self._I, self._Z, self._P, self._prm)
 
     def _update(self, decide: bool = True) -> tuple[np.ndarray, np.ndarray]:

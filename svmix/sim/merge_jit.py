@@ -29,12 +29,11 @@ from numba import njit
 
 from . import formulas, merge_params
 from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, idm_inter, jit,
-                       safe_speed, stopping_distance, time_to_cover)
+                       safe_speed, time_to_cover)
 from .jit_cache import module_cache_depends_on
 from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
-                           IV0, LBFAC, LV, MX, NOISE, PATIENCE, RAMP0, RAMP_PRIO, RLCAP,
-                           RLCAP_YIELD, RJL, RJV, MJ, SIN, SUBSTEPS, VMAX, ZS, S_DEP, S_PERIOD,
-                           S_RAMP, S_RL, INS_IDM)
+                           IV0, LBFAC, LV, MJ, MX, NOISE, RAMP0, RJL, RJV, SIN, SUBSTEPS, VMAX,
+                           ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
@@ -84,22 +83,19 @@ def move(b, F, I, Z, P, prm, V0, SF, cmd, has_cmd, noise, sub, has_noise):
             inter[m] = it
             v_new[m] = _min(vm + a * (idm_free(vm, vdes[m], delta) - it) * dt, vdes[m])
     # the ramp's right of way: the ramp vehicle nearest the merge, and when it could arrive
-    ramp_prio = prm[RAMP_PRIO] != 0.0
     c = M
-    if ramp_prio:
-        x_c = -np.inf
-        for m in range(K):
-            if alive[m] and ramp[m] and x[m] > x_c:
-                x_c, c = x[m], m
+    x_c = -np.inf
+    for m in range(K):
+        if alive[m] and ramp[m] and x[m] > x_c:
+            x_c, c = x[m], m
     t_c = np.inf
-    rjv = prm[RJV]
     lane0 = prm[MX] - prm[RJL]  # where the ramp's junction lane starts
     entry = I[b, ENTRY]
     if c < M:  # (it cannot pass its junction lane faster than that lane's limit)
-        vc = _min(vdes[c], _ramp_lane_limit(prm, SF, b, entry[c])) if rjv > 0.0 else vdes[c]
+        vc = _min(vdes[c], _ramp_lane_limit(prm, SF, b, entry[c]))
         t_c = time_to_cover(prm[MX] - x[c], v[c], a, vc)
     # a yielding main-road driver's front stays behind this: the start of the junction's
-    # main-road lane (Flow's junction), or a vehicle length before the merge point
+    # main-road lane (at least a vehicle length before the merge point)
     line = prm[MX] - _max(prm[LV], prm[MJ])
     for m in range(K):
         if not alive[m]:
@@ -129,7 +125,7 @@ def move(b, F, I, Z, P, prm, V0, SF, cmd, has_cmd, noise, sub, has_noise):
         vd = vdes[m]  # the desired speed here (lower on the ramp's junction lane)
         v_lane = np.inf  # the speed that slows a ramp driver for that lane's limit
         jl = False
-        if rjv > 0.0 and ramp[m]:
+        if ramp[m]:
             vlim = _ramp_lane_limit(prm, SF, b, entry[m])
             if x[m] >= lane0:
                 jl = vlim < vd
@@ -141,17 +137,15 @@ def move(b, F, I, Z, P, prm, V0, SF, cmd, has_cmd, noise, sub, has_noise):
             if stop:  # IDM against a standing obstacle at the zone entry too
                 acc = a * (idm_free(vm, vd, delta)
                            - _max(inter[m], idm_inter(vm, 0.0, d_r, s0, th, sq)))
-                if prm[RLCAP_YIELD] != 0.0:  # SUMO's vSafe holds the junction's stop too
-                    v_idm = _min(vm + acc * dt, vd)
-            if jl and not stop:
+            if stop or jl:  # SUMO's vSafe holds the junction's stop and lane limit too
                 v_idm = _min(vm + acc * dt, vd)
             if has_noise:
                 acc += prm[NOISE] * noise[sub, b, m]
             if is_agent:  # np.clip(command, lo, hi)
                 acc = _min(_max(cmd[b, agent[m]], prm[AMIN]), prm[AMAX])
+            # SUMO's safe speed caps a command at the RL vType's IDM speed
             vn = _min(vm + acc * dt, vd)
-            if is_agent and prm[RLCAP] != 0.0:
-                # rl_speed_cap="idm": SUMO's safe speed caps a command at the IDM speed
+            if is_agent:
                 vn = _min(vn, v_idm)
         vn = _min(vn, v_lane)
         if not failsafe_slack(vn, g, vl[m], dt, u, lb_fac):
@@ -280,11 +274,10 @@ def place_initial(b, F, I, Z, P, E, prm, V0, SF, INIT):
 
 @jit
 def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
-    """InflowSchedule.next_on_road + insertion_clear + the lowest free slot, main entry
-    then ramp entry: the newcomer is the back of its view. The entry is clear, with
-    insertion="idm" (SUMO's), where the IDM would not brake from the depart speed behind
-    the entry's last vehicle; with "failsafe" (before 2026-12-22), where the depart speed is
-    below the failsafe speed behind it and the jam gap is free."""
+    """InflowSchedule.next_on_road + the entry check + the lowest free slot, main entry
+    then ramp entry: the newcomer is the back of its view. The entry is clear where the
+    IDM would not brake from the depart speed behind the entry's last vehicle (SUMO's
+    MSCFModel_IDM::insertionFollowSpeed)."""
     M = F.shape[2] - 1
     x, v = F[b, X], F[b, V]
     alive = Z[b, ALIVE]
@@ -305,13 +298,10 @@ def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
         tail = P[b, tp]
         gap = x[tail] - L - entry_x  # inf: empty road
         v_dep = ST[s, S_DEP]
-        if prm[INS_IDM] != 0.0:
-            # SUMO's IDM insertionFollowSpeed: the depart speed only where IDM would not
-            # brake from it, i.e. at least its desired gap s* behind the back of the entry
-            if gap < np.inf and gap - prm[IS0] < max(
-                    0.0, v_dep * prm[IT] + v_dep * (v_dep - v[tail]) / prm[ISQ]):
-                continue
-        elif not (gap >= prm[IS0] and v_dep <= safe_speed(gap, v[tail], prm[IB], prm[DT])):
+        # the depart speed only where IDM would not brake from it, i.e. at least its
+        # desired gap s* behind the back of the entry
+        if gap < np.inf and gap - prm[IS0] < max(
+                0.0, v_dep * prm[IT] + v_dep * (v_dep - v[tail]) / prm[ISQ]):
             continue
         m = 0
         while m < M and alive[m]:
@@ -349,14 +339,14 @@ def insert(b, F, I, Z, P, T, E, INS, ST, prm, V0, SF):
 
 
 @jit
-def decide_ramp_priority(b, F, I, Z, P, prm):
-    """The ramp's right of way (Flow's network): the front-most uncommitted ramp driver,
-    once within its brake lookahead of the zone, commits unless the main-road driver it
-    would pass (the front-most one still behind its line, mx - L) can no longer stop there
-    even at the emergency deceleration, or unless it cannot keep the failsafe behind the
-    main-view vehicle it would follow (and land behind it); one that can no longer stop
-    goes anyway. It is linked into the main view ahead of that main-road driver, who waits
-    behind its line until the ramp vehicle's rear has passed."""
+def decide(b, F, I, Z, P, prm):
+    """MergeKernel._decide_merge for one env (see its docstring): the front-most
+    uncommitted ramp driver, once within its brake lookahead of the zone, commits unless the
+    main-road driver it would pass (the front-most one still behind its yield line) can no
+    longer stop there even at the emergency deceleration, or unless it cannot keep the
+    failsafe behind the main-view vehicle it would follow (and land behind it); one that can
+    no longer stop goes anyway. It is linked into the main view ahead of that main-road
+    driver, who waits behind its line until the ramp vehicle's rear has passed."""
     M = F.shape[2] - 1
     c = P[b, NEXT]
     if c == M:
@@ -388,67 +378,6 @@ def decide_ramp_priority(b, F, I, Z, P, prm):
     if not (ok or cannot_stop):
         return
     Z[b, COMM, c] = True
-    I[b, MLEAD, c] = ld
-    I[b, MFOL, c] = f
-    if ld < M:
-        I[b, MFOL, ld] = c
-    if f < M:
-        I[b, MLEAD, f] = c
-    else:
-        P[b, TAIL_M] = c
-    P[b, NEXT] = I[b, RFOL, c]
-
-
-@jit
-def decide(b, F, I, Z, P, prm):
-    """MergeKernel._decide_merge for one env (see its docstring): the front-most ramp driver
-    that has not committed, once within its brake lookahead of the zone, commits if the
-    main-view vehicles around it (nearest behind or beside, nearest ahead) let it; then it is
-    linked into the main view between them."""
-    if prm[RAMP_PRIO] != 0.0:
-        decide_ramp_priority(b, F, I, Z, P, prm)
-        return
-    M = F.shape[2] - 1
-    c = P[b, NEXT]
-    if c == M:
-        return
-    x, v = F[b, X], F[b, V]
-    alive, ramp, com = Z[b, ALIVE], Z[b, RAMP], Z[b, COMM]
-    dt, be, L, mx, s0 = prm[DT], prm[BE], prm[LV], prm[MX], prm[IS0]
-    x_c, v_c = x[c], v[c]
-    d_r = _max(prm[ZS] - x_c, 0.0)
-    if not d_r < brake_lookahead(v_c, prm[IB], prm[DT], prm[IS0]):
-        return
-    f, ld = M, M  # argmax / argmin over slots: the lowest slot on ties
-    x_f, x_l = -np.inf, np.inf
-    for m in range(P[b, KB]):
-        if alive[m] and (not ramp[m] or com[m]):
-            if x[m] <= x_c:
-                if x[m] > x_f:
-                    x_f, f = x[m], m
-            elif x[m] < x_l:
-                x_l, ld = x[m], m
-    # the ramp driver needs a comfortable gap until its patience ends
-    forced = F[b, WAIT, c] >= prm[PATIENCE]
-    decel = be if forced else prm[IB]
-    ok = True
-    if f < M:
-        v_f = v[f]
-        g_land = mx - L - x_f
-        brake_ok = v_f * dt + stopping_distance(v_f, decel, dt) <= g_land + stopping_distance(
-            v_c, decel, dt)
-        now_ok = safe_speed(x_c - L - x_f, v_c, be, dt) >= v_f - decel * dt
-        ok = g_land >= s0 and brake_ok and now_ok
-    if ld < M:
-        v_l = v[ld]
-        t_reach = time_to_cover(mx - x_c, v_c, prm[IA], prm[VMAX])
-        land = x_l + v_l * t_reach - L - mx
-        lead_ok = safe_speed(x_l - L - x_c, v_l, be, dt) >= v_c - decel * dt
-        ok = ok and land >= s0 and lead_ok
-    cannot_stop = safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
-    if not (ok or cannot_stop):
-        return
-    com[c] = True
     I[b, MLEAD, c] = ld
     I[b, MFOL, c] = f
     if ld < M:
