@@ -23,9 +23,9 @@ def _cache(tmp_path_factory, monkeypatch):
 
 
 def test_figure_eight_geometry_matches_native():
-    """Flow's network (the default) and the native loop have the same edges and crossing
-    points; in sumo_mode="earlier" the SUMO kernel also starts where the native one does."""
-    sc = dataclasses.replace(PRESETS["figureeight1"], sumo_mode="earlier")
+    """Flow's network and the native loop have the same edges and crossing points, and the
+    SUMO kernel starts where the native one does."""
+    sc = PRESETS["figureeight1"]
     road = FigureEightRoad(sc)
     d = network.network_dir(sc)
     chain = network.lane_chain(d / "net.net.xml", network.FIGURE_EIGHT_EDGES + ("bottom",))[:-1]
@@ -110,11 +110,12 @@ def test_human_only_episode_has_no_collision(name, steps):
         k.close()
 
 
-def _crossing_duel(rl_protected: bool) -> bool:
+def test_rl_through_crossing_beside_major_car_collides():
     """A human on the major approach and an RL vehicle on the minor one, both 15 m/s and
-    equally far from the crossing; the RL vehicle keeps accelerating. Collided?"""
-    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100, rl_protected=rl_protected,
-                     crossing="priority", sumo_mode="earlier")
+    equally far from the crossing; the RL vehicle keeps accelerating. Under Flow's speed
+    mode 1 (safe speed only) its command ignores the right of way: they collide on the
+    crossing."""
+    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100)
     k = make_kernel(sc, 1, 0, "sumo")
     try:
         sim = k._local
@@ -128,22 +129,16 @@ def _crossing_duel(rl_protected: bool) -> bool:
         for vid in (human, rl):
             libsumo.vehicle.setSpeedMode(vid, 31)
             libsumo.vehicle.setSpeed(vid, -1)
+        collided = False
         for _ in range(40):
             ev = k.step(np.array([[3.0]]))
             if ev.collided.any():
                 assert ev.conflict.all() and not ev.rear_end.any()
-                return True
-        return False
+                collided = True
+                break
+        assert collided
     finally:
         k.close()
-
-
-def test_rl_through_crossing_beside_major_car_collides():
-    assert _crossing_duel(rl_protected=False)
-
-
-def test_rl_that_respects_right_of_way_does_not_collide():
-    assert not _crossing_duel(rl_protected=True)
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "merge1"])

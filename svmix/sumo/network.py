@@ -49,7 +49,7 @@ def _network_params(sc: Scenario) -> dict:
             "speed_limit_mps": sc.speed_limit_mps, "vehicle_length_m": sc.vehicle_length_m,
             "human": sc.to_dict()["human"], "emergency_decel_mps2": sc.emergency_decel_mps2,
             "rl_accel": (sc.rl_accel_min_mps2, sc.rl_accel_max_mps2),
-            "horizon_s": sc.horizon_steps * sc.dt_s, "format": 5, "sumo_mode": sc.sumo_mode}
+            "horizon_s": sc.horizon_steps * sc.dt_s, "format": 5}
     if isinstance(sc, FigureEight):
         keep.update(radius_m=sc.radius_m, num_vehicles=sc.num_vehicles,
                     flow_lengths=sc.junction_length_m > 0,
@@ -84,9 +84,10 @@ def network_dir(sc: Scenario, start_positions=None) -> Path:
         _figure_eight_plain(sc, tmp)
     elif isinstance(sc, Merge):
         _merge_plain(sc, tmp)
+        _merge_routes(sc, tmp)
     else:  # pragma: no cover
         raise ValueError(f"no SUMO network for scenario type {type(sc).__name__}")
-    _netconvert(tmp, flow=sc.sumo_mode == "flow")
+    _netconvert(tmp)
     (tmp / "params.json").write_text(json.dumps(params, indent=1, sort_keys=True))
     try:
         os.replace(tmp, out)
@@ -133,10 +134,9 @@ def ramp_length(net_file: Path) -> float:
     return float(sum(length for _, length in ramp[:-1]))
 
 
-def _netconvert(d: Path, flow: bool = False) -> None:
-    """Flow calls netconvert with its node, edge, type (and connection) files, internal
-    links on and turnarounds off, nothing else; the earlier network also switched off the
-    turn-speed limits."""
+def _netconvert(d: Path) -> None:
+    """netconvert as Flow calls it: its node, edge, type (and connection) files, internal
+    links on and turnarounds off, nothing else."""
     cmd = [sumo_binary("netconvert"),
            "--node-files", str(d / "net.nod.xml"), "--edge-files", str(d / "net.edg.xml"),
            "--type-files", str(d / "net.typ.xml"),
@@ -145,9 +145,6 @@ def _netconvert(d: Path, flow: bool = False) -> None:
            "--no-warnings", "true"]
     if (d / "net.con.xml").exists():
         cmd += ["--connection-files", str(d / "net.con.xml")]
-    if not flow:
-        # the loop's ring/straight joins are tangential: no turn-speed limits anywhere
-        cmd += ["--junctions.limit-turn-speed", "-1"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(f"netconvert failed ({res.returncode}): {res.stderr.strip()}")
@@ -164,19 +161,17 @@ def _types(sc: Scenario, d: Path) -> None:
 
 
 def _vtypes(sc: Scenario) -> list[str]:
-    """Human and RL vehicle types: SUMO's IDM with the SPEC parameters. The RL type only
-    differs in its acceleration bounds (used when the RL vehicle is driven by an agent; its
-    speed mode then ignores them anyway). sumo_mode="flow": Flow's SumoCarFollowingParams
-    defaults (speedDev 0.1, impatience 0.5, sigma 0.5), with the figure eight's vType
-    (accel 2.6, decel 1.5: what drives on its internal lanes) or the merge's SUMO IDM."""
-    flow = sc.sumo_mode == "flow"
-    p = sc.junction_human if flow and isinstance(sc, FigureEight) else sc.human
-    dev = (sc.speed_dev if isinstance(sc, Merge) else 0.1) if flow else 0.0
-    extra = ' impatience="0.5" sigma="0.5"' if flow else ""
+    """Human and RL vehicle types: SUMO's IDM with Flow's SumoCarFollowingParams defaults
+    (speedDev 0.1, impatience 0.5, sigma 0.5), with the figure eight's vType (accel 2.6,
+    decel 1.5: what drives on its internal lanes) or the merge's SUMO IDM and speed_dev.
+    The RL type only differs in its colour (its speed mode ignores the bounds anyway)."""
+    p = sc.junction_human if isinstance(sc, FigureEight) else sc.human
+    dev = sc.speed_dev if isinstance(sc, Merge) else 0.1
     common = (f'length="{sc.vehicle_length_m}" minGap="{p.min_gap_m}" '
               f'maxSpeed="{sc.speed_limit_mps}" speedFactor="1" speedDev="{dev}" '
               f'carFollowModel="IDM" tau="{p.time_headway_s}" delta="{p.delta}" '
-              f'emergencyDecel="{sc.emergency_decel_mps2}" collisionMinGapFactor="0"{extra}')
+              f'emergencyDecel="{sc.emergency_decel_mps2}" collisionMinGapFactor="0" '
+              'impatience="0.5" sigma="0.5"')
     return [f'<vType id="human" accel="{p.accel_mps2}" decel="{p.decel_mps2}" {common} '
             f'color="white"/>',
             f'<vType id="rl" accel="{p.accel_mps2}" decel="{p.decel_mps2}" {common} '
@@ -251,7 +246,7 @@ def figure_eight_routes(sc: FigureEight, path: Path, starts: list[tuple[str, flo
 
 
 # -- merge ----------------------------------------------------------------------------------
-def _merge_flow(sc: Merge, d: Path) -> None:
+def _merge_plain(sc: Merge, d: Path) -> None:
     """Flow's merge network (flow/networks/merge.py, as facts): the centre node has a 10 m
     radius (its internal lanes are ~22.6 m), every edge an explicit length, and no edge
     priorities, so that netconvert picks the major road (the ramp, SPEC 1.2)."""
@@ -297,31 +292,3 @@ def _merge_routes(sc: Merge, d: Path) -> None:
                      f'route="{road}" begin="0" end="{end}" vehsPerHour="{vph}" '
                      f'departLane="0" departPos="base" departSpeed="{speed}"/>')
     _write(d / "routes.rou.xml", "routes", lines)
-
-
-def _merge_plain(sc: Merge, d: Path) -> None:
-    if sc.sumo_mode == "flow":
-        _merge_flow(sc, d)
-        _merge_routes(sc, d)
-        return
-    mx = sc.merge_x_m
-    c, s = math.cos(math.radians(sc.merge_angle_deg)), math.sin(math.radians(sc.merge_angle_deg))
-    ramp_len = sc.ramp_length_m
-    nodes = [("inflow_highway", 0.0, 0.0), ("left", sc.main_inflow_edge_m, 0.0),
-             ("center", mx, 0.0), ("right", sc.main_length_m, 0.0),
-             ("inflow_merge", mx - ramp_len * c, -ramp_len * s),
-             ("bottom", mx - sc.ramp_m * c, -sc.ramp_m * s)]
-    _write(d / "net.nod.xml", "nodes",
-           [f'<node id="{n}" x="{x:.4f}" y="{y:.4f}" type="priority"/>' for n, x, y in nodes])
-    edges = [("inflow_highway", "inflow_highway", "left", 3), ("left", "left", "center", 3),
-             ("center", "center", "right", 3), ("inflow_merge", "inflow_merge", "bottom", 1),
-             ("bottom", "bottom", "center", 1)]
-    _write(d / "net.edg.xml", "edges", [
-        f'<edge id="{e}" from="{a}" to="{b}" type="road" priority="{pr}" spreadType="center"/>'
-        for e, a, b, pr in edges])
-    cons = [("inflow_highway", "left"), ("left", "center"), ("inflow_merge", "bottom"),
-            ("bottom", "center")]
-    _write(d / "net.con.xml", "connections", [
-        f'<connection from="{a}" to="{b}" fromLane="0" toLane="0"/>' for a, b in cons])
-    _types(sc, d)
-    _merge_routes(sc, d)

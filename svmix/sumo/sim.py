@@ -25,11 +25,8 @@ from . import network
 _SPEED, _LANE, _POS = 0x40, 0x51, 0x56  # TraCI variable ids: speed, lane id, lane position
 _SUBSCRIBED = (_SPEED, _LANE, _POS)
 
-SPEED_MODE_DEFAULT = 31
-SPEED_MODE_RL_FREE = 1 | 16  # safe-speed failsafe, no right of way at the crossing
-SPEED_MODE_RL_YIELD = 1 | 8 | 16  # ... and respecting it (Merge, or rl_protected)
-# sumo_mode="flow": Flow's "obey_safe_speed" everywhere on the figure eight (humans and RL),
-# safe speed + right of way on the merge (SPEC 1.1, 1.2)
+# Flow's speed modes, set on every vehicle as it departs: "obey_safe_speed" on the figure
+# eight (humans and RL), safe speed + right of way on the merge
 SPEED_MODE_FLOW_FIGURE_EIGHT = 1
 SPEED_MODE_FLOW_MERGE = 1 | 8
 _FLOW_COMMAND_S = 1e-3  # Flow applies every acceleration as slowDown(id, v + a dt, 1 ms)
@@ -60,8 +57,7 @@ class SumoSim:
         self.N = sc.num_agents
         self._started = False
         self.fig = isinstance(sc, FigureEight)
-        self.flow = sc.sumo_mode == "flow"
-        self.flow_mode = SPEED_MODE_FLOW_FIGURE_EIGHT if self.fig else SPEED_MODE_FLOW_MERGE
+        self.speed_mode = SPEED_MODE_FLOW_FIGURE_EIGHT if self.fig else SPEED_MODE_FLOW_MERGE
         self.noise_rng = np.random.default_rng(0)
         if self.fig:
             self._setup_figure_eight(sc)
@@ -120,7 +116,6 @@ class SumoSim:
         order = np.arange(self.M)
         self.leader = (order + 1) % self.M if self.M > 1 else np.full(self.M, -1)
         self.follower = (order - 1) % self.M if self.M > 1 else np.full(self.M, -1)
-        self.yields = sc.rl_protected
 
     def _setup_merge(self, sc: Merge) -> None:
         d = network.network_dir(sc)
@@ -148,7 +143,6 @@ class SumoSim:
         self.road = MergeRoad(sc, junction_m=end - sc.merge_x_m,
                               ramp_junction_m=end - back - sc.ramp_length_m)
         self.zone_start = end - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
-        self.yields = True
 
     # -- episode --------------------------------------------------------------------------
     def reset(self, seed: int) -> dict:
@@ -174,8 +168,6 @@ class SumoSim:
         self.agent_of = np.full(self.M, -1)
         self.entry = np.zeros(self.M, np.int64)
         self.entered = 0
-        self.mode = np.full(self.M, SPEED_MODE_DEFAULT)
-        self.commanded = np.zeros(self.M, bool)
         self.overflow = 0
         self.flow_departed = 0
         # One step inserts the vehicles due at t = 0 (SUMO inserts after moving), so the
@@ -221,11 +213,7 @@ class SumoSim:
             self.agent_of[m] = -1
             self.entry[m] = self.entered
             self.entered += 1
-            self.mode[m] = SPEED_MODE_DEFAULT
-            self.commanded[m] = False
-            if self.flow:
-                ls.vehicle.setSpeedMode(vid, self.flow_mode)
-                self.mode[m] = self.flow_mode
+            ls.vehicle.setSpeedMode(vid, self.speed_mode)
             ls.vehicle.subscribe(vid, _SUBSCRIBED)
         if self.fig and departed:
             self.agent_vehicle[:] = self.rl_cols
@@ -317,7 +305,7 @@ class SumoSim:
             acc += math.sqrt(dt) * self.noise_rng.normal(0.0, self.sc.human_noise_std)
         return acc
 
-    def _command_flow(self, accel: np.ndarray | None, dt: float) -> None:
+    def _command(self, accel: np.ndarray | None, dt: float) -> None:
         """Flow's controllers: RL commands and (figure eight) the Python IDM of the humans,
         each as slowDown(v + a dt, 1 ms); humans on internal lanes get no action (SUMO's own
         IDM drives them there), the merge's humans are SUMO's IDM throughout."""
@@ -337,31 +325,6 @@ class SumoSim:
             else:
                 continue
             ls.vehicle.slowDown(vid, max(v + a * dt, 0.0), _FLOW_COMMAND_S)
-
-    def _command(self, accel: np.ndarray | None, dt: float) -> None:
-        from .client import client
-        ls = client()
-        if self.flow:
-            return self._command_flow(accel, dt)
-        want_mode = SPEED_MODE_RL_YIELD if self.yields else SPEED_MODE_RL_FREE
-        res = ls.vehicle.getAllSubscriptionResults() if accel is not None else None
-        for m in range(self.M):
-            vid = self.id_of[m]
-            if vid is None:
-                continue
-            j = self.agent_of[m]
-            if accel is not None and j >= 0 and np.isfinite(accel[j]):
-                if self.mode[m] != want_mode:
-                    ls.vehicle.setSpeedMode(vid, want_mode)
-                    self.mode[m] = want_mode
-                v = res[vid][_SPEED]
-                ls.vehicle.setSpeed(vid, max(v + float(accel[j]) * dt, 0.0))
-                self.commanded[m] = True
-            elif self.commanded[m]:  # back to SUMO's own driver
-                ls.vehicle.setSpeed(vid, -1)
-                ls.vehicle.setSpeedMode(vid, SPEED_MODE_DEFAULT)
-                self.mode[m] = SPEED_MODE_DEFAULT
-                self.commanded[m] = False
 
     def step(self, accel: np.ndarray | None) -> tuple[dict, tuple]:
         """accel (N,) clipped commands of the agent slots, or None (everyone on IDM)."""
