@@ -24,13 +24,18 @@ out.
 
 Each vehicle drives towards its own desired speed (SUMO's speedFactor: the limit times its
 factor, at most the IDM v0, and never faster); the factors of an episode's vehicles are
-given in order of entry. With right_of_way="ramp" (Flow's network) a ramp driver commits
-unless a main-road vehicle can no longer stop for it braking at the emergency deceleration,
-and a main-road driver within its brake look-ahead of the zone stops at the zone entry for
-the ramp vehicle nearest the merge when that one is ahead of it on the axis and could reach
-the merge point before the main-road driver has cleared it plus main_yield_gap_s, unless it
-can no longer stop comfortably (its front stays behind mx - L). The ramp driver is then
-linked into the main view ahead of the main-road driver it passes.
+given in order of entry. The road has Flow's junction lanes: the main road runs
+`main_junction_m` from its yield line to the merge point, the ramp ends in
+`ramp_junction_m` of lane limited to `ramp_junction_speed_mps` (times the driver's speed
+factor), which ramp drivers slow down for as SUMO's IDM does for a lower limit ahead. The
+ramp has the right of way: a ramp driver commits unless the main-road vehicle it would pass
+can no longer stop for it braking at the emergency deceleration, and a main-road driver
+within its brake look-ahead of its yield line stops there for the ramp vehicle nearest the
+merge when that one could reach the merge point before the main-road driver has cleared it
+plus main_yield_gap_s, unless it can no longer stop comfortably. The ramp driver is then
+linked into the main view ahead of the main-road driver it passes. An entry is clear where
+IDM would not brake from the depart speed; an RL command is capped at the IDM speed (the
+yield stop and the lane limit included).
 """
 
 from __future__ import annotations
@@ -55,22 +60,27 @@ class Vehicle:
 
 class ReferenceMerge:
     def __init__(self, sc, vehicles, agent_vehicle, inserted, time_s, entered,
-                 speed_factors=()):
+                 speed_factors=(), main_order=None):
         """vehicles: list of Vehicle; agent_vehicle: N slots (-1 free); inserted: per inflow
         stream, vehicles inserted so far; time_s, entered: as the kernel's; speed_factors:
-        the factor of the k-th vehicle to enter (1 beyond the list)."""
+        the factor of the k-th vehicle to enter (1 beyond the list); main_order: the main
+        view's slots, back first (default: by position)."""
         self.sc = sc
         self.factors = [float(f) for f in speed_factors]
-        self.ramp_prio = sc.right_of_way == "ramp"
         self.n_main_yield = 0  # main-road drivers stopping for a ramp vehicle
         self.p = sc.human
         self.dt = sc.dt_s / sc.sim_substeps
         self.L = sc.vehicle_length_m
         self.M = sc.vehicle_slots
         self.N = sc.agents
-        self.merge_x = sc.main_inflow_edge_m + sc.pre_merge_m
+        self.junction_m = sc.main_junction_m
+        self.ramp_lane_m = sc.ramp_junction_m
+        self.ramp_lane_speed = sc.ramp_junction_speed_mps
+        self.merge_x = sc.main_inflow_edge_m + sc.pre_merge_m + self.junction_m
         self.length = self.merge_x + sc.post_merge_m
-        self.ramp_start = self.merge_x - (sc.ramp_inflow_edge_m + sc.ramp_m)
+        self.ramp_start = self.merge_x - (sc.ramp_inflow_edge_m + sc.ramp_m + self.ramp_lane_m)
+        # a yielding main-road driver's front stays behind the junction's start
+        self.line = self.merge_x - max(self.L, self.junction_m)
         # the lanes overlap over the last lane_width / sin(angle) metres before the merge
         zone = sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
         self.zone_start = self.merge_x - zone
@@ -89,9 +99,11 @@ class ReferenceMerge:
         # views, back first, from the positions (ties: lower slot behind, a stable sort)
         order = sorted(vehicles, key=lambda veh: (veh.x, veh.slot))
         self.main = [veh for veh in order if not veh.ramp or veh.c]
+        if main_order is not None:
+            self.main = [self.vehicles[m] for m in main_order]
         self.ramp = [veh for veh in order if veh.ramp]
         # counters of what happened (for the tests' "was it exercised" checks)
-        self.n_commit = self.n_forced = self.n_cannot_stop = self.n_joined = 0
+        self.n_commit = self.n_cannot_stop = self.n_joined = 0
         self.n_ramp_stop = 0  # ramp drivers braking for the zone entry
         self.n_lead_refused = 0
 
@@ -104,9 +116,17 @@ class ReferenceMerge:
                 vehicles.append(Vehicle(m, k.x[b, m], k.v[b, m], k.on_ramp[b, m], k.is_rl[b, m],
                                         k.committed[b, m], k.wait_s[b, m], k.entry[b, m],
                                         k.agent_of[b, m], k.desired_speed[b, m]))
+        # the main view as the kernel links it (a committed ramp vehicle can be linked ahead
+        # of a main-road driver waiting at its line though still behind it on the axis)
+        main = {veh.slot for veh in vehicles if not veh.ramp or veh.c}
+        led = {int(k.leader[b, m]) for m in main}
+        order = [m for m in main if m not in led]
+        while order and int(k.leader[b, order[-1]]) >= 0:
+            order.append(int(k.leader[b, order[-1]]))
         return cls(k.scenario, vehicles, k.agent_vehicle[b].tolist(), k.inflow.inserted[b].tolist(),
                    k.time_s[b], k.entered[b],
-                   k._SF[b].tolist() if k.scenario.speed_dev > 0 else ())
+                   k._SF[b].tolist() if k.scenario.speed_dev > 0 else (),
+                   order if len(order) == len(main) else None)
 
     # -- scalar building blocks ---------------------------------------------------------------
     def idm_inter(self, v, v_lead, gap):
@@ -153,6 +173,27 @@ class ReferenceMerge:
             return (math.sqrt(v * v + 2.0 * accel * max(dist, 0.0)) - v) / accel
         return t_acc + (dist - d_acc) / vmax
 
+    def factor(self, veh):
+        return self.factors[veh.entry] if veh.entry < len(self.factors) else 1.0
+
+    def lane_limit(self, veh):
+        """A ramp driver's speed on the junction's ramp lane: the lane's limit times its
+        speed factor, at most IDM's v0."""
+        return min(self.p.v0_mps, self.ramp_lane_speed * self.factor(veh))
+
+    def slow_for_limit(self, v, vlim, seen, vdes):
+        """SUMO's IDM with a lower limit `seen` metres ahead: above it, IDM against a
+        standing obstacle (no jam gap) at `seen` or at the limit's secure gap if farther;
+        within the secure gap at most the limit; at or below it no bound."""
+        p = self.p
+        sq = 2.0 * math.sqrt(p.accel_mps2 * p.decel_mps2)
+        secure = vlim * p.time_headway_s + vlim * vlim / sq
+        out = math.inf
+        if v > vlim:
+            r = (v * p.time_headway_s + v * v / sq) / max(seen, secure)
+            out = v + p.accel_mps2 * (self.idm_free(v, vdes) - r * r) * self.dt
+        return min(out, vlim) if seen < secure else out
+
     def lookahead(self, v):
         p = self.p
         return v * v / (2.0 * p.decel_mps2) + v * self.dt + p.min_gap_m + 5.0
@@ -194,13 +235,15 @@ class ReferenceMerge:
         sc, p, dt, be = self.sc, self.p, self.dt, self.sc.emergency_decel_mps2
         new_v = {}
         # the ramp vehicle nearest the merge (ramp's right of way) and its earliest arrival
+        # (no faster than the ramp lane's limit)
         front = None
-        if self.ramp_prio:
-            for veh in self.vehicles.values():
-                if veh.ramp and (front is None or veh.x > front.x):
-                    front = veh
+        for veh in self.vehicles.values():
+            if veh.ramp and (front is None or veh.x > front.x):
+                front = veh
         t_front = math.inf if front is None else self.time_to_cover(
-            self.merge_x - front.x, front.v, p.accel_mps2, front.vdes)
+            self.merge_x - front.x, front.v, p.accel_mps2,
+            min(front.vdes, self.lane_limit(front)))
+        lane0 = self.merge_x - self.ramp_lane_m
         for veh in self.vehicles.values():
             lead = self.leader(veh)
             gap = self.gap_to(veh, lead)
@@ -208,36 +251,42 @@ class ReferenceMerge:
             v = veh.v
             inter = self.idm_inter(v, v_lead, gap)
             # an uncommitted ramp driver close to the zone entry stops there (a standing
-            # obstacle at the entry); with the ramp's right of way a main-road driver may
-            # have to stop there instead
+            # obstacle at the entry); a main-road driver may have to stop at its yield line
             stop = False
             if veh.ramp and not veh.c and veh.x < self.zone_start:
                 d_r = max(self.zone_start - veh.x, 0.0)
                 stop = d_r < self.lookahead(v)
                 if stop:
                     self.n_ramp_stop += 1
-            elif front is not None and not veh.ramp and veh.x < self.merge_x - self.L:
-                d_r = self.merge_x - self.L - veh.x  # its front stays behind mx - L
+            elif front is not None and not veh.ramp and veh.x < self.line:
+                d_r = self.line - veh.x
                 if d_r < self.lookahead(v):
                     t_own = self.time_to_cover(self.merge_x - veh.x + self.L, v, p.accel_mps2,
                                                veh.vdes)
                     can_stop = self.safe_speed(d_r, 0.0, p.decel_mps2, dt) >= v - p.decel_mps2 * dt
                     stop = t_front < t_own + sc.main_yield_gap_s and can_stop
                     self.n_main_yield += stop
-            v_idm = min(v + p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter) * dt, veh.vdes)
+            # the ramp's junction lane: its limit on it, slowing for it before
+            vd, v_lane = veh.vdes, math.inf
+            if veh.ramp:
+                vlim = self.lane_limit(veh)
+                if veh.x >= lane0:
+                    vd = min(vd, vlim)
+                else:
+                    v_lane = self.slow_for_limit(v, vlim, lane0 - veh.x, veh.vdes)
             if stop:
                 inter = max(inter, self.idm_inter(v, 0.0, d_r))
-                if sc.rl_cap_includes_yield:  # SUMO's vSafe holds the stop too
-                    v_idm = min(v + p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter) * dt,
-                                veh.vdes)
-            acc = p.accel_mps2 * (self.idm_free(v, veh.vdes) - inter)
+            # SUMO's safe speed: the vType's IDM speed, the stop and the lane limit included
+            v_idm = min(v + p.accel_mps2 * (self.idm_free(v, vd) - inter) * dt, vd)
+            acc = p.accel_mps2 * (self.idm_free(v, vd) - inter)
             if noise is not None and sc.human_noise_std > 0:
                 acc += math.sqrt(dt) * sc.human_noise_std * noise[veh.slot]
             if cmd is not None and veh.agent >= 0:
                 acc = cmd[veh.agent]
-            w = min(v + acc * dt, veh.vdes)
-            if cmd is not None and veh.agent >= 0 and sc.rl_cap_is_idm:
-                w = min(w, v_idm)  # SUMO's safe speed: the vType's IDM speed
+            w = min(v + acc * dt, vd)
+            if cmd is not None and veh.agent >= 0:
+                w = min(w, v_idm)
+            w = min(w, v_lane)
             w = min(w, self.safe_speed(gap, v_lead, be, dt))
             if stop:
                 w = min(w, self.safe_speed(d_r, 0.0, be, dt))
@@ -285,13 +334,10 @@ class ReferenceMerge:
             last = view[0] if view else None
             gap = self.gap_to(Vehicle(-1, entry_x, 0.0, on_ramp, False), last)
             v_last = 0.0 if last is None else last.v
-            if sc.insertion == "idm":
-                s_star = max(0.0, v_dep * p.time_headway_s + v_dep * (v_dep - v_last)
-                             / (2.0 * math.sqrt(p.accel_mps2 * p.decel_mps2)))
-                if gap < math.inf and gap - p.min_gap_m < s_star:
-                    continue
-            elif not (gap >= p.min_gap_m and v_dep <= self.safe_speed(gap, v_last, p.decel_mps2,
-                                                                      self.dt)):
+            # clear where IDM would not brake from the depart speed (SUMO's insertion rule)
+            s_star = max(0.0, v_dep * p.time_headway_s + v_dep * (v_dep - v_last)
+                         / (2.0 * math.sqrt(p.accel_mps2 * p.decel_mps2)))
+            if gap < math.inf and gap - p.min_gap_m < s_star:
                 continue
             free = [m for m in range(self.M) if m not in self.vehicles]
             if not free:
@@ -308,9 +354,8 @@ class ReferenceMerge:
         return count
 
     def decide(self):
-        """Gap acceptance of the front-most uncommitted ramp driver (first come first served),
-        once it is within its brake lookahead of the zone entry."""
-        sc, p, dt, be = self.sc, self.p, self.dt, self.sc.emergency_decel_mps2
+        """The merge decision of the front-most uncommitted ramp driver (first come first
+        served), once it is within its brake lookahead of the zone entry."""
         cand = None
         for veh in reversed(self.ramp):  # front first
             if not veh.c:
@@ -318,68 +363,19 @@ class ReferenceMerge:
                 break
         if cand is None:
             return
-        x_c, v_c = cand.x, cand.v
-        d_r = max(self.zone_start - x_c, 0.0)
-        if not d_r < self.lookahead(v_c):
-            return
-        # the main-view vehicles around it, by position: nearest at or behind, nearest ahead
-        # (lowest slot on a tie)
-        f = ldr = None
-        for m in sorted(self.vehicles):
-            veh = self.vehicles[m]
-            if veh.ramp and not veh.c:
-                continue
-            if veh.x <= x_c and (f is None or veh.x > f.x):
-                f = veh
-            if veh.x > x_c and (ldr is None or veh.x < ldr.x):
-                ldr = veh
-        if self.ramp_prio:
-            return self.decide_ramp_priority(cand)
-        forced = cand.wait >= sc.merge_patience_s
-        decel = be if forced else p.decel_mps2
-        L, mx = self.L, self.merge_x
-        ok = True
-        if f is not None:
-            g_land = mx - L - f.x
-            brake_ok = (f.v * dt + self.stop_dist(f.v, decel, dt)
-                        <= g_land + self.stop_dist(v_c, decel, dt))
-            now_ok = self.safe_speed(x_c - L - f.x, v_c, be, dt) >= f.v - decel * dt
-            ok = g_land >= p.min_gap_m and brake_ok and now_ok
-        if ldr is not None:
-            t_reach = self.time_to_cover(mx - x_c, v_c, p.accel_mps2, sc.speed_limit_mps)
-            land = ldr.x + ldr.v * t_reach - L - mx
-            lead_ok = self.safe_speed(ldr.x - L - x_c, ldr.v, be, dt) >= v_c - decel * dt
-            # (counted: the leader check alone refused this driver)
-            self.n_lead_refused += ok and land >= p.min_gap_m and not lead_ok and not (
-                self.safe_speed(d_r, 0.0, be, dt) < v_c - be * dt)
-            ok = ok and land >= p.min_gap_m and lead_ok
-        cannot_stop = self.safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
-        if not (ok or cannot_stop):
-            return
-        cand.c = True
-        self.n_commit += 1
-        self.n_forced += forced and ok
-        self.n_cannot_stop += cannot_stop and not ok
-        # into the main view, between the two vehicles around it
-        if ldr is not None:
-            i = self.main.index(ldr)
-            assert f is None or (i > 0 and self.main[i - 1] is f), "f, l not adjacent"
-            self.main.insert(i, cand)
-        else:
-            assert f is None or (self.main and self.main[-1] is f), "f not the front"
-            self.main.append(cand)
+        if max(self.zone_start - cand.x, 0.0) < self.lookahead(cand.v):
+            self.decide_ramp_priority(cand)
 
     def decide_ramp_priority(self, cand):
         """The ramp's right of way: `cand` (within its look-ahead) commits unless the
-        main-road driver it would pass (the front-most one behind mx - L) can no longer stop
+        main-road driver it would pass (the front-most one behind its line) can no longer stop
         there at the emergency deceleration, or it cannot keep the failsafe behind (and land
         behind) the main-view vehicle it would follow; it goes if it cannot stop. It is
         linked in ahead of that main-road driver."""
         sc, p, dt, be = self.sc, self.p, self.dt, self.sc.emergency_decel_mps2
         x_c, v_c = cand.x, cand.v
         d_r = max(self.zone_start - x_c, 0.0)
-        L, mx = self.L, self.merge_x
-        line = mx - L
+        L, mx, line = self.L, self.merge_x, self.line
         f = None
         for m in sorted(self.vehicles):
             veh = self.vehicles[m]
@@ -395,6 +391,9 @@ class ReferenceMerge:
             t_reach = self.time_to_cover(mx - x_c, v_c, p.accel_mps2, sc.speed_limit_mps)
             land = ldr.x + ldr.v * t_reach - L - mx
             lead_ok = self.safe_speed(ldr.x - L - x_c, ldr.v, be, dt) >= v_c - be * dt
+            # (counted: the checks on the leader alone refused this driver)
+            self.n_lead_refused += ok and not (land >= p.min_gap_m and lead_ok) and not (
+                self.safe_speed(d_r, 0.0, be, dt) < v_c - be * dt)
             ok = ok and land >= p.min_gap_m and lead_ok
         cannot_stop = self.safe_speed(d_r, 0.0, be, dt) < v_c - be * dt
         if not (ok or cannot_stop):

@@ -16,8 +16,8 @@ from svmix.backends import make_kernel
 from reference_merge import ReferenceMerge
 
 TOL = 1e-9
-#: the project's merge before issue 10 (main road's right of way, identical drivers)
-OLD = dict(right_of_way="main", speed_dev=0.0, initial_humans=0, junction="none")
+#: identical drivers on an empty road at reset
+PLAIN = dict(speed_dev=0.0, initial_humans=0)
 
 
 def _check(k, refs, ev, outs, t):
@@ -65,7 +65,7 @@ def _run(sc, k, steps, rng, human_every=0, all_human=False, noise_rng=None, lo=-
         for key in ("inserted", "exited", "rear_end", "conflict", "waiting"):
             tot[key] += sum(int(o[key]) for o in outs)
         tot["agents"] += int((k.agent_vehicle >= 0).sum())
-    for key in ("n_commit", "n_forced", "n_cannot_stop", "n_joined", "n_ramp_stop",
+    for key in ("n_commit", "n_cannot_stop", "n_joined", "n_ramp_stop",
                 "n_lead_refused", "n_main_yield"):
         tot[key] = sum(getattr(r, key) for r in refs)
     return tot
@@ -73,10 +73,10 @@ def _run(sc, k, steps, rng, human_every=0, all_human=False, noise_rng=None, lo=-
 
 @pytest.mark.parametrize("human_every", [0, 3])
 def test_merge_matches_reference_flow_right_of_way(human_every):
-    """The default (Flow's network): the ramp's right of way, main-road drivers yielding at
-    the merge, each vehicle its own desired speed."""
-    sc = svmix.get_scenario("merge1", junction="none")  # the reference has no junction lanes
-    assert sc.right_of_way == "ramp" and sc.speed_dev == 0.1
+    """merge1 (Flow's network): the ramp's right of way, main-road drivers yielding at the
+    junction, ramp drivers slowing for its lane, each vehicle its own desired speed."""
+    sc = svmix.get_scenario("merge1")
+    assert sc.speed_dev == 0.1
     k = make_kernel(sc, 3, seed=0)
     assert len(set(np.round(k._SF[0, :20], 6))) == 20  # factors differ by vehicle
     tot = _run(sc, k, 400, np.random.default_rng(11), human_every=human_every)
@@ -84,20 +84,17 @@ def test_merge_matches_reference_flow_right_of_way(human_every):
     assert tot["n_joined"] > 0 and refs_yield > 0 and tot["exited"] > 50
 
 
-@pytest.mark.parametrize("with_yield", [True, False])
-def test_merge_matches_reference_rl_speed_cap_idm(with_yield):
-    """rl_speed_cap="idm": commands above the IDM (here up to +3 m/s^2) are cut back to the RL
-    vType's IDM speed, the yield stop included or not (rl_cap_includes_yield); the kernel
-    follows the reference through it."""
-    sc = svmix.get_scenario("merge1", rl_speed_cap="idm", rl_cap_includes_yield=with_yield,
-                            junction="none")
+def test_merge_matches_reference_rl_speed_cap():
+    """Commands above the IDM (here up to +3 m/s^2) are cut back to the RL vType's IDM
+    speed, the yield stop included; the kernel follows the reference through it."""
+    sc = svmix.get_scenario("merge1")
     k = make_kernel(sc, 2, seed=0)
     tot = _run(sc, k, 300, np.random.default_rng(5), lo=0.0, hi=3.0)
     assert tot["agents"] > 0 and tot["exited"] > 50
 
 
 def test_merge_matches_reference_random_rl():
-    sc = svmix.get_scenario("merge1", **OLD)
+    sc = svmix.get_scenario("merge1", **PLAIN)
     assert sc.human_noise_std == 0.0
     k = make_kernel(sc, 3, seed=0)
     tot = _run(sc, k, 300, np.random.default_rng(1))
@@ -106,21 +103,19 @@ def test_merge_matches_reference_random_rl():
 
 
 def test_merge_matches_reference_all_human():
-    sc = svmix.get_scenario("merge1", **OLD)
+    sc = svmix.get_scenario("merge1", **PLAIN)
     k = make_kernel(sc, 3, seed=0)
     tot = _run(sc, k, 300, np.random.default_rng(2), all_human=True)
     assert tot["exited"] > 50 and tot["n_joined"] > 0
 
 
 def test_merge_matches_reference_under_pressure():
-    """Impatient ramp drivers, a busy ramp: ramp drivers stop at the zone entry, wait, and
-    force their way in with emergency deceleration in the checks."""
-    sc = svmix.get_scenario("merge1", merge_patience_s=1.0, ramp_inflow_vph=600.0, **OLD)
+    """A busy ramp: queues on the ramp and at the main road's yield line, blocked entries."""
+    sc = svmix.get_scenario("merge1", ramp_inflow_vph=600.0, **PLAIN)
     k = make_kernel(sc, 3, seed=0)
     # commands beyond the bounds: clipped alike
     tot = _run(sc, k, 300, np.random.default_rng(3), human_every=4, lo=-2.5, hi=2.5)
-    assert tot["n_joined"] > 20 and tot["n_ramp_stop"] > 0
-    assert tot["n_forced"] > 0  # commits that needed the patience rule
+    assert tot["n_joined"] > 20 and tot["n_main_yield"] > 0
     assert tot["waiting"] > 0  # entries were blocked at times
 
 
@@ -128,20 +123,20 @@ def test_merge_matches_reference_dense_main_road():
     """A dense main road (close to the entry's capacity) with slow agents: queues, blocked
     main entry, ramp drivers that wait; a mid-episode snapshot (committed vehicles, agents
     assigned) taken as the reference's start."""
-    sc = svmix.get_scenario("merge1", main_inflow_vph=3000.0, ramp_inflow_vph=400.0,
-                            merge_patience_s=2.0, **OLD)
+    sc = svmix.get_scenario("merge1", main_inflow_vph=3000.0, ramp_inflow_vph=400.0)
     k = make_kernel(sc, 3, seed=0)
     rng = np.random.default_rng(4)
     for _ in range(60):
         k.step(rng.uniform(-1.5, 0.5, (3, sc.num_agents)))
     tot = _run(sc, k, 200, rng, human_every=5, lo=-1.5, hi=0.5)
-    assert tot["waiting"] > 0 and tot["n_joined"] > 0 and tot["n_ramp_stop"] > 0
+    assert tot["waiting"] > 0 and tot["n_joined"] > 0 and tot["n_main_yield"] > 0
 
 
 def test_merge_matches_reference_with_noise():
     """Human noise on: the reference gets the same standard normals as the kernel (one (B, M)
-    draw per simulation step from a generator seeded alike)."""
-    sc = svmix.get_scenario("merge1", human_noise_std=0.2, ramp_inflow_vph=300.0, **OLD)
+    draw per simulation step from a generator seeded alike; no speed factors, which the
+    kernel would draw from that generator first)."""
+    sc = svmix.get_scenario("merge1", human_noise_std=0.2, ramp_inflow_vph=300.0, **PLAIN)
     k = make_kernel(sc, 2, seed=7)
     twin = np.random.default_rng(7)
     tot = _run(sc, k, 150, np.random.default_rng(5), human_every=2, noise_rng=twin)
@@ -170,9 +165,9 @@ def test_merge_matches_reference_collisions():
     stopped one (rear-end) and a ramp vehicle beside a main-road one just before the zone
     that can no longer stop (it commits and overlaps: a merge conflict); env 1 a ramp vehicle
     slightly ahead of a main-road one, both too fast to stop. Flags must agree every step."""
-    sc = svmix.get_scenario("merge1", **OLD)
+    sc = svmix.get_scenario("merge1", **PLAIN)
     k = make_kernel(sc, 2, seed=0)
-    zs = sc.merge_x_m - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
+    zs = k.road.merge_x - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
     _place(k, 0, [(300, 10, False), (zs - 0.5, 14, False), (660, 14, False), (zs - 0.5, 14, True),
                   (200, 20, False), (203, 0, False), (zs - 30, 12, True)])
     _place(k, 1, [(zs - 2, 12, True), (zs - 3, 12, False), (100, 10, False)])
@@ -183,13 +178,12 @@ def test_merge_matches_reference_collisions():
 
 def test_merge_decision_matches_reference_on_random_states():
     """The gap-acceptance decision alone, on many written-in states around the merge (a ramp
-    driver near the zone, main-road vehicles behind and ahead at random, some drivers out of
-    patience): the kernel's `_decide_merge` against the reference's `decide`, then the views
+    driver near the zone, main-road vehicles behind and ahead at random): the kernel's `_decide_merge` against the reference's `decide`, then the views
     (leaders) after linking the committed driver in."""
-    sc = svmix.get_scenario("merge1", **OLD)
+    sc = svmix.get_scenario("merge1", **PLAIN)
     B = 400
     k = make_kernel(sc, B, seed=0)
-    zs = sc.merge_x_m - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
+    zs = k.road.merge_x - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
     rng = np.random.default_rng(8)
     for b in range(B):
         if b % 4:
@@ -200,15 +194,12 @@ def test_merge_decision_matches_reference_on_random_states():
                              rng.uniform(0, 20), False))
             if rng.random() < 0.8:  # leader ahead
                 cars.append((x_c + rng.uniform(0.5, 40.0), rng.uniform(0, 20), False))
-            wait = rng.choice([0.0, 10.0])
-        else:  # fast driver, slower leader close ahead: where only the leader check refuses
-            x_c = zs - rng.uniform(18.0, 25.0)
-            cars = [(x_c, rng.uniform(17.0, 20.0), True),
-                    (x_c + rng.uniform(10.0, 20.0), rng.uniform(10.0, 18.0), False)]
-            wait = 0.0
+        else:  # a slow leader close ahead, room to stop: where only the leader check refuses
+            x_c = zs - rng.uniform(20.0, 25.0)
+            cars = [(x_c, rng.uniform(12.0, 15.0), True),
+                    (x_c + rng.uniform(5.5, 7.0), rng.uniform(0.0, 2.0), False)]
         cars.append((100.0, 10.0, False))
         _place(k, b, cars)
-        k.wait_s[b, 0] = wait
     k._refresh()
     refs = [ReferenceMerge.from_kernel(k, b) for b in range(B)]
     k._decide_merge()
@@ -220,6 +211,6 @@ def test_merge_decision_matches_reference_on_random_states():
         m = np.flatnonzero(k.alive[b])
         assert k.committed[b, m].tolist() == [s["committed"][i] for i in m], b
         assert k.leader[b, m].tolist() == [s["leader"][i] for i in m], b
-    n = [sum(getattr(r, key) for r in refs) for key in ("n_commit", "n_forced", "n_lead_refused")]
-    assert n[0] > 20 and n[1] > 5 and n[2] > 5, n
+    n = [sum(getattr(r, key) for r in refs) for key in ("n_commit", "n_lead_refused")]
+    assert n[0] > 20 and n[1] > 5, n
     assert n[0] < B - 20  # and many refused
