@@ -91,7 +91,7 @@ class ReferenceFigureEight:
         return max(w, v - be * dt, 0.0)
 
     def rl_idm_cap(self, v, v_lead, gap, dt):
-        """rl_speed_cap="idm": SUMO's safe speed, the RL vType's own IDM speed behind the
+        """SUMO's safe speed, the RL vType's own IDM speed behind the
         leader (junction_human's parameters), braking at most at b_e."""
         q, be = self.sc.junction_human, self.sc.emergency_decel_mps2
         r_j = 0.0
@@ -261,7 +261,7 @@ class ReferenceFigureEight:
             capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
             if cap < math.inf and capped:
                 w = min(w, max(cap, max(v[i] - be * dt, 0.0)) if on_junction else cap)
-            if cmd is not None and self.is_rl[i] and sc.rl_cap_is_idm:
+            if cmd is not None and self.is_rl[i] and sc.crossing != "priority":
                 w = min(w, self.rl_idm_cap(v[i], v[j], gap, dt))
             v_new.append(w)
         self.v = v_new
@@ -343,7 +343,7 @@ class ReferenceFigureEight:
                 if internal and sc.tie_break == "sumo":  # SUMO, on the junction: be
                     cap = max(cap, max(v[i] - be * dt, 0.0))
                 w = min(w, cap)
-            if cmd is not None and self.is_rl[i] and sc.rl_cap_is_idm:
+            if cmd is not None and self.is_rl[i] and sc.crossing != "priority":
                 w = min(w, self.rl_idm_cap(v[i], v[j], gap, dt))
             v_new.append(w)
         self.v = v_new

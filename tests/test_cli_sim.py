@@ -65,11 +65,10 @@ def test_baseline_set_changes_the_scenario_and_names_a_bad_field(capsys):
             "--json"]
     rc, out, _ = _run(capsys, args)
     default = json.loads(out)
-    rc2, out2, _ = _run(capsys, args + ["--set", "crossing=fcfs", "--set",
-                                        "rl_speed_cap=failsafe"])
+    rc2, out2, _ = _run(capsys, args + ["--set", "crossing=fcfs"])
     fcfs = json.loads(out2)
     assert rc == rc2 == 0
-    assert fcfs["scenario_overrides"] == {"crossing": "fcfs", "rl_speed_cap": "failsafe"}
+    assert fcfs["scenario_overrides"] == {"crossing": "fcfs"}
     assert default["scenario_overrides"] == {}
     assert fcfs["utility"] != default["utility"]
     rc, _, err = _run(capsys, ["baseline", "--set", "crossing=yield"])

@@ -42,7 +42,6 @@ def _passed(k, xs, slot, conflict):
 def test_defaults_are_flows_crossing_and_loop():
     sc = svmix.get_scenario("figureeight1")
     assert sc.crossing == "link_leader" and sc.rl_protected is True
-    assert sc.rl_speed_cap == "auto" and sc.rl_cap_is_idm  # SUMO's safe speed caps RL
     assert sc.loop_length_m == pytest.approx(421.9, abs=0.05)  # SPEC 1.1, Flow's SUMO net
     old = svmix.get_scenario("figureeight1", **OLD)
     assert old.loop_length_m == pytest.approx(402.74, abs=0.01)
@@ -334,11 +333,11 @@ def test_sumo_tie_break_brakes_at_most_at_the_emergency_deceleration():
 
 
 def test_rl_speed_cap_idm_caps_a_command_at_the_vtypes_idm():
-    """rl_speed_cap="idm" (SUMO's safe speed under speed mode 1): an RL car commanded +3 m/s^2
-    from rest on an open road gains only the IDM's 2.6 m/s^2; behind a close standing car it
-    is held back although the failsafe would let it go on. "failsafe" obeys."""
-    def one_step(cap, gap_m):
-        sc = FigureEight(num_vehicles=2, num_rl=1, human_noise_std=0.0, rl_speed_cap=cap)
+    """SUMO's safe speed under speed mode 1: an RL car commanded +3 m/s^2 from rest on an
+    open road gains only the IDM's 2.6 m/s^2; behind a close standing car it is held back
+    although the failsafe would let it go on."""
+    def one_step(gap_m):
+        sc = FigureEight(num_vehicles=2, num_rl=1, human_noise_std=0.0)
         k = make_kernel(sc, 1, seed=0)
         rl = int(sc.rl_indices()[0])
         other = 1 - rl
@@ -351,25 +350,9 @@ def test_rl_speed_cap_idm_caps_a_command_at_the_vtypes_idm():
         return float(k.v[0, rl])
     dt = FigureEight().sim_dt_s
     q = FigureEight().junction_human
-    assert one_step("failsafe", 100.0) == pytest.approx(3.0 * dt)
-    assert one_step("idm", 100.0) == pytest.approx(q.accel_mps2 * dt, rel=1e-3)
-    # 6 m behind a standing car at 5 m/s: the failsafe allows +3 m/s^2, the IDM brakes
-    assert one_step("failsafe", 6.0) == pytest.approx(5.0 + 3.0 * dt)
-    assert one_step("idm", 6.0) < 5.0
-
-
-def test_rl_speed_cap_is_validated():
-    with pytest.raises(ValueError, match="rl_speed_cap='sumo'"):
-        FigureEight(rl_speed_cap="sumo")
-    with pytest.raises(ValueError, match="rl_speed_cap"):
-        FigureEight(rl_speed_cap="idm", crossing="priority")
-    assert svmix.get_scenario("figureeight1").to_dict()["rl_speed_cap"] == "auto"
-    assert not FigureEight(crossing="priority").rl_cap_is_idm  # "auto": no IDM cap there
-    assert FigureEight(crossing="fcfs").rl_cap_is_idm
-    assert not FigureEight(rl_speed_cap="failsafe").rl_cap_is_idm
-    assert svmix.get_scenario("merge1").rl_cap_is_idm  # since 2026-12-18
-    assert not svmix.get_scenario("merge1", right_of_way="main").rl_cap_is_idm  # earlier model
-    assert not svmix.get_scenario("merge1", rl_speed_cap="failsafe").rl_cap_is_idm
+    assert one_step(100.0) == pytest.approx(q.accel_mps2 * dt, rel=1e-3)
+    # 6 m behind a standing car at 5 m/s: the failsafe would allow +3 m/s^2, the IDM brakes
+    assert one_step(6.0) < 5.0
 
 
 def test_link_leader_resolves_a_simultaneous_entry_as_sumo_does():
@@ -387,4 +370,3 @@ def test_link_leader_resolves_a_simultaneous_entry_as_sumo_does():
 def test_link_leader_is_validated():
     with pytest.raises(ValueError, match="junction_length_m"):
         FigureEight(crossing="link_leader", junction_length_m=0.0, joint_length_m=0.0)
-    FigureEight(crossing="link_leader", rl_speed_cap="idm")  # allowed together

@@ -286,19 +286,19 @@ def test_human_only_figure_eight_collides_only_at_simultaneous_entry():
 
 # -- merge inflow --------------------------------------------------------------------------------
 def test_merge_insertions_match_inflow():
-    """With the main road's right of way (no queue reaches the entry) every scheduled
-    vehicle enters on time; with Flow's (the default) the queue blocks the entry, and every
-    scheduled vehicle is either inserted or counted as waiting."""
-    sc = svmix.get_scenario("merge1", right_of_way="main", speed_dev=0.0)
+    """With a lighter main inflow (no queue reaches the entry) every scheduled vehicle
+    enters on time; with merge1's the queue blocks the entry, and every scheduled vehicle is
+    either inserted or counted as waiting."""
+    sc = svmix.get_scenario("merge1", main_inflow_vph=1000.0, speed_dev=0.0, initial_humans=0)
     k = make_kernel(sc, 2, seed=0)
     inserted = np.zeros(2, np.int64)
     for _ in range(750):
         ev = k.step(None)
         inserted += ev.inserted
     assert k.time_s[0] == pytest.approx(750.0)
-    expected = (2000.0 + 100.0) * 750.0 / 3600.0
+    expected = (1000.0 + 100.0) * 750.0 / 3600.0
     assert np.all(np.abs(inserted - expected) <= 0.05 * expected), inserted
-    # per stream: 1500 human + 500 RL veh/h main, 100 veh/h ramp
+    # per stream: 750 human + 250 RL veh/h main, 100 veh/h ramp
     for s, (_, vph, _, _) in enumerate(sc.inflow_streams()):
         want = vph * 750.0 / 3600.0
         assert np.all(np.abs(k.inflow.inserted[:, s] - want) <= max(0.05 * want, 1.0)), s
@@ -312,7 +312,7 @@ def test_merge_insertions_match_inflow():
         inserted += ev.inserted
     due = flow.inflow.due(flow.time_s).sum(axis=1)
     assert np.array_equal(inserted + ev.waiting, due)
-    assert np.all(ev.waiting > 20)  # SPEC 1.2: ~70 main-road vehicles never inserted
+    assert np.all(ev.waiting > 20)  # ~70 main-road vehicles never inserted
 
 
 # -- determinism ---------------------------------------------------------------------------------

@@ -53,30 +53,27 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-@pytest.mark.parametrize("blocks,tie,cap", [(False, "none", "failsafe"),
-                                           (True, "none", "failsafe"),
-                                           (True, "nearer_first", "failsafe"),
-                                           (True, "sumo", "failsafe"), (True, "sumo", "idm")])
-def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie, cap):
+@pytest.mark.parametrize("blocks,tie", [(False, "none"), (True, "none"),
+                                       (True, "nearer_first"), (True, "sumo")])
+def test_kernel_matches_reference_from_reset_fcfs(name, blocks, tie):
     """The first come, first served crossing (the default until 2026-12-16), with and without
-    occupied_zone_blocks, each tie rule and both RL speed caps: the same trajectories, and
+    occupied_zone_blocks, each tie rule: the same trajectories, and
     the braking for a foe inside the junction was exercised."""
     sc = svmix.get_scenario(name, human_noise_std=0.0, occupied_zone_blocks=blocks,
-                            tie_break=tie, rl_speed_cap=cap, crossing="fcfs")
+                            tie_break=tie, crossing="fcfs")
     k = make_kernel(sc, 3, seed=0)
     ev = _compare(sc, k, 300, np.random.default_rng(11), bias=1.0)
     assert ev["foe_brake"] > 0
 
 
 @pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
-@pytest.mark.parametrize("cap", ["failsafe", "idm"])
 @pytest.mark.parametrize("follow", ["idm", "failsafe"])
-def test_kernel_matches_reference_link_leader(name, cap, follow):
+def test_kernel_matches_reference_link_leader(name, follow):
     """crossing="link_leader" (SUMO's link leaders): the same trajectories through commands,
     all-human steps and the clear start's first crossings, and foes were followed, at the
     IDM speed and at the failsafe speed (junction_speeds)."""
     sc = svmix.get_scenario(name, human_noise_std=0.0, crossing="link_leader",
-                            rl_speed_cap=cap, junction_speeds=follow)
+                            junction_speeds=follow)
     k = make_kernel(sc, 3, seed=0)
     # the drive-up speed divides by the squared distance left to the stop point, which
     # magnifies the last-bit differences of the two IDM implementations near a stop; SUMO's
@@ -87,13 +84,11 @@ def test_kernel_matches_reference_link_leader(name, cap, follow):
     assert ev["foe_brake"] > 0
 
 
-@pytest.mark.parametrize("cap", ["failsafe", "auto"])
-def test_kernel_matches_reference_link_leader_noise_and_random_starts(cap):
+def test_kernel_matches_reference_link_leader_noise_and_random_starts():
     """Unprotected RL, noise and random starts. The reference restarts from the kernel's
     state after every step: with the IDM cap, a crawling car's drive-up speed amplifies
     last-bit differences without bound, so only the one-step difference is compared."""
-    sc = svmix.get_scenario("figureeight1", crossing="link_leader", rl_protected=False,
-                            rl_speed_cap=cap)
+    sc = svmix.get_scenario("figureeight1", crossing="link_leader", rl_protected=False)
     B, M = 2, sc.num_vehicles
     k = make_kernel(sc, B, seed=3)
     k.x[:] = np.sort(np.random.default_rng(8).uniform(0, k.road.length, (B, M)), axis=1)
@@ -123,7 +118,7 @@ def test_kernel_matches_reference_through_a_same_step_tie(tie):
     the crossing in the same step. tie_break="none" collides there, "nearer_first" lets one
     wait; the kernel follows the reference through either."""
     sc = svmix.get_scenario("figureeight1", human_noise_std=0.0, tie_break=tie,
-                            crossing="fcfs", rl_speed_cap="failsafe")
+                            crossing="fcfs")
     k = make_kernel(sc, 1, seed=0)
     ev = _compare(sc, k, 120, np.random.default_rng(0), all_human_every=1)
     assert (ev["conflict"] > 0) == (tie == "none"), ev
@@ -132,8 +127,7 @@ def test_kernel_matches_reference_through_a_same_step_tie(tie):
 
 def test_kernel_matches_reference_fcfs_unprotected_and_noise():
     """rl_protected=False (RL commands not capped at the junction), random starts, noise."""
-    sc = svmix.get_scenario("figureeight1", rl_protected=False, crossing="fcfs",
-                            rl_speed_cap="failsafe")
+    sc = svmix.get_scenario("figureeight1", rl_protected=False, crossing="fcfs")
     B, M = 2, sc.num_vehicles
     k = make_kernel(sc, B, seed=3)
     twin = np.random.default_rng(3)

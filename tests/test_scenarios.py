@@ -54,7 +54,6 @@ def test_figure_eight_presets(name, num_rl):
     assert sc.desired_speed_mps == 20.0
     assert sc.penalty_coef == 0.0  # alpha = 0 on the figure eight
     assert sc.crossing == "link_leader" and sc.rl_protected is True  # Flow's speed mode 1
-    assert sc.rl_cap_is_idm  # SUMO's safe speed caps RL commands
     h = sc.human  # Flow's IDMController
     assert (h.v0_mps, h.time_headway_s, h.accel_mps2, h.decel_mps2, h.delta, h.min_gap_m) == \
         (30.0, 1.0, 1.0, 1.5, 4.0, 2.0)
