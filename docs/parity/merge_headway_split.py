@@ -1,10 +1,10 @@
 """merge1's headway penalty (alpha * D of eq. 2, per step, averaged over the episode), split
 by whose gap it is: the agents' (commanded RL cars), the other RL cars' and the humans', with
-the agents' gaps to their leaders. Native (either RL cap) beside the SUMO backend.
+the agents' gaps to their leaders. Native beside the SUMO backend.
 
     python docs/parity/merge_headway_split.py --seeds 0-4 --policies const,random
 
-prints one markdown row per backend / cap / policy, means over the seeds. It tells whether a
+prints one markdown row per backend / policy, means over the seeds. It tells whether a
 gap in U between the backends comes from the commanded cars closing up or from the traffic
 around them queueing (SUMO rows need svmix[sumo])."""
 
@@ -18,15 +18,8 @@ import svmix
 from svmix.commands.parity import _actions, parse_seeds
 
 
-#: the native RL caps compared: SUMO's (the default: the IDM speed, the yield stop included),
-#: the IDM cap behind the leader alone (the morning of 2026-12-18) and the failsafe alone
-NATIVE_CAPS = {"idm": {"rl_speed_cap": "idm"},
-               "idm, leader only": {"rl_speed_cap": "idm", "rl_cap_includes_yield": False},
-               "failsafe": {"rl_speed_cap": "failsafe"}}
-
-
-def episode(backend: str, cap: str, policy: str, seed: int) -> dict[str, float]:
-    sc = svmix.get_scenario("merge1", **NATIVE_CAPS.get(cap, {}))
+def episode(backend: str, policy: str, seed: int) -> dict[str, float]:
+    sc = svmix.get_scenario("merge1")
     env = svmix.make_vec_env(sc, backend=backend, seed=seed, auto_reset=False)
     env.reset(seed)
     k = env.kernel
@@ -66,18 +59,16 @@ def main() -> None:
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     keys = ("U", "agents", "other RL", "humans", "gap_p10", "gap_median", "share_under_3m")
-    print("| policy | backend, RL cap | U | penalty: agents | other RL | humans "
+    print("| policy | backend | U | penalty: agents | other RL | humans "
           "| agents' gap p10 / median (m) | agents' gaps < 3 m |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for policy in args.policies.split(","):
         for backend in args.backends.split(","):
-            for cap in (tuple(NATIVE_CAPS) if backend == "native" else ("sumo",)):
-                rows = [episode(backend, cap, policy, s) for s in seeds]
-                m = {key: float(np.mean([r[key] for r in rows])) for key in keys}
-                label = f"{backend}, {cap}" if backend == "native" else f"{backend} (its own)"
-                print(f"| {policy} | {label} | {m['U']:.3f} | {m['agents']:.3f} | "
-                      f"{m['other RL']:.3f} | {m['humans']:.3f} | {m['gap_p10']:.1f} / "
-                      f"{m['gap_median']:.1f} | {100 * m['share_under_3m']:.1f} % |")
+            rows = [episode(backend, policy, s) for s in seeds]
+            m = {key: float(np.mean([r[key] for r in rows])) for key in keys}
+            print(f"| {policy} | {backend} | {m['U']:.3f} | {m['agents']:.3f} | "
+                  f"{m['other RL']:.3f} | {m['humans']:.3f} | {m['gap_p10']:.1f} / "
+                  f"{m['gap_median']:.1f} | {100 * m['share_under_3m']:.1f} % |")
 
 
 if __name__ == "__main__":
