@@ -138,8 +138,8 @@ class MergeRoad:
         self.ramp_start = self.merge_x - self.ramp_length
         ang = math.radians(sc.merge_angle_deg)
         self.cos, self.sin = math.cos(ang), math.sin(ang)
-        # positions are normalised by the road's length as the scenario gives it (with
-        # Flow's junction or without), the same on every backend
+        # positions are normalised by the road's length as the scenario gives it (Flow's
+        # junction included), the same on every backend
         self.half_extent = sc.main_length_m + sc.main_junction_m
         self.sections = (("main_inflow", 0.0, sc.main_inflow_edge_m),
                          ("pre_merge", sc.main_inflow_edge_m, self.merge_x),
