@@ -11,6 +11,7 @@ libsumo = pytest.importorskip(
     "libsumo", reason="SUMO is not installed: pip install 'svmix[sumo]' to run these tests")
 
 from svmix.registry import PRESETS  # noqa: E402
+from svmix.scenarios import FigureEight  # noqa: E402
 from svmix.backends import make_kernel  # noqa: E402
 from svmix.sim.road import FigureEightRoad  # noqa: E402
 from svmix.sumo import network  # noqa: E402
@@ -106,6 +107,37 @@ def test_human_only_episode_has_no_collision(name, steps):
             assert k.is_rl[0, av].all() and k.alive[0, av].all()
         else:
             assert k.v.mean() > 1.0  # traffic moves
+    finally:
+        k.close()
+
+
+def test_rl_through_crossing_beside_major_car_collides():
+    """A human on the major approach and an RL vehicle on the minor one, both 15 m/s and
+    equally far from the crossing; the RL vehicle keeps accelerating. Under Flow's speed
+    mode 1 (safe speed only) its command ignores the right of way: they collide on the
+    crossing."""
+    sc = FigureEight(num_vehicles=2, num_rl=1, horizon_steps=100)
+    k = make_kernel(sc, 1, 0, "sumo")
+    try:
+        sim = k._local
+        human, rl = sim.id_of[0], sim.id_of[1]
+        assert not k.is_rl[0, 0] and k.is_rl[0, 1]
+        for vid, lane in ((human, "bottom_0"), (rl, "right_0")):
+            libsumo.vehicle.moveTo(vid, lane, 9.0)
+            libsumo.vehicle.setSpeedMode(vid, 0)
+            libsumo.vehicle.setSpeed(vid, 15.0)
+        libsumo.simulationStep()
+        for vid in (human, rl):
+            libsumo.vehicle.setSpeedMode(vid, 31)
+            libsumo.vehicle.setSpeed(vid, -1)
+        collided = False
+        for _ in range(40):
+            ev = k.step(np.array([[3.0]]))
+            if ev.collided.any():
+                assert ev.conflict.all() and not ev.rear_end.any()
+                collided = True
+                break
+        assert collided
     finally:
         k.close()
 

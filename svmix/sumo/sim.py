@@ -25,10 +25,8 @@ from . import network
 _SPEED, _LANE, _POS = 0x40, 0x51, 0x56  # TraCI variable ids: speed, lane id, lane position
 _SUBSCRIBED = (_SPEED, _LANE, _POS)
 
-SPEED_MODE_DEFAULT = 31
-SPEED_MODE_RL_YIELD = 1 | 8 | 16  # safe-speed failsafe and right of way (merge, not Flow's)
-# Flow's speed modes: "obey_safe_speed" everywhere on the figure eight (humans and RL),
-# safe speed + right of way on the merge (with sumo_mode="flow")
+# Flow's speed modes, set on every vehicle as it departs: "obey_safe_speed" on the figure
+# eight (humans and RL), safe speed + right of way on the merge
 SPEED_MODE_FLOW_FIGURE_EIGHT = 1
 SPEED_MODE_FLOW_MERGE = 1 | 8
 _FLOW_COMMAND_S = 1e-3  # Flow applies every acceleration as slowDown(id, v + a dt, 1 ms)
@@ -59,8 +57,7 @@ class SumoSim:
         self.N = sc.num_agents
         self._started = False
         self.fig = isinstance(sc, FigureEight)
-        self.flow = self.fig or sc.sumo_mode == "flow"  # the figure eight is always Flow's
-        self.flow_mode = SPEED_MODE_FLOW_FIGURE_EIGHT if self.fig else SPEED_MODE_FLOW_MERGE
+        self.speed_mode = SPEED_MODE_FLOW_FIGURE_EIGHT if self.fig else SPEED_MODE_FLOW_MERGE
         self.noise_rng = np.random.default_rng(0)
         if self.fig:
             self._setup_figure_eight(sc)
@@ -171,8 +168,6 @@ class SumoSim:
         self.agent_of = np.full(self.M, -1)
         self.entry = np.zeros(self.M, np.int64)
         self.entered = 0
-        self.mode = np.full(self.M, SPEED_MODE_DEFAULT)
-        self.commanded = np.zeros(self.M, bool)
         self.overflow = 0
         self.flow_departed = 0
         # One step inserts the vehicles due at t = 0 (SUMO inserts after moving), so the
@@ -218,11 +213,7 @@ class SumoSim:
             self.agent_of[m] = -1
             self.entry[m] = self.entered
             self.entered += 1
-            self.mode[m] = SPEED_MODE_DEFAULT
-            self.commanded[m] = False
-            if self.flow:
-                ls.vehicle.setSpeedMode(vid, self.flow_mode)
-                self.mode[m] = self.flow_mode
+            ls.vehicle.setSpeedMode(vid, self.speed_mode)
             ls.vehicle.subscribe(vid, _SUBSCRIBED)
         if self.fig and departed:
             self.agent_vehicle[:] = self.rl_cols
@@ -314,7 +305,7 @@ class SumoSim:
             acc += math.sqrt(dt) * self.noise_rng.normal(0.0, self.sc.human_noise_std)
         return acc
 
-    def _command_flow(self, accel: np.ndarray | None, dt: float) -> None:
+    def _command(self, accel: np.ndarray | None, dt: float) -> None:
         """Flow's controllers: RL commands and (figure eight) the Python IDM of the humans,
         each as slowDown(v + a dt, 1 ms); humans on internal lanes get no action (SUMO's own
         IDM drives them there), the merge's humans are SUMO's IDM throughout."""
@@ -334,31 +325,6 @@ class SumoSim:
             else:
                 continue
             ls.vehicle.slowDown(vid, max(v + a * dt, 0.0), _FLOW_COMMAND_S)
-
-    def _command(self, accel: np.ndarray | None, dt: float) -> None:
-        from .client import client
-        ls = client()
-        if self.flow:
-            return self._command_flow(accel, dt)
-        want_mode = SPEED_MODE_RL_YIELD
-        res = ls.vehicle.getAllSubscriptionResults() if accel is not None else None
-        for m in range(self.M):
-            vid = self.id_of[m]
-            if vid is None:
-                continue
-            j = self.agent_of[m]
-            if accel is not None and j >= 0 and np.isfinite(accel[j]):
-                if self.mode[m] != want_mode:
-                    ls.vehicle.setSpeedMode(vid, want_mode)
-                    self.mode[m] = want_mode
-                v = res[vid][_SPEED]
-                ls.vehicle.setSpeed(vid, max(v + float(accel[j]) * dt, 0.0))
-                self.commanded[m] = True
-            elif self.commanded[m]:  # back to SUMO's own driver
-                ls.vehicle.setSpeed(vid, -1)
-                ls.vehicle.setSpeedMode(vid, SPEED_MODE_DEFAULT)
-                self.mode[m] = SPEED_MODE_DEFAULT
-                self.commanded[m] = False
 
     def step(self, accel: np.ndarray | None) -> tuple[dict, tuple]:
         """accel (N,) clipped commands of the agent slots, or None (everyone on IDM)."""
