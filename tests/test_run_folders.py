@@ -79,7 +79,9 @@ def test_checkpoints_are_atomic(tmp_path, monkeypatch):
     monkeypatch.setattr(torch, "save", torn)
     with pytest.raises(OSError):
         runs.save_checkpoint({"a": 2}, path)
-    assert torch.load(path, weights_only=False) == {"a": 1}
+    from svmix.experiments import checkpoints
+    assert checkpoints.load(path) == {"a": 1}
+    assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob(".*.tmp"))
 
 
 def test_ctrl_c_keeps_a_checkpoint_and_prints_the_resume_command(tmp_path, capsys,
@@ -189,9 +191,9 @@ def test_checkpoint_every_n_episodes(tmp_path, monkeypatch):
     saved = []
     real = runs.save_checkpoint
 
-    def record(obj, path):
+    def record(obj, path, **kw):
         saved.append((path.name, obj["counters"]["episodes"]))
-        real(obj, path)
+        real(obj, path, **kw)
     monkeypatch.setattr(runs, "save_checkpoint", record)
     assert _train(tmp_path, "--no-tensorboard", "--checkpoint-every", "2", episodes=5,
                   every=4) == 0

@@ -18,7 +18,7 @@ from .common import CLIError, OneLineParser, emit
 
 #: `svmix train` options a member may not use (they concern the whole process)
 _PROCESS_FLAGS = ("seeds", "population", "dry_run", "threads", "no_progress", "json",
-                  "no_tensorboard", "checkpoint_every")
+                  "no_tensorboard", "checkpoint_every", "keep_checkpoints")
 
 
 def add_parser(subparsers) -> None:
@@ -35,6 +35,8 @@ def add_parser(subparsers) -> None:
                    help="at most S members per population (default: a whole shape group)")
     p.add_argument("--checkpoint-every", type=positive_int, default=1, metavar="N",
                    help="write each member's checkpoints/latest.pt every N training episodes")
+    p.add_argument("--keep-checkpoints", type=positive_int, default=2, metavar="N",
+                   help="keep each member's N newest checkpoints to resume from")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summaries as JSON")
@@ -100,10 +102,13 @@ def run(args: argparse.Namespace) -> int:
             out = train_population(specs, progress=not args.no_progress,
                                    checkpoint_every=args.checkpoint_every,
                                    argv=getattr(args, "_argv", None),
-                                   population_size=args.population)
+                                   population_size=args.population,
+                                   keep_checkpoints=args.keep_checkpoints)
         except (FileExistsError, FileNotFoundError, NotADirectoryError) as exc:
             raise CLIError(str(exc)) from None
     lines = [f"FAILED {s['run_dir']}: {s['failed']}" if "failed" in s else
+             f"left out {s['run_dir']}: {s['running_elsewhere']}" if "running_elsewhere" in s
+             else
              f"{s['algo']} {s['scenario']} seed {s['seed']}: final test U "
              f"{s['final_test_utility_mean']:.4f}  ({s['run_dir']})" for s in out]
     emit({"members": out}, args.json, "\n".join(lines))

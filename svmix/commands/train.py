@@ -81,13 +81,18 @@ def add_parser(subparsers) -> None:
                    help="change a scenario field for this run, e.g. --set "
                         "occupied_zone_blocks=true (repeatable; recorded in config.yaml; the "
                         "run folder is the preset's, so give such runs their own --runs-dir)")
-    p.add_argument("--resume", action="store_true", help="continue from checkpoints/latest.pt")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from checkpoints/latest.pt (or, if it does not read back "
+                        "whole, the newest kept checkpoint that does)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing run folder (the old run is deleted only once the "
                         "new one has its first checkpoint)")
     p.add_argument("--checkpoint-every", type=positive_int, default=1, metavar="N",
                    help="write checkpoints/latest.pt every N training episodes (and at every "
                         "evaluation)")
+    p.add_argument("--keep-checkpoints", type=positive_int, default=2, metavar="N",
+                   help="keep the N newest checkpoints (latest.pt and the ones before it, "
+                        "as checkpoints/ckpt-<episode>.pt) to resume from")
     p.add_argument("--dry-run", action="store_true",
                    help="print the config.yaml this run would write (YAML, parameter counts "
                         "included), then exit")
@@ -253,13 +258,16 @@ def _run_population(args, pc, lc, argv, given) -> int:
             out = train_population(specs, runs_dir=args.runs_dir, resume=args.resume,
                                    overwrite=args.overwrite, progress=not args.no_progress,
                                    checkpoint_every=args.checkpoint_every, argv=argv,
-                                   population_size=args.population)
+                                   population_size=args.population,
+                                   keep_checkpoints=args.keep_checkpoints)
         except (FileExistsError, FileNotFoundError, NotADirectoryError) as exc:
             raise CLIError(str(exc)) from None
     lines = []
     for s in out:
         if "failed" in s:
             lines.append(f"FAILED {s['run_dir']}: {s['failed']}")
+        elif "running_elsewhere" in s:
+            lines.append(f"left out {s['run_dir']}: {s['running_elsewhere']}")
         else:
             lines.append(f"seed {s['seed']}: final test U {s['final_test_utility_mean']:.4f} "
                          f"+- {s['final_test_utility_std']:.4f}, collision rate "
@@ -290,7 +298,8 @@ def run(args: argparse.Namespace) -> int:
                            overwrite=args.overwrite, progress=not args.no_progress,
                            tensorboard=not args.no_tensorboard,
                            checkpoint_every=args.checkpoint_every,
-                           resume_episodes=args.episodes if args.resume else None, argv=argv)
+                           resume_episodes=args.episodes if args.resume else None, argv=argv,
+                           keep_checkpoints=args.keep_checkpoints)
     if s.get("already_finished"):
         emit(s, args.json, f"run folder: {s['run_dir']} (finished; nothing changed)")
         return 0

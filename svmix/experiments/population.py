@@ -25,12 +25,16 @@ import torch
 from ..algos import registry
 from ..algos.population import PopulationLearner, population_evaluate, population_round
 from ..algos.population.learner import shape_key
-from . import provenance, runs
-from .protocol import (Interrupted, ProtocolConfig, _load_checkpoint, _summary, build_env,
-                       build_policy, configs_from_dict, eval_seed, idm_reference,
+from . import checkpoints, provenance, run_lock, runs
+from .protocol import (Interrupted, ProtocolConfig, _load_resumable, _summary, _take_lock,
+                       build_env, build_policy, configs_from_dict, eval_seed, idm_reference,
                        resolved_config)
 
-__all__ = ["MemberSpec", "build_member", "group_members", "train_population", "MemberFailed"]
+__all__ = ["MemberSpec", "build_member", "group_members", "train_population", "MemberFailed",
+           "LOCKED_ELSEWHERE"]
+
+#: the summary key of a member left out because another process writes its folder
+LOCKED_ELSEWHERE = "running_elsewhere"
 
 _PROTOCOL_SHAPE = ("scenario", "algo", "num_envs", "test_episodes", "horizon", "backend")
 
@@ -92,10 +96,26 @@ class _Member:
     """One member's run: its envs, folder, rows, counters and checkpoints."""
 
     def __init__(self, pc: ProtocolConfig, lc, runs_dir, resume: bool, overwrite: bool,
-                 argv, resume_episodes: int | None = None) -> None:
+                 argv, resume_episodes: int | None = None,
+                 keep_checkpoints: int = checkpoints.DEFAULT_KEEP) -> None:
         self.path = runs.run_dir(runs_dir, pc.scenario, pc.algo, pc.seed)
+        self.keep = keep_checkpoints
+        self.lock = None
         runs.check_writable_dir(runs_dir, "--runs-dir")
-        self.state = runs.check_start(self.path, overwrite=overwrite, resume=resume)
+        self.lock, self.state = _take_lock(self.path, overwrite, resume, argv)
+        try:
+            self._init_locked(pc, lc, resume, argv, resume_episodes)
+        except BaseException:
+            self.release()
+            raise
+
+    def release(self) -> None:
+        """Let go of the folder's lock (removing a folder it created that stayed empty)."""
+        if self.lock is not None:
+            self.lock.release(cleanup=True)
+            self.lock = None
+
+    def _init_locked(self, pc, lc, resume, argv, resume_episodes) -> None:
         self.ck = None
         self.old_cfg: dict = {}
         self.finished_summary = None
@@ -109,7 +129,7 @@ class _Member:
                                  f"not a run config ({exc})") from None
             pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes
                                      if resume_episodes is None else resume_episodes)
-            self.ck = _load_checkpoint(self.path / "checkpoints" / "latest.pt")
+            self.ck = _load_resumable(self.path)
             done = int(self.ck["counters"]["episodes"])
             if self.state == "finished" and done >= pc.episodes:
                 self.finished_summary = {**runs.read_json(self.path / "summary.json"),
@@ -139,7 +159,7 @@ class _Member:
             cfg["provenance"] = provenance.collect(self.argv)
         cfg["population"] = population
         self.cfg = cfg
-        self.folder = runs.RunFolder(self.path)
+        self.folder = runs.RunFolder(self.path, created=self.lock.created_folder)
         if not self.resume:
             self.folder.begin(replace=self.state != "absent")
         runs.write_config(self.path / "config.yaml", cfg)
@@ -155,7 +175,7 @@ class _Member:
         ck = self.ck
         L.load_member(k, ck["policy"])
         L.generators[k].set_state(ck["rng"]["torch"])
-        self.np_state = ck["rng"]["numpy"]
+        self.np_state = checkpoints.numpy_state_from_plain(ck["rng"]["numpy"])
         self.env.kernel.rng.bit_generator.state = ck["rng"]["env"]
         self.counters = dict(ck["counters"])
         self.wall_before = self.counters["wall_s"]
@@ -165,12 +185,14 @@ class _Member:
         self.counters["wall_s"] = self.wall_before + time.perf_counter() - self.t0
         runs.write_csv(self.path / "metrics.csv", runs.METRIC_COLUMNS, self.metric_rows)
         runs.write_csv(self.path / "train.csv", runs.TRAIN_COLUMNS, self.train_rows)
-        rng = {"torch": L.generators[k].get_state(), "numpy": self.np_state,
-               "env": self.env.kernel.rng.bit_generator.state}
+        rng = {"torch": L.generators[k].get_state(),
+               "numpy": checkpoints.numpy_state_to_plain(self.np_state),
+               "env": checkpoints.plain(self.env.kernel.rng.bit_generator.state)}
         runs.save_checkpoint({"policy": L.member(k).checkpoint_state(), "rng": rng,
                               "counters": dict(self.counters), "metric_rows": self.metric_rows,
                               "train_rows": self.train_rows, "config": self.cfg},
-                             self.path / "checkpoints" / name)
+                             self.path / "checkpoints" / name,
+                             keep=self.keep if name == "latest.pt" else None)
         if name == "latest.pt":
             self.kept = self.counters["episodes"]
             self.folder.commit()
@@ -217,6 +239,7 @@ class _Member:
         for e in (getattr(self, "env", None), getattr(self, "eval_env", None)):
             if e is not None:
                 e.close()
+        self.release()
 
 
 def _bad_logs(updates: list[dict]) -> str | None:
@@ -229,8 +252,8 @@ def _bad_logs(updates: list[dict]) -> str | None:
 
 def train_population(specs: list, runs_dir: str | Path = "runs", resume: bool = False,
                      overwrite: bool = False, progress: bool = True, checkpoint_every: int = 1,
-                     argv: list[str] | None = None, population_size: int | None = None
-                     ) -> list[dict]:
+                     argv: list[str] | None = None, population_size: int | None = None,
+                     keep_checkpoints: int = checkpoints.DEFAULT_KEEP) -> list[dict]:
     """Train every member of ``specs`` (:class:`MemberSpec`, or (ProtocolConfig,
     LearnerConfig) pairs that take ``runs_dir``, ``resume`` and ``overwrite`` from the
     arguments; native backend, learner algos) as populations of at most
@@ -238,7 +261,9 @@ def train_population(specs: list, runs_dir: str | Path = "runs", resume: bool = 
     per spec, in order (a failed member's is ``{"run_dir", "failed": reason}``).
 
     Every member's inputs and folder are checked before any folder is touched (the rules of
-    a solo start: a run that exists needs resume or overwrite)."""
+    a solo start: a run that exists needs resume or overwrite), and each member holds its
+    folder's writer lock while it trains. A member whose folder another process is writing
+    is left out with a message; its summary is ``{"run_dir", "running_elsewhere": who}``."""
     specs = [s if isinstance(s, MemberSpec) else MemberSpec(s[0], s[1], runs_dir, resume,
                                                                overwrite) for s in specs]
     if population_size is not None and (not isinstance(population_size, int)
@@ -263,23 +288,54 @@ def train_population(specs: list, runs_dir: str | Path = "runs", resume: bool = 
         seen[path] = i
     if any(sp.resume and sp.overwrite for sp in specs):
         raise ValueError("resume and overwrite exclude each other")
-    members = [_Member(sp.pc, sp.lc, sp.runs_dir, sp.resume, sp.overwrite, argv,
-                       sp.resume_episodes) for sp in specs]
-    out: list[dict | None] = [m.finished_summary for m in members]
-    todo = [i for i, m in enumerate(members) if m.finished_summary is None]
-    for i in range(len(members)):
-        if out[i] is not None:
-            _say(f"run {members[i].path} is already finished; nothing was changed")
+    if not isinstance(keep_checkpoints, int) or keep_checkpoints < 1:
+        raise ValueError(f"keep_checkpoints={keep_checkpoints!r} is invalid: must be an "
+                         "integer >= 1")
+    # Every member's folder is checked before any is touched (a refused start changes
+    # nothing), then each one's lock is taken.
+    for sp in specs:
+        path = runs.run_dir(sp.runs_dir, sp.pc.scenario, sp.pc.algo, sp.pc.seed)
+        if run_lock.holder(path) is None:
+            runs.check_start(path, overwrite=sp.overwrite, resume=sp.resume)
+    members: list[_Member | None] = []
+    out: list[dict | None] = []
+    try:
+        for sp in specs:
+            try:
+                m = _Member(sp.pc, sp.lc, sp.runs_dir, sp.resume, sp.overwrite, argv,
+                            sp.resume_episodes, keep_checkpoints)
+            except run_lock.RunLocked as exc:
+                _say(f"member left out of its population: {exc}")
+                members.append(None)
+                out.append({"run_dir": str(exc.path),
+                            LOCKED_ELSEWHERE: run_lock.describe(exc.info)})
+                continue
+            members.append(m)
+            out.append(m.finished_summary)
+    except BaseException:
+        for m in members:
+            if m is not None:
+                m.release()
+        raise
+    for m in members:
+        if m is not None and m.finished_summary is not None:
+            m.release()
+            _say(f"run {m.path} is already finished; nothing was changed")
+    todo = [i for i, m in enumerate(members) if m is not None and m.finished_summary is None]
     groups = group_members([(members[i].pc, members[i].lc) for i in todo])
     chunks = []
     for g in groups:
         g = [todo[j] for j in g]
         size = population_size or len(g)
         chunks += [g[a:a + size] for a in range(0, len(g), size)]
-    for chunk in chunks:
-        for i, s in zip(chunk, _train_chunk([members[i] for i in chunk], progress,
-                                            checkpoint_every)):
-            out[i] = s
+    try:
+        for chunk in chunks:
+            for i, s in zip(chunk, _train_chunk([members[i] for i in chunk], progress,
+                                                checkpoint_every)):
+                out[i] = s
+    finally:
+        for i in todo:
+            members[i].release()
     return out  # type: ignore[return-value]
 
 

@@ -28,7 +28,7 @@ from ..algos.registry import LearnerConfig
 from ..algos.vd_config import VDPPOConfig
 from ..envs.vec import make_vec_env
 from ..scenarios import get_scenario
-from . import provenance, runs
+from . import checkpoints, provenance, run_lock, runs
 
 __all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "train",
            "evaluate_checkpoint"]
@@ -180,13 +180,15 @@ def configs_from_dict(cfg: dict) -> tuple[ProtocolConfig, LearnerConfig]:
 
 
 def _rng_state(env) -> dict:
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
-            "env": env.kernel.rng.bit_generator.state}
+    """Every random stream the run draws from, as plain values (a weights-only load)."""
+    return {"torch": torch.get_rng_state(),
+            "numpy": checkpoints.numpy_state_to_plain(np.random.get_state()),
+            "env": checkpoints.plain(env.kernel.rng.bit_generator.state)}
 
 
 def _set_rng_state(env, st: dict) -> None:
     torch.set_rng_state(st["torch"])
-    np.random.set_state(st["numpy"])
+    np.random.set_state(checkpoints.numpy_state_from_plain(st["numpy"]))
     env.kernel.rng.bit_generator.state = st["env"]
 
 
@@ -225,10 +227,34 @@ def resume_command(pc: ProtocolConfig, runs_dir: str | Path) -> str:
 
 
 def _load_checkpoint(path: Path) -> dict:
+    """A checkpoint read weights-only and checked whole (one-line CheckpointError if not)."""
+    return checkpoints.load(path)
+
+
+def _load_resumable(path: Path) -> dict:
+    """The newest checkpoint of run folder ``path`` that reads back whole, saying which one
+    when latest.pt itself could not be used."""
+    ck, f, problems = checkpoints.load_resumable(path / "checkpoints")
+    if problems:
+        _say(f"{'; '.join(problems)}; resuming from {f} instead (episode "
+             f"{int(ck['counters']['episodes'])})")
+    return ck
+
+
+def _take_lock(path: Path, overwrite: bool, resume: bool, argv) -> tuple:
+    """(lock, state): the run folder's writer lock, its state checked before (nothing
+    touched when refused) and again once the lock is held."""
+    run_lock.check_free(path)
+    runs.check_start(path, overwrite=overwrite, resume=resume)
+    lock = run_lock.acquire(path, argv)
     try:
-        return torch.load(path, weights_only=False)
-    except Exception as exc:  # a torn or foreign file: say which one
-        raise ValueError(f"cannot read checkpoint {path}: {exc}") from None
+        state = runs.check_start(path, overwrite=overwrite, resume=resume)
+        checkpoints.remove_stale_temporaries(path)
+        checkpoints.remove_stale_temporaries(path / "checkpoints")
+    except BaseException:
+        lock.release(cleanup=True)
+        raise
+    return lock, state
 
 
 def train(
@@ -242,13 +268,17 @@ def train(
     checkpoint_every: int = 1,
     resume_episodes: int | None = None,
     argv: list[str] | None = None,
+    keep_checkpoints: int = checkpoints.DEFAULT_KEEP,
 ) -> dict:
     """Run (or resume) one training run; returns its summary dict (also in summary.json).
 
     Everything is validated and the envs and the policy are built before the run folder is
     touched; a start that fails before its first checkpoint leaves the disk as it was (an
     ``overwrite``-n old run comes back). ``latest.pt`` is written every ``checkpoint_every``
-    training episodes (at the end of the round that reaches them) and at every evaluation.
+    training episodes (at the end of the round that reaches them) and at every evaluation;
+    the ``keep_checkpoints`` newest are kept, and ``resume`` falls back to the newest that
+    reads back whole. The folder's writer lock (run_lock.py) is held throughout: a second
+    writer is refused before anything changes.
 
     On resume, the run's own config.yaml is used; the target episode count is
     ``resume_episodes`` if given (to extend a run), else the run's own. A finished run that
@@ -257,9 +287,23 @@ def train(
     if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
         raise ValueError(f"checkpoint_every={checkpoint_every!r} is invalid: must be an "
                          "integer >= 1")
+    if not isinstance(keep_checkpoints, int) or keep_checkpoints < 1:
+        raise ValueError(f"keep_checkpoints={keep_checkpoints!r} is invalid: must be an "
+                         "integer >= 1")
     path = runs.run_dir(runs_dir, pc.scenario, pc.algo, pc.seed)
     runs.check_writable_dir(runs_dir, "--runs-dir")
-    state = runs.check_start(path, overwrite=overwrite, resume=resume)
+    lock, state = _take_lock(path, overwrite, resume, argv)
+    try:
+        return _train_locked(pc, lc, runs_dir, resume, overwrite, progress, tensorboard,
+                             checkpoint_every, resume_episodes, argv, keep_checkpoints, path,
+                             lock, state)
+    finally:
+        lock.release(cleanup=True)  # removes only folders it created that are still empty
+
+
+def _train_locked(pc, lc, runs_dir, resume, overwrite, progress, tensorboard,
+                  checkpoint_every, resume_episodes, argv, keep_checkpoints, path, lock,
+                  state) -> dict:
     ck = None
     old_cfg: dict = {}
     if resume:
@@ -271,7 +315,7 @@ def train(
                              f"config ({exc})") from None
         pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes if resume_episodes is None
                                  else resume_episodes)
-        ck = _load_checkpoint(path / "checkpoints" / "latest.pt")
+        ck = _load_resumable(path)
         done = int(ck["counters"]["episodes"])
         if state == "finished" and done >= pc.episodes:
             _say(f"run {path} is already finished ({done} training episodes); nothing was "
@@ -292,7 +336,8 @@ def train(
     try:
         eval_env = build_env(pc, pc.test_episodes, seed=None)
         return _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resume,
-                            overwrite, progress, tensorboard, checkpoint_every, argv)
+                            overwrite, progress, tensorboard, checkpoint_every, argv,
+                            keep_checkpoints, lock.created_folder)
     finally:  # SUMO kernels hold worker processes
         env.close()
         if eval_env is not None:
@@ -300,7 +345,8 @@ def train(
 
 
 def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resume, overwrite,
-                 progress, tensorboard, checkpoint_every, argv) -> dict:
+                 progress, tensorboard, checkpoint_every, argv,
+                 keep_checkpoints=checkpoints.DEFAULT_KEEP, created=False) -> dict:
     """train() once its inputs are checked and its envs built: the policy, the folder, the
     loop."""
     policy = build_policy(pc, lc, env)
@@ -319,7 +365,7 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
         if resume:  # a run started by a version that recorded none
             cfg["provenance"]["note"] = "recorded when resumed; the start was not recorded"
 
-    folder = runs.RunFolder(path)
+    folder = runs.RunFolder(path, created=created)
     if not resume:
         folder.begin(replace=state != "absent")
     kept: dict[str, Any] = {"episode": None if ck is None else int(ck["counters"]["episodes"])}
@@ -354,7 +400,8 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
             runs.save_checkpoint({"policy": policy.checkpoint_state(), "rng": _rng_state(env),
                                   "counters": dict(counters), "metric_rows": metric_rows,
                                   "train_rows": train_rows, "config": cfg},
-                                 path / "checkpoints" / name)
+                                 path / "checkpoints" / name,
+                                 keep=keep_checkpoints if name == "latest.pt" else None)
             if name == "latest.pt":
                 kept["episode"] = counters["episodes"]
                 folder.commit()  # the new run is safe on disk: the replaced one can go
@@ -462,8 +509,7 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
 def _episode_on_disk(latest: Path, fallback: int) -> int:
     """Training episodes recorded in the checkpoint file `latest` (fallback if unreadable)."""
     try:
-        return int(torch.load(latest, map_location="cpu", weights_only=False)
-                   ["counters"]["episodes"])
+        return int(checkpoints.load(latest)["counters"]["episodes"])
     except Exception:  # noqa: BLE001 - a message detail, never worth a second error
         return fallback
 

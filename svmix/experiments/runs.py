@@ -3,7 +3,10 @@
 Contents: config.yaml (resolved config, scenario fields included), metrics.csv (one row per
 test episode), train.csv (one row per training episode), tb/ (TensorBoard), checkpoints/
 (latest.pt every --checkpoint-every episodes and at every evaluation, final.pt at the end;
-each written to a temporary file and renamed), curve.png, summary.json.
+each written to a uniquely named temporary file, fsynced and renamed; latest.pt is a hard
+link to the newest of the kept ckpt-<episode>.pt files, see checkpoints.py), curve.png,
+summary.json. While a command writes the folder it holds the lock on its .lock file
+(run_lock.py).
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ def run_dir(runs_dir: str | Path, scenario: str, algo: str, seed: int) -> Path:
 def folder_state(path: Path) -> str:
     """absent (no folder or an empty one), finished (final.pt), partial (latest.pt only),
     or stale (files but no checkpoint: a start that stopped before its first save)."""
-    if not path.is_dir() or not any(path.iterdir()):
+    if not path.is_dir() or not any(not _bookkeeping(p.name) for p in path.iterdir()):
         return "absent"
     ck = path / "checkpoints"
     if (ck / "final.pt").is_file():
@@ -49,6 +52,11 @@ def folder_state(path: Path) -> str:
     if (ck / "latest.pt").is_file():
         return "partial"
     return "stale"
+
+
+def _bookkeeping(name: str) -> bool:
+    """The lock file and writers' temporary files: not part of a run."""
+    return name == ".lock" or (name.startswith(".") and name.endswith(".tmp"))
 
 
 def check_start(path: Path, overwrite: bool, resume: bool) -> str:
@@ -78,31 +86,33 @@ def check_start(path: Path, overwrite: bool, resume: bool) -> str:
 class RunFolder:
     """Creating a run folder so that a failed start leaves the disk as it was.
 
-    ``begin`` moves an old run aside (``--overwrite``) and creates the folder; ``commit``,
-    called after the new run's first checkpoint, deletes the old run; ``rollback`` removes
-    what this start created and moves the old run back. The old run waits in a hidden
-    sibling folder, which `svmix report` does not read.
+    ``begin`` moves an old run's files aside (``--overwrite``) and creates the folder;
+    ``commit``, called after the new run's first checkpoint, deletes the old run;
+    ``rollback`` removes what this start created and moves the old run back. The old run
+    waits in a hidden sibling folder, which `svmix report` does not read. The folder itself
+    and its ``.lock`` stay in place throughout, so the writer's lock holds across the swap.
+    ``created``: the folder is new (its lock created it): a rollback removes it.
     """
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, created: bool = False):
         self.path = path
         self.aside = path.parent / f".{path.name}.replaced"
-        self.created = False
+        self.created = created
         self.moved = False
 
+    def _entries(self, folder: Path) -> list[Path]:
+        return [p for p in folder.iterdir() if not _bookkeeping(p.name)]
+
     def begin(self, replace: bool) -> None:
-        if replace and self.path.exists():
+        if not self.path.exists():
+            self.created = True
+        if replace and self.path.is_dir() and self._entries(self.path):
             if self.aside.exists():  # left by a start that was killed outright
                 shutil.rmtree(self.aside)
-            self.path.rename(self.aside)
+            self.aside.mkdir()
             self.moved = True
-        self.created = not self.path.exists()
-        # the folders above it that this start creates (<runs>/<scenario>/<algo>/...)
-        self.new_parents = []
-        q = self.path.parent
-        while not q.exists():
-            self.new_parents.append(q)
-            q = q.parent
+            for p in self._entries(self.path):
+                p.rename(self.aside / p.name)
         (self.path / "checkpoints").mkdir(parents=True, exist_ok=True)
 
     def commit(self) -> None:
@@ -112,15 +122,16 @@ class RunFolder:
         self.created = False
 
     def rollback(self) -> None:
-        if self.created:
-            shutil.rmtree(self.path, ignore_errors=True)
-            for q in getattr(self, "new_parents", []):
-                try:
-                    q.rmdir()
-                except OSError:  # something else was put there meanwhile
-                    break
+        if self.created or self.moved:
+            for p in self._entries(self.path) if self.path.is_dir() else []:
+                if p.is_dir() and not p.is_symlink():
+                    shutil.rmtree(p, ignore_errors=True)
+                else:
+                    p.unlink(missing_ok=True)
         if self.moved:
-            self.aside.rename(self.path)
+            for p in list(self.aside.iterdir()):
+                p.rename(self.path / p.name)
+            self.aside.rmdir()
         self.created = self.moved = False
 
 
@@ -140,29 +151,40 @@ def check_writable_dir(path: str | Path, flag: str) -> None:
         raise PermissionError(f"{flag} {path}: {probe} is not writable")
 
 
+def _tmp_path(path: Path) -> Path:
+    """A temporary name no other writer uses (hidden, next to ``path``)."""
+    import secrets
+    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(6)}.tmp")
+
+
+def _replace_from_tmp(path: Path, write) -> None:
+    tmp = _tmp_path(path)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    _replace_from_tmp(path, lambda tmp: tmp.write_text(text))
 
 
-def save_checkpoint(obj: dict, path: Path) -> None:
-    """torch.save to a temporary file, then a rename: a kill mid-write leaves the previous
-    checkpoint intact."""
-    import torch
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+def save_checkpoint(obj: dict, path: Path, keep: int | None = None) -> Path:
+    """A checkpoint written whole or not at all, with its content hash; with ``keep``, the
+    ``keep`` newest are kept (see :func:`svmix.experiments.checkpoints.save`)."""
+    from . import checkpoints
+    return checkpoints.save(obj, path, keep=keep)
 
 
 def write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
     """Rewrite the whole file (small files; a rewrite keeps it consistent with a checkpoint)."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    tmp.replace(path)
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+    _replace_from_tmp(path, write)
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
