@@ -42,5 +42,8 @@ def run(args: argparse.Namespace) -> int:
             f"{r['backend']}, {mode}]: test U {r['utility_mean']:.4f} +- "
             f"{r['utility_std']:.4f} over {args.episodes} episodes, collision rate "
             f"{r['collision_rate']:.2f}, mean speed {r['mean_speed']:.2f} m/s")
+    if r.get("being_written"):
+        text += (f"\nnote: the run is still being written ({r['being_written']}); this is "
+                 f"its {r['checkpoint']}.pt as of now")
     emit(r, args.json, text)
     return 0

@@ -71,6 +71,8 @@ def add_runner_args(p: argparse.ArgumentParser) -> None:
                    help="command that trains a members file (default: python -m svmix.cli "
                         "population, or none with a custom --trainer-cmd: then every cell "
                         "runs alone); `--members FILE` is appended")
+    r.add_argument("--keep-checkpoints", type=int, default=None, metavar="N",
+                   help="checkpoints each run keeps to resume from (default: the trainer's, 2)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
@@ -139,6 +141,9 @@ def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None 
         raise ValueError(f"--retries must be >= 0, got {args.retries}")
     if args.population is not None and args.population < 1:
         raise ValueError(f"--population must be >= 1, got {args.population}")
+    keep = getattr(args, "keep_checkpoints", None)
+    if keep is not None and keep < 1:
+        raise ValueError(f"--keep-checkpoints must be >= 1, got {keep}")
     from ..experiments.runs import check_writable_dir
     check_writable_dir(runs_dir, "--runs-dir")
     trainer = shlex.split(args.trainer_cmd) if args.trainer_cmd else list(DEFAULT_TRAINER)
@@ -148,7 +153,7 @@ def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None 
                         ray_address=args.ray_address, note=note,
                         progress=not args.no_progress,
                         dry_run=bool(getattr(args, "dry_run", False)),
-                        population=args.population,
+                        population=args.population, keep_checkpoints=keep,
                         population_cmd=(shlex.split(args.population_cmd)
                                         if args.population_cmd else None))
 

@@ -561,7 +561,9 @@ def evaluate_checkpoint(run: str | Path, episodes: int = 5, checkpoint: str = "f
     finally:
         env.close()
     u = np.array([r["utility"] for r in recs])
+    who = run_lock.holder(path)
     return {"run_dir": str(path), "checkpoint": checkpoint,
+            "being_written": run_lock.describe(who) if who is not None else None,
             "episodes_trained": ck["counters"]["episodes"], "episodes": recs,
             "backend": pc.backend, "seed": seed, "stochastic": stochastic,
             "utility_mean": float(u.mean()), "utility_std": float(u.std()),

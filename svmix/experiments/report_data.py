@@ -56,6 +56,7 @@ class Run:
     expected_tests: int | None = None
     note: str | None = None
     sweep_error: str | None = None  # what the last sweep said about this run, if it failed
+    writer: str | None = None  # who is writing this run folder right now (its lock's holder)
 
     @property
     def evaluations(self) -> list[int]:
@@ -68,6 +69,9 @@ class Run:
             return [f"missing: expected by the sweep manifest, no run folder{why}"]
         out = [f"last sweep: {self.sweep_error}"] if self.sweep_error and not self.finished \
             else []
+        if self.writer:
+            out.append(f"still being written ({self.writer}): the numbers are those of its "
+                       "last completed files")
         if not self.metrics:
             out.append("no test results (metrics.csv missing or empty)")
         if not self.finished:
@@ -240,4 +244,11 @@ def _load_run(root: Path, rel: str, entry: dict[str, Any] | None) -> Run:
                expected_evals=expected_evaluations(
                    int(episodes) if episodes is not None else None,
                    int(eval_every) if eval_every else None),
-               expected_tests=int(tests) if tests else None, note=entry.get("note"))
+               expected_tests=int(tests) if tests else None, note=entry.get("note"),
+               writer=_writer(d))
+
+
+def _writer(d: Path) -> str | None:
+    from . import run_lock
+    who = run_lock.holder(d)
+    return run_lock.describe(who) if who is not None else None

@@ -11,7 +11,9 @@ drive the sweep with a tiny fake trainer.
 State lives only in the run folders, so a sweep that is stopped and started again decides per
 cell: `checkpoints/final.pt` present -> skip; `checkpoints/latest.pt` present -> `--resume`;
 a folder with files but no checkpoint -> `--overwrite` (it died before its first save);
-otherwise a fresh run. A failed run is retried once (with the same rule, so a run that saved a
+otherwise a fresh run; a folder whose writer lock another live process holds (another sweep,
+a user's `svmix train`) -> skipped, shown as "running elsewhere", never trained twice. A
+failed run is retried once (with the same rule, so a run that saved a
 checkpoint before failing resumes) and then reported; it never stops the others. A
 population job does the same per member (sweep_jobs.py).
 """
@@ -28,7 +30,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from .sweep_grid import RunSpec
-from .sweep_jobs import _STOP, cell_state, run_cell_job, run_population_job, stop_children
+from .sweep_jobs import (_STOP, ELSEWHERE, cell_state, elsewhere, run_cell_job,
+                         run_population_job, stop_children)
 from .sweep_pack import Job, default_population, member_argv, pack
 from .sweep_progress import Progress, RunWatcher
 
@@ -141,6 +144,13 @@ class SweepOptions:
     #: the command that trains a members file; None: `svmix population` when the trainer is
     #: the default one, else no populations (a custom trainer has no population command)
     population_cmd: list[str] | None = None
+    #: checkpoints each run keeps (--keep-checkpoints of train / population); None: theirs
+    keep_checkpoints: int | None = None
+
+    def process_flags(self) -> list[str]:
+        """Options every trainer and population process of the sweep gets."""
+        return ([] if self.keep_checkpoints is None
+                else ["--keep-checkpoints", str(self.keep_checkpoints)])
 
     def resolved_population_cmd(self) -> list[str] | None:
         if self.population_cmd:
@@ -158,7 +168,8 @@ def plan(cells: list[RunSpec], opts: SweepOptions) -> tuple[Layout, list[dict[st
     for c in cells:
         rd = layout.run_dir(c)
         rows.append({"spec": c, "run_dir": rd, "state": cell_state(rd),
-                     "argv": {s: [*opts.trainer_cmd, *train_argv(c, layout, s)]
+                     "argv": {s: [*opts.trainer_cmd, *train_argv(c, layout, s),
+                                  *opts.process_flags()]
                               for s in ("partial", "stale", "new")},
                      "member_argv": {s: member_argv(train_argv(c, layout, s))
                                      for s in ("partial", "stale", "new")}})
@@ -200,7 +211,14 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
     runs_dir = Path(opts.runs_dir)
     workers = opts.workers or (os.cpu_count() or 1)
     layout, rows = plan(cells, opts)
-    jobs = plan_jobs(rows, opts, workers)
+    busy = {}  # cells another live process writes now: left to it
+    if not opts.dry_run:
+        for r in rows:
+            if r["state"] != "final":
+                who = elsewhere(r["run_dir"])
+                if who is not None:
+                    busy[r["spec"].key] = who
+    jobs = plan_jobs([r for r in rows if r["spec"].key not in busy], opts, workers)
     size = population_size(opts, sum(r["state"] != "final" for r in rows), workers)
     summary: dict[str, Any] = {"runs_dir": str(runs_dir), "total": len(rows),
                                "workers": workers, "backend": "ray" if opts.use_ray else "local",
@@ -229,9 +247,11 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
     prog = Progress(len(rows), workers=workers, enabled=opts.progress,
                     watcher=RunWatcher({str(r["run_dir"]): r["spec"].episodes for r in todo}))
     for r in rows:
-        if r["state"] == "final":
-            res = {"key": r["spec"].key, "run_dir": str(r["run_dir"]), "status": "skipped",
-                   "attempts": 0, "modes": [], "error": None, "wall_s": 0.0}
+        if r["state"] == "final" or r["spec"].key in busy:
+            res = {"key": r["spec"].key, "run_dir": str(r["run_dir"]),
+                   "status": "skipped" if r["state"] == "final" else ELSEWHERE,
+                   "attempts": 0, "modes": [], "error": busy.get(r["spec"].key),
+                   "wall_s": 0.0}
             summary["runs"].append(res)
             prog.update(res)
     env = _child_env(workers)
@@ -241,7 +261,7 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
         if j.population:
             members = [{"key": r["spec"].key, "run_dir": str(r["run_dir"]),
                         "argv": r["member_argv"]} for r in j.rows]
-            cmd = [*pop_cmd, *j.extra, "--no-progress"]
+            cmd = [*pop_cmd, *j.extra, *opts.process_flags(), "--no-progress"]
             calls.append((run_population_job, (
                 members, cmd, str(runs_dir / SWEEP_DIR / "members" / f"{j.name}.json"),
                 str(logs / f"{j.name}.log"), env, opts.retries, opts.run_timeout_s)))
@@ -286,6 +306,8 @@ def run_sweep(cells: list[RunSpec], opts: SweepOptions,
 def _count(summary: dict[str, Any]) -> dict[str, Any]:
     for k in ("done", "failed", "skipped", "interrupted"):
         summary[k] = sum(1 for r in summary["runs"] if r.get("status") == k)
+    summary["running_elsewhere"] = sum(1 for r in summary["runs"]
+                                       if r.get("status") == ELSEWHERE)
     if "state" in (summary["runs"][0] if summary["runs"] else {}):  # a dry run's plan
         for k, s in (("skipped", "final"), ("resume", "partial"), ("fresh", "new"),
                      ("overwrite", "stale")):
@@ -363,9 +385,11 @@ def format_summary(summary: dict[str, Any]) -> str:
              + "): "
              f"{summary['done']} done, {summary['failed']} failed, "
              f"{summary['skipped']} skipped (already finished)"
+             + (f", {summary['running_elsewhere']} running elsewhere (another process "
+                "writes them; not trained here)" if summary.get("running_elsewhere") else "")
              + (f", {summary['interrupted']} interrupted" if summary["interrupted"] else "")]
     for r in summary["runs"]:
-        if r["status"] in ("failed", "interrupted"):
+        if r["status"] in ("failed", "interrupted", ELSEWHERE):
             lines.append(f"  {r['status']}: {r['key']} after {r['attempts']} attempt(s): "
                          f"{r['error']}")
     if summary["failed"]:

@@ -18,6 +18,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from . import run_lock
+
+#: a cell whose folder another live process is writing (its lock is held): not trained here
+ELSEWHERE = "running elsewhere"
+
 
 def cell_state(run_dir: Path) -> str:
     """'final' | 'partial' (resumable) | 'stale' (files, no checkpoint) | 'new'."""
@@ -26,9 +31,42 @@ def cell_state(run_dir: Path) -> str:
         return "final"
     if (ck / "latest.pt").is_file():
         return "partial"
-    if run_dir.is_dir() and any(run_dir.iterdir()):
+    if run_dir.is_dir() and any(not _bookkeeping(p.name) for p in run_dir.iterdir()):
         return "stale"
     return "new"
+
+
+def _bookkeeping(name: str) -> bool:
+    """The writer's lock file and temporary files: not part of a run."""
+    return name == run_lock.LOCK_NAME or (name.startswith(".") and name.endswith(".tmp"))
+
+
+def elsewhere(run_dir: Path, log: Path | None = None, since: int = 0) -> str | None:
+    """Who else writes the run folder now (one phrase), or None. With ``log``, a trainer
+    that was refused the folder's lock (its words in the log after offset ``since``) counts
+    too, even if the other writer has let go since."""
+    who = run_lock.holder(run_dir)
+    if who is not None:
+        return run_lock.describe(who)
+    if log is not None:
+        try:
+            with open(log, "rb") as f:
+                f.seek(since)
+                text = f.read().decode(errors="replace")
+        except OSError:
+            return None
+        needle = f"{run_dir} {run_lock.IN_USE_PHRASE}"
+        for line in text.splitlines():
+            if needle in line:
+                return line.split(f"{run_lock.IN_USE_PHRASE}: ", 1)[-1].split(";")[0]
+    return None
+
+
+def _log_size(log: Path) -> int:
+    try:
+        return log.stat().st_size
+    except OSError:
+        return 0
 
 
 # Live child processes, so that an interrupted sweep can stop them (threads cannot be killed).
@@ -59,10 +97,20 @@ def run_cell(spec_dict: dict[str, Any], run_dir: str, trainer_argv_by_state: dic
         if state == "final":
             result["status"] = "done"
             break
+        who = elsewhere(rd)
+        if who is not None:  # another sweep (or a user) trains it: not twice
+            result["status"], result["error"] = ELSEWHERE, who
+            break
         argv = trainer_argv_by_state[state]
         result["attempts"] += 1
         result["modes"].append({"partial": "resume", "stale": "overwrite"}.get(state, "fresh"))
+        since = _log_size(log)
         rc, err = _attempt(argv, log, env, timeout_s, attempt)
+        if cell_state(rd) != "final" and rc != 0:
+            who = elsewhere(rd, log, since)
+            if who is not None:
+                result["status"], result["error"] = ELSEWHERE, who
+                break
         if cell_state(rd) == "final":
             # final.pt is the contract's "finished" (the next sweep would skip this run), so
             # a trainer that fails after writing it is done, with the exit code noted.
@@ -123,6 +171,7 @@ def run_population_job(cells: list[dict[str, Any]], pop_cmd: list[str], members_
                       "status": "failed", "error": None, "wall_s": 0.0,
                       "job": mfile.stem, "job_size": len(cells)} for c in cells}
     stopped: set[str] = set()   # members that wrote failed.json in this job
+    away: dict[str, str] = {}   # members another process writes: left to it
     err = None
     for attempt in range(1 + retries):
         if _STOP.is_set():
@@ -133,6 +182,11 @@ def run_population_job(cells: list[dict[str, Any]], pop_cmd: list[str], members_
             state = cell_state(rd)
             if state == "final" or c["key"] in stopped:
                 continue
+            who = elsewhere(rd)
+            if who is not None:
+                away[c["key"]] = who
+                continue
+            away.pop(c["key"], None)
             todo.append(c)
             argvs.append(c["argv"][state])
             r = res[c["key"]]
@@ -142,13 +196,19 @@ def run_population_job(cells: list[dict[str, Any]], pop_cmd: list[str], members_
             break
         mfile.write_text(json.dumps({"members": argvs}, indent=1))
         before = {c["key"]: _mtime(Path(c["run_dir"]) / "failed.json") for c in todo}
+        since = _log_size(log)
         rc, err = _attempt([*pop_cmd, "--members", str(mfile)], log, env, timeout_s, attempt)
         err = err or (f"population exit {rc}" if rc != 0 else None)
+        for c in todo:
+            if cell_state(Path(c["run_dir"])) != "final":
+                who = elsewhere(Path(c["run_dir"]), log, since)
+                if who is not None:
+                    away[c["key"]] = who
         for c in todo:
             now = _mtime(Path(c["run_dir"]) / "failed.json")
             if now is not None and now != before[c["key"]]:
                 stopped.add(c["key"])
-        if rc == 0 and all(cell_state(Path(c["run_dir"])) == "final" for c in todo):
+        if all(cell_state(Path(c["run_dir"])) == "final" or c["key"] in away for c in todo):
             break
     wall = round(time.monotonic() - t0, 3)
     tail = None
@@ -158,6 +218,8 @@ def run_population_job(cells: list[dict[str, Any]], pop_cmd: list[str], members_
         status, reason = member_status(Path(c["run_dir"]))
         if status == "done":
             r["status"], r["error"] = "done", None
+        elif c["key"] in away:
+            r["status"], r["error"] = ELSEWHERE, away[c["key"]]
         elif _STOP.is_set():
             r["status"], r["error"] = "interrupted", "sweep stopped"
         elif status == "failed" and c["key"] in stopped:  # not a failed.json of an old sweep

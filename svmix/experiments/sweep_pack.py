@@ -25,7 +25,7 @@ MAX_DEFAULT_POPULATION = 16
 #: (the population has no progress bar in a sweep and writes no TensorBoard events)
 DROPPED_SWITCHES = ("no_progress", "no_tensorboard", "json")
 #: train options that are the population process's: part of the job key, passed to it once
-PROCESS_OPTIONS = ("threads", "checkpoint_every")
+PROCESS_OPTIONS = ("threads", "checkpoint_every", "keep_checkpoints")
 #: train options that make no sense in a member: such a cell runs alone
 SOLO_ONLY = ("seeds", "population", "dry_run", "resume", "overwrite")
 

@@ -96,7 +96,8 @@ class Progress:
         self.enabled = enabled
         self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
         self.t0 = time.monotonic()
-        self.counts = {"done": 0, "failed": 0, "skipped": 0, "interrupted": 0}
+        self.counts = {"done": 0, "failed": 0, "skipped": 0, "interrupted": 0,
+                       "running elsewhere": 0}
         self.ran_s: list[float] = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -137,7 +138,9 @@ class Progress:
         sps = self.steps_per_s()
         c = self.counts
         return (f"[{'#' * fill}{'.' * (self.width - fill)}] {n}/{self.total} runs | "
-                f"done {c['done']} failed {c['failed']} skipped {c['skipped']} | "
+                f"done {c['done']} failed {c['failed']} skipped {c['skipped']} "
+                + (f"running elsewhere {c['running elsewhere']} "
+                   if c.get("running elsewhere") else "") + "| "
                 + (f"{sps:,.0f} env-steps/s | " if sps is not None else "")
                 + f"elapsed {fmt_duration(time.monotonic() - self.t0)} | "
                 f"ETA {fmt_duration(eta) if eta is not None else '?'}")
