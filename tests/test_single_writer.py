@@ -310,7 +310,7 @@ def test_two_identical_sweeps_at_once_end_as_one_clean_sweep(tmp_path):
     args = ["sweep", "--scenarios", "figureeight1", "--algos", "svmix,vdn", "--seeds", "0-1",
             "--episodes", "3", "--fix", "horizon=20", "--fix", "test_episodes=2",
             "--fix", "eval_every=2", "--fix", "no_tensorboard=true", "--workers", "2",
-            "--no-progress", "--json"]
+            "--population", "1", "--no-progress", "--json"]
 
     def start(root):
         return subprocess.Popen([sys.executable, "-m", "svmix", *args, "--runs-dir",
@@ -330,3 +330,19 @@ def test_two_identical_sweeps_at_once_end_as_one_clean_sweep(tmp_path):
             x = tmp_path / "shared" / "figureeight1" / algo / f"seed{seed}"
             y = tmp_path / "clean" / "figureeight1" / algo / f"seed{seed}"
             assert _same_final(x, y), (algo, seed)
+
+
+@pytest.mark.slow
+def test_chaos_sweep_short(tmp_path):
+    """benchmarks/chaos_sweep.py, short: kill -9 of the sweep or a worker at random moments,
+    the same sweep after each; every run equal to an uninterrupted sweep's; a failed
+    checkpoint write resumed from the checkpoint before it."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import chaos_sweep
+    r = chaos_sweep.main(["--kills", "4", "--horizon", "20", "--episodes", "6",
+                          "--min-delay", "1", "--max-delay", "4", "--work", str(tmp_path)])
+    assert r["kills_total"] >= 1 and r["runs_compared"] == 4
+    assert r["differences"] == []
+    fi = r["fault_injection"]
+    assert fi["first_rc"] == 2 and "No space left" in fi["first_error"]
+    assert fi["resume_rc"] == 0 and fi["differences"] == []
