@@ -132,14 +132,14 @@ def compare(ref: Path, other: Path) -> tuple[int, list[str]]:
     return n, diffs
 
 
-def chaos(a, ref: Path, runs_dir: Path, expected: int) -> dict:
-    rng = random.Random(a.rng)
+def chaos_round(a, rng, runs_dir: Path, expected: int, kills_left: int) -> dict:
     argv = sweep_argv(a, runs_dir)
-    log = open(runs_dir.parent / "chaos-sweeps.log", "a")
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    log = open(runs_dir / "chaos-sweeps.log", "a")
     kills = {"sweep": 0, "worker": 0}
     starts = 0
     attempts = 0
-    while sum(kills.values()) < a.kills and attempts < a.kills * 5:
+    while sum(kills.values()) < kills_left and attempts < kills_left * 5:
         attempts += 1
         starts += 1
         proc = subprocess.Popen(argv, stdout=log, stderr=log, env=_env())
@@ -182,6 +182,30 @@ def chaos(a, ref: Path, runs_dir: Path, expected: int) -> dict:
     log.close()
     return {"kills": kills, "kills_total": sum(kills.values()), "sweep_starts": starts,
             "final_sweeps": finals}
+
+
+def chaos(a, ref: Path, root: Path, expected: int) -> dict:
+    """Rounds of chaos_round, each on a fresh runs dir, until --kills kills were dealt (the
+    runs of a round may all finish before that); every round is compared with the
+    reference."""
+    rng = random.Random(a.rng)
+    out = {"kills": {"sweep": 0, "worker": 0}, "sweep_starts": 0, "final_sweeps": 0,
+           "rounds": 0, "runs_compared": 0, "differences": []}
+    while (out["kills"]["sweep"] + out["kills"]["worker"] < a.kills
+           and out["rounds"] < a.kills):
+        out["rounds"] += 1
+        d = root / f"round{out['rounds']}"
+        left = a.kills - out["kills"]["sweep"] - out["kills"]["worker"]
+        r = chaos_round(a, rng, d, expected, left)
+        for k in ("sweep", "worker"):
+            out["kills"][k] += r["kills"][k]
+        out["sweep_starts"] += r["sweep_starts"]
+        out["final_sweeps"] += r["final_sweeps"]
+        n, diffs = compare(ref, d)
+        out["runs_compared"] += n
+        out["differences"] += [f"round{out['rounds']}: {x}" for x in diffs]
+    out["kills_total"] = out["kills"]["sweep"] + out["kills"]["worker"]
+    return out
 
 
 def fault_injection(a, ref: Path, work: Path) -> dict:
@@ -239,8 +263,8 @@ def main(argv: list[str] | None = None) -> dict:
                         "member is not bitwise its solo run, so with S > 1 a restart that "
                         "packs the unfinished runs differently can change the numbers")
     p.add_argument("--kills", type=int, default=20)
-    p.add_argument("--min-delay", type=float, default=1.0)
-    p.add_argument("--max-delay", type=float, default=8.0)
+    p.add_argument("--min-delay", type=float, default=0.5)
+    p.add_argument("--max-delay", type=float, default=6.0)
     p.add_argument("--fault-at", type=int, default=5, help="episode whose checkpoint fails")
     p.add_argument("--rng", type=int, default=0)
     p.add_argument("--work", default=None, help="working folder (default: a temporary one)")
@@ -255,15 +279,16 @@ def main(argv: list[str] | None = None) -> dict:
     expected = len(run_dirs(ref))
     t_ref = time.monotonic() - t0
     res = chaos(a, ref, work / "chaos", expected)
-    n, diffs = compare(ref, work / "chaos")
-    res.update(runs_compared=n, differences=diffs, reference_s=round(t_ref, 1))
+    n, diffs = res["runs_compared"], res["differences"]
+    res["reference_s"] = round(t_ref, 1)
     res["fault_injection"] = fault_injection(a, ref, work / "fault")
     res["wall_s"] = round(time.monotonic() - t0, 1)
     res["work"] = str(work)
     fi = res["fault_injection"]
     print(f"chaos sweep ({a.algos} x seeds {a.seeds} x {a.episodes} episodes, {a.workers} "
           f"workers, populations of {a.population}): {res['kills_total']} kills survived ({res['kills']['sweep']} of the "
-          f"sweep, {res['kills']['worker']} of a worker), {res['sweep_starts']} sweep starts; "
+          f"sweep, {res['kills']['worker']} of a worker) in {res['rounds']} round(s), "
+          f"{res['sweep_starts']} sweep starts; "
           f"{n} runs compared with an uninterrupted sweep: {len(diffs)} differences")
     for d in diffs[:20]:
         print(f"  differs: {d}")

@@ -341,8 +341,27 @@ def test_chaos_sweep_short(tmp_path):
     import chaos_sweep
     r = chaos_sweep.main(["--kills", "4", "--horizon", "20", "--episodes", "6",
                           "--min-delay", "1", "--max-delay", "4", "--work", str(tmp_path)])
-    assert r["kills_total"] >= 1 and r["runs_compared"] == 4
+    assert r["kills_total"] == 4 and r["runs_compared"] == 4 * r["rounds"]
     assert r["differences"] == []
     fi = r["fault_injection"]
     assert fi["first_rc"] == 2 and "No space left" in fi["first_error"]
     assert fi["resume_rc"] == 0 and fi["differences"] == []
+
+
+def test_readers_say_a_run_is_being_written(tmp_path, reference):
+    import shutil
+    from svmix.experiments.report_data import discover
+    run = tmp_path / "figureeight1" / "svmix" / "seed0"
+    shutil.copytree(reference, run)
+    holder = _hold_lock(run)
+    try:
+        (r,) = discover(tmp_path)
+        assert any("still being written" in p and f"PID {holder.pid}" in p
+                   for p in r.problems())
+        res = protocol.evaluate_checkpoint(run, episodes=1)
+        assert f"PID {holder.pid}" in res["being_written"]
+    finally:
+        holder.kill()
+        holder.wait()
+    (r,) = discover(tmp_path)
+    assert not any("being written" in p for p in r.problems())
