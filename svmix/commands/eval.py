@@ -55,5 +55,8 @@ def run(args: argparse.Namespace) -> int:
     if r["scenario"].startswith("merge"):
         text += (f"; {r['exited']:.1f} vehicles left the network and {r['waiting_end']:.1f} "
                  "were waiting to enter at the end, per episode")
+    if r.get("being_written"):
+        text += (f"\nnote: the run is still being written ({r['being_written']}); this is "
+                 f"its {r['checkpoint']}.pt as of now")
     emit(r, args.json, text)
     return 0
