@@ -224,6 +224,9 @@ _REMOVED_FIELDS: dict[str, tuple | None] = {
     "tie_break": None, "occupied_zone_blocks": None, "junction_entry_m": None,
     "insertion": ("idm",), "rl_cap_includes_yield": (True,), "sumo_mode": ("flow",),
     "junction": ("flow",), "right_of_way": ("ramp",),
+    # parameters no model reads any more (the priority crossing's gap acceptance, a ramp
+    # driver's patience under main-road priority)
+    "gap_acceptance_s": None, "merge_patience_s": None,
 }
 
 

@@ -1,8 +1,9 @@
 """The two benchmark scenarios of the paper, as frozen dataclasses in SI units.
 
-Every number comes from ../shared/SPEC.md (sections 1-2): Flow's `figureeight0/1/2` and
-`merge0/1/2` benchmarks, rebuilt because Flow no longer installs. A scenario object is the only
-thing the simulator, the MDP layer and the SUMO backend need to agree on.
+Flow's `figureeight0/1/2` and `merge0/1/2` benchmarks, rebuilt because Flow no longer installs;
+every number comes from Flow's code (its last commit) and SUMO 1.28. A scenario object is the
+only thing the simulator, the MDP layer and the SUMO backend need to agree on; svmix.registry
+freezes the benchmark versions built from these classes.
 """
 
 from __future__ import annotations
@@ -35,12 +36,12 @@ class IDMParams:
         _require(self.min_gap_m >= 0, "min_gap_m", ">= 0", self.min_gap_m)
 
 
-#: Flow's IDMController defaults as used in the figure-eight benchmark (SPEC 1.1).
+#: Flow's IDMController defaults as used in the figure-eight benchmark.
 FLOW_IDM = IDMParams()
-#: SUMO's own IDM defaults, used by the merge benchmark's human drivers (SPEC 1.2).
+#: SUMO's own IDM defaults, used by the merge benchmark's human drivers.
 SUMO_IDM = IDMParams(accel_mps2=2.6, decel_mps2=4.5, min_gap_m=2.5)
 #: SUMO's IDM with the figure eight's vType (Flow's defaults, decel 1.5): it drives the humans
-#: on the crossing's internal lanes, where Flow's controller returns no action (SPEC 1.1).
+#: on the crossing's internal lanes, where Flow's controller returns no action.
 FLOW_JUNCTION_IDM = IDMParams(accel_mps2=2.6, decel_mps2=1.5, min_gap_m=2.5)
 
 
@@ -59,7 +60,6 @@ class Scenario:
     human: IDMParams = FLOW_IDM
     human_noise_std: float = 0.0  #: std of the IDM acceleration noise, scaled by sqrt(dt)
     emergency_decel_mps2: float = 9.0  #: failsafe braking limit (SUMO's emergency decel)
-    gap_acceptance_s: float = 1.0  #: extra time margin a yielding driver demands
     desired_speed_mps: float = 20.0  #: v_d in eq. (2)
     penalty_coef: float = 0.0  #: alpha in eq. (2)
     desired_gap_m: float = 10.0  #: C2 of the distance penalty (front to front)
@@ -93,7 +93,6 @@ class Scenario:
         _require(self.emergency_decel_mps2 >= -self.rl_accel_min_mps2, "emergency_decel_mps2",
                  f">= -rl_accel_min_mps2 = {-self.rl_accel_min_mps2}", self.emergency_decel_mps2)
         _require(self.human_noise_std >= 0, "human_noise_std", ">= 0", self.human_noise_std)
-        _require(self.gap_acceptance_s >= 0, "gap_acceptance_s", ">= 0", self.gap_acceptance_s)
         _require(self.penalty_coef >= 0, "penalty_coef", ">= 0", self.penalty_coef)
         _require(self.reward in ("flow", "distance"), "reward", "one of 'flow', 'distance'",
                  self.reward)
@@ -267,10 +266,6 @@ class Merge(Scenario):
     ramp_depart_speed_mps: float = 7.5
     agents: int = 13  #: N, controlled RL slots (first in, first out)
     vehicle_slots: int = 96  #: M, simulator slots; a vehicle with no free slot waits
-    #: wait after which a ramp driver would force its way in. With the ramp's right of way
-    #: a ramp driver never has to (it waits only for room behind the vehicle it would
-    #: follow), so neither kernel reads it: a recorded parameter of the benchmark
-    merge_patience_s: float = 5.0
     #: SUMO's speedDev: each vehicle's desired speed is the limit times a factor drawn from
     #: N(1, speed_dev) clipped to [0.2, 2] (capped at the limit); 0: every vehicle the same
     speed_dev: float = 0.1
@@ -304,7 +299,6 @@ class Merge(Scenario):
             _require(getattr(self, name) > 0, name, "> 0", getattr(self, name))
         _require(0 < self.merge_angle_deg < 90, "merge_angle_deg", "in (0, 90)",
                  self.merge_angle_deg)
-        _require(self.merge_patience_s >= 0, "merge_patience_s", ">= 0", self.merge_patience_s)
         _require(0 <= self.speed_dev <= 0.5, "speed_dev", "in [0, 0.5]", self.speed_dev)
         _require(self.main_yield_gap_s >= 0, "main_yield_gap_s", ">= 0", self.main_yield_gap_s)
         _require(0.0 <= self.rl_fraction <= 1.0, "rl_fraction", "in [0, 1]", self.rl_fraction)

@@ -82,3 +82,16 @@ def test_variants_and_modified_fields_are_named():
     registry.check_variants("merge1", {"reward": "distance", "desired_gap_m": 5.0})
     with pytest.raises(ValueError, match="rl_protected is not a variant of merge1-v2"):
         registry.check_variants("merge1", {"rl_protected": False})
+
+
+def test_benchmarks_command_lists_versions_and_variants(capsys):
+    import json
+
+    from svmix.cli import main
+    assert main(["benchmarks", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ids = [r["id"] for r in out["versions"]]
+    assert ids == list(registry.VERSIONS)
+    latest = {r["id"] for r in out["versions"] if r["latest"]}
+    assert latest == set(registry.LATEST.values()) and "merge1-v1" not in latest
+    assert set(out["variants"]) == set(registry.VARIANT_FIELDS)

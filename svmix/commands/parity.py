@@ -33,7 +33,8 @@ POLICIES = ("idm", "const", "random")
 #: figures of each scenario kind, in table order
 FIGURE_EIGHT_KEYS = ("mean_speed_50_150s", "mean_speed", "utility", "alternation",
                      "crossing_speed_major", "crossing_speed_minor", "collided")
-MERGE_KEYS = ("utility", "utility_speed_term", "mean_speed", "pre_merge_speed",
+MERGE_KEYS = ("utility", "utility_speed_term", "utility_headway_penalty", "mean_speed",
+              "pre_merge_speed",
               "post_merge_speed",
               "point_speed_std_100m", "inserted_main", "inserted_ramp", "exited", "waiting",
               "collided")
@@ -165,7 +166,7 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
         ins_ramp = int(on_ramp_prev.sum())
         exited = 0
         utility, collided_at, waiting = float("nan"), None, 0
-        speeds, speed_term = [], 0.0
+        speeds, speed_term, penalty = [], 0.0, 0.0
         t0 = time.perf_counter()
         for t in range(sc.horizon_steps):
             x0, alive0 = k.x[0].copy(), k.alive[0].copy()
@@ -180,6 +181,7 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
             speeds.append(float(info["mean_speed"][0]))
             if not term[0]:
                 speed_term += float(info["reward_terms"]["speed"][0])
+                penalty += float(info["reward_terms"]["headway_penalty"][0])
             main = alive & ~ramp
             sec = main & (x >= sc.main_inflow_edge_m) & (x < mx)
             if sec.any():
@@ -197,6 +199,7 @@ def merge_episode(sc, seed: int = 0, policy: str = "idm",
     finally:
         env.close()
     return {"utility": utility, "utility_speed_term": speed_term / sc.horizon_steps,
+            "utility_headway_penalty": penalty / sc.horizon_steps,
             "mean_speed": float(np.mean(speeds)),
             "pre_merge_speed": float(np.mean(pre)) if pre else None,
             "post_merge_speed": float(np.mean(post)) if post else None,

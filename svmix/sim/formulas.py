@@ -62,7 +62,7 @@ def stopping_distance(v, decel, dt):
 
 @jit
 def safe_speed(gap, v_lead, decel, dt):
-    """The failsafe (SPEC 1.3): the largest speed for the next step from which the vehicle
+    """The failsafe (SUMO's safe speed with its emergency deceleration): the largest speed for the next step from which the vehicle
     can still stop behind its leader if both brake at `decel`, i.e. the largest v with
     v dt + D(v) <= gap + D(v_lead), less 1e-9. It is an exact bound of the discrete update, so
     a follower keeping to it never touches a leader that brakes at most that hard. F(v) =

@@ -1,6 +1,6 @@
 """The SUMO client module: libsumo (in-process, the default) or TraCI (the socket client).
 
-Results differ between SUMO versions (SPEC 1.1-1.2), and the oldest one on PyPI,
+Results differ between SUMO versions (1.8.0 and 1.28 drive Flow's networks differently), and the oldest one on PyPI,
 eclipse-sumo 1.8.0, ships no libsumo: with only `traci` installed (or with
 SVMIX_SUMO_CLIENT=traci) the backend speaks TraCI, 10-100x slower but the same calls. The
 few calls that TraCI 1.8 lacks have fallbacks in sim.py (`HAS_COLLISIONS`, `HAS_PENDING`).

@@ -19,9 +19,9 @@ from ..scenarios import FigureEight, Merge, Scenario
 from ..sim.flow_start import flow_even_start  # noqa: F401  (the SUMO mode's start)
 from ..sim.flow_start import flow_merge_start
 
-#: Flow's figure-eight edge names, in route order (SPEC 1.1).
+#: Flow's figure-eight edge names, in route order.
 FIGURE_EIGHT_EDGES = ("bottom", "top", "upper_ring", "right", "left", "lower_ring")
-#: Merge routes (SPEC 1.2).
+#: Merge routes (Flow's edge names).
 MERGE_MAIN_EDGES = ("inflow_highway", "left", "center")
 MERGE_RAMP_EDGES = ("inflow_merge", "bottom", "center")
 
@@ -244,7 +244,7 @@ def figure_eight_routes(sc: FigureEight, path: Path, starts: list[tuple[str, flo
 def _merge_plain(sc: Merge, d: Path) -> None:
     """Flow's merge network (flow/networks/merge.py, as facts): the centre node has a 10 m
     radius (its internal lanes are ~22.6 m), every edge an explicit length, and no edge
-    priorities, so that netconvert picks the major road (the ramp, SPEC 1.2)."""
+    priorities, so that netconvert picks the major road (the ramp, as in Flow's merge network)."""
     mx = sc.merge_x_m
     c, s = math.cos(math.radians(sc.merge_angle_deg)), math.sin(math.radians(sc.merge_angle_deg))
     ramp_len = sc.ramp_length_m
@@ -269,7 +269,7 @@ def _merge_plain(sc: Merge, d: Path) -> None:
 
 def _merge_routes(sc: Merge, d: Path) -> None:
     """Flows as Flow writes them: each stream equally spaced in time (vehsPerHour), a
-    blocked entry delays the departure (the SPEC's "waits until the entry is clear"); and
+    blocked entry delays the departure (a vehicle waits until the entry is clear); and
     the scenario's initial humans at rest where Flow's "uniform" start puts them."""
     end = sc.horizon_steps * sc.dt_s + 3600.0
     lines = _vtypes(sc)

@@ -287,7 +287,7 @@ class SumoSim:
 
     # -- step -----------------------------------------------------------------------------
     def _flow_idm(self, vid: str, v: float, dt: float) -> float:
-        """Flow's IDMController: SPEC 1.1's parameters, headway = SUMO's leader distance
+        """Flow's IDMController: its figure-eight parameters, headway = SUMO's leader distance
         plus the 2.5 m minGap, no interaction term without a leader, noise sqrt(dt) N(0,
         std^2)."""
         from .client import client
