@@ -52,7 +52,7 @@ def test_render_trained_policy(run_dir, tmp_path, capsys):
     out = tmp_path / "trained.gif"
     assert main(["render", "--run", str(run_dir), "--out", str(out), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["policy"].startswith("trained (svmix") and r["scenario"] == "figureeight1"
+    assert r["policy"].startswith("trained (svmix") and r["scenario"] == "figureeight1-v1"
     assert r["steps"] == 15  # the run's own horizon
     from svmix import get_scenario
     dt = get_scenario("figureeight1").dt_s
