@@ -345,3 +345,28 @@ def test_seed_ranges_are_compact():
     from svmix.experiments.report import _seed_ranges
     assert _seed_ranges([5, 6, 7, 9]) == "seeds 5–7, 9"
     assert _seed_ranges([3]) == "seed 3"
+
+
+def test_terms_and_queue_table_on_the_merge(tmp_path):
+    """The report shows U's speed term and headway penalty apart, and on the merge the exits
+    and the waiting vehicles, from metrics.csv's columns (by hand: two seeds)."""
+    root = tmp_path / "runs"
+    for seed, (spd, pen, out, wait) in enumerate([(0.30, 0.01, 300, 60), (0.40, 0.03, 320, 80)]):
+        d = root / f"merge1-v2/svmix/seed{seed}"
+        (d / "checkpoints").mkdir(parents=True)
+        (d / "config.yaml").write_text(
+            f"protocol:\n  scenario: merge1-v2\n  algo: svmix\n  seed: {seed}\n  episodes: 30\n"
+            "  eval_every: 30\n  test_episodes: 1\nenv:\n  num_agents: 13\n")
+        (d / "metrics.csv").write_text(
+            "episode,test_index,utility,mean_speed,collided,length,speed_term,"
+            f"headway_penalty,exited,waiting_end\n0,0,0.1,5,0,750,0.1,0,10,5\n"
+            f"30,0,{spd - pen},8,0,750,{spd},{pen},{out},{wait}\n")
+        (d / "checkpoints" / "final.pt").write_text("x")
+    rows = {r["label"]: r for r in tabs.term_rows(
+        tabs.group_runs(discover(root))["merge1-v2"])}
+    r = rows["SVMIX"]
+    assert r["speed_term"][0] == pytest.approx(0.35) and r["headway_penalty"][0] == pytest.approx(0.02)
+    assert r["exited"][0] == pytest.approx(310) and r["waiting_end"][0] == pytest.approx(70)
+    md = Path(build_report(root, tmp_path / "r", bootstrap_reps=50)["report"]).read_text()
+    assert "### U's terms and the queue" in md
+    assert "| SVMIX | 2 | 0.330±0.057 | 0.350±0.071 | 0.020±0.014 | 310.0±14.1 | 70.0±14.1 |" in md

@@ -130,6 +130,15 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
             md += ["### Collision rate and mean speed", "",
                    f"Per seed over its test episodes, then mean ± std across seeds.{cap}", "",
                    tabs.md_safety_table(tabs.safety_rows(plain)), ""]
+            merge = scen.startswith("merge")
+            md += ["### U's terms" + (" and the queue" if merge else ""), "",
+                   "At each run's last evaluation, mean ± std across seeds: U, its speed term "
+                   "and its headway penalty (each summed over the episode and divided by L, "
+                   "as U is; U = speed term − penalty, floored at 0 under Flow's reward)"
+                   + ("; the vehicles that left the network per episode and those still "
+                      "waiting to enter at its end (a policy can raise the speed term by "
+                      "holding vehicles out: then it exits fewer)" if merge else "")
+                   + f".{cap}", "", tabs.md_term_table(tabs.term_rows(plain), merge), ""]
             figures += figs.curves(scen, plain, out, red)
             ref = tabs.idm_reference(plain)
             idm_txt = (f"dashed black line: IDM baseline U = {ref[0]:.3f} ({ref[1]})" if ref

@@ -167,6 +167,44 @@ def safety_rows(groups: dict[str, list[Run]]) -> list[dict[str, Any]]:
     return rows
 
 
+#: the last test's columns beside U: its two reward terms (each summed and divided by L, as U
+#: is), and on the merge the vehicles that left the network and those still waiting to enter
+TERM_KEYS = ("speed_term", "headway_penalty", "exited", "waiting_end")
+
+
+def term_rows(groups: dict[str, list[Run]]) -> list[dict[str, Any]]:
+    """Per method, at each run's last evaluation: U, its speed term and headway penalty,
+    exits and waiting vehicles (mean +- std across seeds); runs that predate these columns
+    give nan."""
+    rows = []
+    for variant, runs in groups.items():
+        vals: dict[str, list[float]] = {k: [] for k in ("utility", *TERM_KEYS)}
+        for r in runs:
+            last = r.evaluations[-1]
+            fin = [m for m in r.metrics if m["episode"] == last]
+            for k in vals:
+                vals[k].append(_mean(m.get(k, float("nan")) for m in fin))
+        rows.append({"variant": variant, "label": label(variant), "n": len(runs),
+                     **{k: mean_std([x for x in v if math.isfinite(x)]) for k, v in vals.items()}})
+    return rows
+
+
+def md_term_table(rows: list[dict[str, Any]], merge: bool) -> str:
+    head = "| method | seeds | U | speed term | headway penalty |"
+    sep = "|---|---|---|---|---|"
+    if merge:
+        head += " vehicles out | waiting at the end |"
+        sep += "---|---|"
+    lines = [head, sep]
+    for r in rows:
+        line = (f"| {r['label']} | {r['n']} | {fmt_ms(*r['utility'])} | "
+                f"{fmt_ms(*r['speed_term'])} | {fmt_ms(*r['headway_penalty'])} |")
+        if merge:
+            line += f" {fmt_ms(*r['exited'], digits=1)} | {fmt_ms(*r['waiting_end'], digits=1)} |"
+        lines.append(line)
+    return "\n".join(lines)
+
+
 def _mean(vals: Iterable[float]) -> float:
     v = [x for x in vals if math.isfinite(x)]
     return float(np.mean(v)) if v else float("nan")
