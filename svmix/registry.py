@@ -252,25 +252,29 @@ def version_of_recorded(recorded: dict[str, Any], commit: str | None = None) -> 
     fields = {f.name for f in dataclasses.fields(registered(name))} - {"version"}
     rec = {**_unrecorded_before_versions(name), **recorded}
     best: tuple[int, str, list[str]] | None = None
+    matches: list[tuple[int, str]] = []  # (variant fields it would set, ID)
     for vid, (sc, _) in VERSIONS.items():
         if sc.name != name:
             continue
-        differ = []
+        differ, variants = [], 0
         for f in sorted(fields):
-            if f in VARIANT_FIELDS:
-                continue
             want = dataclasses.asdict(sc)[f] if dataclasses.is_dataclass(getattr(sc, f)) \
                 else getattr(sc, f)
-            if f not in rec or _plain(rec[f]) != _plain(want):
+            same = f in rec and _plain(rec[f]) == _plain(want)
+            if f in VARIANT_FIELDS:
+                variants += f in rec and not same
+            elif not same:
                 differ.append(f"{f}={rec.get(f, '(absent)')!r}")
         extra = sorted(set(rec) - fields - {"version", "kind", "type", "name"})
         differ += [f"{f}={rec[f]!r}" for f in extra
                    if f not in _REMOVED_FIELDS or (_REMOVED_FIELDS[f] is not None
                                                    and rec[f] not in _REMOVED_FIELDS[f])]
         if not differ:
-            return vid
-        if best is None or len(differ) < best[0]:
+            matches.append((variants, vid))
+        elif best is None or len(differ) < best[0]:
             best = (len(differ), vid, differ)
+    if matches:  # the version it needs the fewest variants of (merge1-v1 for the distance
+        return min(matches)[1]  # reward, not merge1-v2 with reward='distance')
     assert best is not None
     shown = ", ".join(best[2][:6]) + (", ..." if len(best[2]) > 6 else "")
     raise ValueError(f"the run was made on an unversioned development state of {name} "
@@ -279,12 +283,11 @@ def version_of_recorded(recorded: dict[str, Any], commit: str | None = None) -> 
 
 
 def _plain(v: Any) -> Any:
+    """A value as config.yaml holds it (tuples are lists there)."""
     if isinstance(v, (list, tuple)):
         return [_plain(x) for x in v]
     if isinstance(v, dict):
         return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, float) and v.is_integer():
-        return v
     return v
 
 

@@ -77,3 +77,19 @@ def test_recorded_version_that_is_gone_is_refused(run_dir):
     cfg["scenario"]["version"] = 9
     with pytest.raises(ValueError, match=r"made on figureeight1-v9 .* no longer has"):
         configs_from_dict(cfg)
+
+
+def test_merge_run_made_before_versions_is_the_distance_version():
+    """A merge run from before versions (no reward field: the distance penalty then) is
+    merge1-v1 with no variant, not merge1-v2 with reward='distance'."""
+    import dataclasses
+
+    from svmix import registry
+    rec = {k: v for k, v in dataclasses.asdict(registry.VERSIONS["merge1-v2"][0]).items()
+           if k not in ("version", "reward", "headway_time_s")}
+    rec.update(insertion="idm", junction="flow", right_of_way="ramp", rl_speed_cap="auto")
+    assert registry.version_of_recorded(rec) == "merge1-v1"
+    assert registry.overrides_of_recorded(rec, "merge1-v1") == {}
+    rec["insertion"] = "failsafe"
+    with pytest.raises(ValueError, match=r"development state of merge1 \(insertion='failsafe'"):
+        registry.version_of_recorded(rec)
