@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+pytest.importorskip("stable_baselines3",
+                    reason="Stable-Baselines3 is not installed: pip install 'svmix[sb3]'")
 
 import svmix  # noqa: E402
 from svmix.adapters.sb3 import SB3VecEnv, evaluate_utility  # noqa: E402

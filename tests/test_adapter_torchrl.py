@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("torchrl")
+pytest.importorskip("torchrl",
+                    reason="TorchRL is not installed: pip install 'svmix[torchrl]'")
 
 import torch  # noqa: E402
 from tensordict import TensorDict  # noqa: E402

@@ -43,7 +43,7 @@ def test_eval_seed_stochastic_and_threads(run_dir, capsys):
 
 
 def test_eval_on_sumo(run_dir, capsys):
-    pytest.importorskip("libsumo")
+    pytest.importorskip("libsumo", reason="SUMO is not installed: pip install 'svmix[sumo]'")
     r = _eval(capsys, run_dir, "--backend", "sumo")
     assert r["backend"] == "sumo" and len(r["episodes"]) == 2
 
@@ -52,7 +52,7 @@ def test_render_trained_policy(run_dir, tmp_path, capsys):
     out = tmp_path / "trained.gif"
     assert main(["render", "--run", str(run_dir), "--out", str(out), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["policy"].startswith("trained (svmix") and r["scenario"] == "figureeight1"
+    assert r["policy"].startswith("trained (svmix") and r["scenario"] == "figureeight1-v1"
     assert r["steps"] == 15  # the run's own horizon
     from svmix import get_scenario
     dt = get_scenario("figureeight1").dt_s
@@ -88,3 +88,19 @@ def test_reproduce_dry_run_lists_its_runs(tmp_path, capsys):
     listed = [ln for ln in lines if ln.strip().startswith("new ")]
     assert len(listed) == 15 and any("figureeight1-v1/mgan/seed2" in ln for ln in listed)
     assert not any(tmp_path.iterdir())
+
+
+def test_train_zero_episodes_evaluates_once(tmp_path, capsys):
+    """--episodes 0 trains nothing: it builds the run, evaluates the untrained policy once
+    and writes the folder (baseline refuses 0, having nothing to do: test_cli_sim)."""
+    args = ["train", "--runs-dir", str(tmp_path), "--horizon", "15", "--no-progress",
+            "--no-tensorboard", "--episodes", "0", "--test-episodes", "2", "--json"]
+    assert main(args) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["episodes_trained"] == 0
+    d = tmp_path / "figureeight1-v1" / "svmix" / "seed0"
+    rows = (d / "metrics.csv").read_text().splitlines()[1:]
+    assert [r.split(",")[:2] for r in rows] == [["0", "0"], ["0", "1"]]  # one evaluation
+    assert (d / "checkpoints" / "final.pt").is_file() and (d / "config.yaml").is_file()
+    main(["train", "--help"])  # main returns 0 after --help
+    assert "0 trains nothing" in " ".join(capsys.readouterr().out.split())

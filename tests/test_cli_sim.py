@@ -130,6 +130,7 @@ def test_bad_input_exit_2(capsys, tmp_path):
     assert "nosuch" in msg and "figureeight1" in msg
     msg = _error(capsys, ["baseline", "--episodes", "0"])
     assert "episodes" in msg and ">= 1" in msg
+    assert "svmix train --episodes 0 evaluates an untrained policy" in msg  # why 0 differs
     msg = _error(capsys, ["baseline", "--episodes", "-3"])
     assert "episodes" in msg
     msg = _error(capsys, ["render", "--scenario", "merge1", "--out", str(tmp_path / "a.jpg")])

@@ -130,8 +130,10 @@ def test_bad_action_value_is_one_line_error():
 def test_supersuit_vec_env_recipe(name, n):
     """The standard recipe, no workaround: PettingZoo -> SuperSuit -> SB3 vector env, past
     several episode ends (no black_death needed: the agents never change)."""
-    ss = pytest.importorskip("supersuit")
-    pytest.importorskip("stable_baselines3")
+    ss = pytest.importorskip("supersuit", reason="SuperSuit is not installed: pip install "
+                             "'svmix[sb3]'")
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed: "
+                        "pip install 'svmix[sb3]'")
     H = 20
     env = svmix.parallel_env(name, horizon_steps=H)
     venv = ss.pettingzoo_env_to_vec_env_v1(env)

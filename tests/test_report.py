@@ -257,8 +257,11 @@ def test_non_protocol_runs_are_flagged(tmp_path):
     assert "test_episodes 1 (protocol: 5)" in section
     assert "`figureeight1/svmix/seed0`" not in section  # the protocol run is not flagged
     assert "NOT the paper's protocol: 1 of 2 runs" in md.splitlines()[2]
+    assert md.count("NOT the paper's protocol") == 1  # said once, at the top
+    assert "## Incomplete or missing runs\n" in md  # not in a heading
     captions = [ln for ln in md.splitlines() if ln.startswith(("Test U:", "*Figure"))]
-    assert captions and all("NOT the paper's protocol" in c for c in captions)
+    assert captions and all("Off the paper's protocol: see the note at the top" in c
+                            for c in captions)
 
 
 def test_no_ci_below_three_runs_and_aliases_merged(runs_dir, tmp_path):
@@ -284,21 +287,44 @@ def test_idm_line_always_said(tmp_path):
              summary={"idm_reference": {"utility_mean": 0.123, "episodes": 10}})
     md = Path(build_report(root, tmp_path / "r", bootstrap_reps=20)["report"]).read_text()
     assert "dashed black line: IDM baseline U = 0.123" in md
+    # no IDM runs, but the curves draw the IDM tests the runs record: the text says so
+    assert "no IDM runs here; the curves' IDM line, U = 0.123, is IDM on the learners' " \
+           "own test traffic" in md
+    assert "**IDM baseline:** no IDM runs.\n" not in md
     (root / f"{s}/svmix/seed0/summary.json").unlink()
     md = Path(build_report(root, tmp_path / "r", bootstrap_reps=20)["report"]).read_text()
     assert "no IDM line" in md and "dashed black line" not in md
+    assert "**IDM baseline:** none: no IDM runs, and no IDM tests" in md
     for ln in md.splitlines():
         if ln.startswith("*Figure"):
             assert "band = ±1 std across seeds" in ln
 
 
-def test_report_names_no_absolute_path(runs_dir, tmp_path):
+def test_report_names_no_absolute_path(runs_dir, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     out = tmp_path / "r"
     md = Path(build_report(runs_dir.resolve(), out, bootstrap_reps=20,
                            command=f"svmix report {runs_dir.resolve()} --out {out}")
               ["report"]).read_text()
     assert str(tmp_path) not in md and "/tmp" not in md
-    assert "under `../runs`" in md and "svmix report ../runs --out ." in md
+    assert "under `../runs`" in md
+    # the command as it reruns from where it ran, not relative to the report (--out .)
+    assert "by `svmix report runs --out r` (run in `..`)" in md
+
+
+def test_report_records_out_as_given(runs_dir, tmp_path, monkeypatch, capsys):
+    import argparse
+
+    from svmix.commands import report as report_cmd
+    monkeypatch.chdir(tmp_path)
+    parser = argparse.ArgumentParser()
+    report_cmd.add_parser(parser.add_subparsers())
+    for given in ("docs/out", str(tmp_path / "docs" / "out")):
+        args = parser.parse_args(["report", "runs", "--out", given, "--bootstrap-reps", "20"])
+        assert report_cmd.run(args) == 0
+        md = (tmp_path / "docs" / "out" / "report.md").read_text()
+        assert "by `svmix report runs --out docs/out` (run in `../..`)" in md, given
+        assert "--out ." not in md
 
 
 def test_a_pipe_in_a_table_cell_is_escaped():

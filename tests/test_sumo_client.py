@@ -22,12 +22,13 @@ def test_bad_client_name_is_a_clear_error(monkeypatch):
 
 
 def test_traci_on_request(monkeypatch):
-    pytest.importorskip("traci")
+    pytest.importorskip("traci", reason="TraCI is not installed: pip install 'svmix[sumo]'")
     monkeypatch.setenv("SVMIX_SUMO_CLIENT", "traci")
     assert C.client().__name__ == "traci"
 
 
 def test_libsumo_by_default(monkeypatch):
-    pytest.importorskip("libsumo")
+    pytest.importorskip("libsumo",
+                        reason="libsumo is not installed: pip install 'svmix[sumo]'")
     monkeypatch.delenv("SVMIX_SUMO_CLIENT", raising=False)
     assert C.client().__name__ == "libsumo"

@@ -26,9 +26,11 @@ from typing import Any, Callable
 
 from ..registry import get_scenario
 from ._extras import require
-from .torchrl import GROUP, SvmixTorchRLEnv
 
+# BenchMARL first: without it the error names the benchmarl extra (which brings TorchRL too)
 _common = require("benchmarl.environments.common", "benchmarl")
+
+from .torchrl import GROUP, SvmixTorchRLEnv  # noqa: E402
 
 __all__ = ["SvmixTask", "SvmixTaskClass"]
 

@@ -4,12 +4,25 @@ compared against."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 from typing import Any
 
 import numpy as np
 
 from .argtypes import DefaultsFormatter, field_overrides, nonnegative_int, positive_int
+
+
+def _episodes(text: str) -> int:
+    """--episodes: an integer >= 1, with the reason 0 is refused (train accepts 0)."""
+    try:
+        return positive_int(text)
+    except argparse.ArgumentTypeError as exc:
+        if text.strip() != "0":
+            raise
+        raise argparse.ArgumentTypeError(
+            f"{exc}: the baseline trains nothing, so 0 episodes would measure nothing "
+            "(svmix train --episodes 0 evaluates an untrained policy)") from None
 
 
 def add_parser(subparsers) -> None:
@@ -20,8 +33,10 @@ def add_parser(subparsers) -> None:
                     "'optimal baseline') and print U (mean ± std), mean speed and collisions.")
     p.add_argument("--scenario", default="figureeight1",
                    help="preset name (figureeight0/1/2, merge0/1/2); default figureeight1")
-    p.add_argument("--episodes", type=positive_int, default=5,
-                   help="episodes to run (default 5)")
+    p.add_argument("--episodes", type=_episodes, default=5,
+                   help="episodes to run, at least 1 (default 5); unlike train, which "
+                        "takes 0 (evaluate the untrained policy), the baseline has nothing "
+                        "to do without an episode")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="random seed (default 0)")
     p.add_argument("--backend", choices=("native", "sumo"), default="native",
                    help="simulator (sumo needs svmix[sumo]; default native)")

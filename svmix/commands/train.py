@@ -64,7 +64,9 @@ def add_parser(subparsers) -> None:
                    help="with --seeds: at most S members per population (default: all)")
     p.add_argument("--episodes", type=nonnegative_int, default=None,
                    help="training episodes N_episode (default 300; with --resume: the run's "
-                        "own, a larger value extends it)")
+                        "own, a larger value extends it). 0 trains nothing: it builds the "
+                        "run, evaluates the untrained policy once (--test-episodes) and "
+                        "writes the run folder, a quick check of a setup")
     p.add_argument("--runs-dir", default="runs", help="root of the run folders")
     p.add_argument("--num-envs", type=positive_int, default=1,
                    help="episodes in parallel (paper: 1)")

@@ -68,7 +68,10 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     departing = [(r, r.departures()) for r in runs if r.departures()]
     explicit = reduced_note(runs, reduced)
     red = explicit or departure_note(departing, runs)
-    cap = f" *{red}.*" if red else ""
+    # An explicit note (a reduced run) goes on every caption; the departure note is long
+    # and stated once at the top, so the captions point back to it.
+    cap = (f" *{red}.*" if explicit else
+           " *Off the paper's protocol: see the note at the top.*" if red else "")
     groups = tabs.group_runs(runs)
     incomplete = [(r, r.problems()) for r in runs if r.problems()]
     short = seeds_short_of_protocol(runs)
@@ -84,7 +87,9 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     verdicts = (claims_mod.columns_for(runs, claims_label or root.resolve().name,
                                        reps=bootstrap_reps, seed=seed) if claims else None)
     if verdicts is not None:
-        claims_md = claims_mod.claims_markdown(verdicts, note=red)
+        claims_md = claims_mod.claims_markdown(
+            verdicts, note=explicit or ("Off the paper's protocol: see the note at the top"
+                                        if red else None))
         md += claims_md
         (out / "claims.md").write_text(_no_absolute_paths(
             "\n".join(["# The paper's claims against our runs", ""] + claims_md[2:]) + "\n",
@@ -92,17 +97,18 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     md += [f"Built from {sum(1 for r in runs if r.exists)} run folders under "
            f"`{_rel(root, out)}` (relative to this report) on "
            f"{_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC"
-           + (f" by `{command}`" if command else "") + ". Every number is recomputed from "
+           + (f" by `{_COMMAND}` (run in `{_rel(Path.cwd(), out)}`)" if command else "")
+           + ". Every number is recomputed from "
            "the runs' `metrics.csv` (also in `results.csv`).", ""]
     if departing:
         md += ["## Runs that depart from the paper's protocol", "",
-               "The paper's protocol (SPEC 5): 300 training episodes, 5 test episodes every "
+               "The paper's protocol: 300 training episodes, 5 test episodes every "
                "10, one env, the scenario's horizon L. These runs differ, so their numbers "
                "are not comparable with the paper's:", "", "| run | departs by |", "|---|---|"]
         md += [f"| `{r.rel}` | {'; '.join(d)} |" for r, d in departing]
         md.append("")
 
-    md += ["## Incomplete or missing runs" + (f" ({red})" if red else ""), ""]
+    md += ["## Incomplete or missing runs" + (f" ({explicit})" if explicit else ""), ""]
     if incomplete:
         md += ["Listed here, never dropped silently; their available tests are included in "
                "the tables below.", "", "| run | problem |", "|---|---|"]
@@ -111,7 +117,7 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
         md.append("None: every run has its final checkpoint and all its evaluations.")
     md.append("")
     if short:
-        md += ["Seeds the paper's protocol has and these runs lack (SPEC 5: "
+        md += ["Seeds the paper's protocol has and these runs lack ("
                + ", ".join(f"{n} on {fam}" for fam, n in PAPER_SEEDS.items())
                + "; seeds are counted from 0):", "",
                "| scenario | method | seeds run | not run |", "|---|---|---:|---|"]
@@ -138,7 +144,7 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
                    "*Figure: test U per method after e training episodes; line = mean across "
                    "seeds of each seed's mean over its test episodes, band = ±1 std across "
                    f"seeds (no band for a method with one seed); {idm_txt}.*"
-                   + (f" *{red}.*" if red else ""),
+                   + cap,
                    ""]
             agg = figs.aggregate_scores(plain, reps=bootstrap_reps, seed=seed)
             if agg:
@@ -165,7 +171,10 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     n_rows = write_results_csv(runs, out / "results.csv")
     md += ["## Files", "", f"- `results.csv`: {n_rows} test episodes (tidy long table)."]
     md += [f"- `{f}`" for f in figures]
-    (out / "report.md").write_text(_no_absolute_paths("\n".join(md) + "\n", root, out))
+    text = _no_absolute_paths("\n".join(md) + "\n", root, out)
+    if command:
+        text = text.replace(_COMMAND, _command_as_given(command, root, out))
+    (out / "report.md").write_text(text)
     return {"out": str(out), "report": str(out / "report.md"),
             "results_csv": str(out / "results.csv"), "figures": figures,
             "runs": sum(1 for r in runs if r.exists), "scenarios": list(groups),
@@ -221,6 +230,22 @@ def departure_note(departing: list[tuple[Run, list[str]]], runs: list[Run]) -> s
             f"({', '.join(kinds)}; see 'Runs that depart from the paper's protocol')")
 
 
+#: where the command goes in report.md, filled in after the paths are made relative
+_COMMAND = "\x00command\x00"
+
+
+def _command_as_given(command: str, root: Path, out: Path) -> str:
+    """The command as typed: relative paths stay as given; an absolute runs dir or report
+    folder is shown relative to the working folder (the report names no absolute path, and
+    the command reruns from there), never relative to the report (which read ``--out .``)."""
+    cwd = Path.cwd().resolve()
+    for p in sorted({root.resolve(), out.resolve()}, key=lambda q: -len(str(q))):
+        if str(p) != "/":
+            command = re.sub(r"(?<![\w./-])" + re.escape(str(p)) + r"(?![\w.-])",
+                             lambda _m: Path(os.path.relpath(p, cwd)).as_posix(), command)
+    return command
+
+
 def _rel(path: Path, out: Path) -> str:
     """``path`` as seen from the report folder ``out`` (reports name no absolute path)."""
     return Path(os.path.relpath(path.resolve(), out.resolve())).as_posix()
@@ -251,7 +276,12 @@ def _utility_section(scen: str, plain: dict[str, list[Run]], cap: str) -> list[s
 def _idm_section(plain: dict[str, list[Run]], cap: str) -> list[str]:
     idm = tabs.idm_baseline(plain)
     if idm is None:
-        return ["**IDM baseline:** no IDM runs.", ""]
+        ref = tabs.idm_reference(plain)
+        if ref is None:
+            return ["**IDM baseline:** none: no IDM runs, and no IDM tests in the runs' "
+                    "summaries.", ""]
+        return [f"**IDM baseline:** no IDM runs here; the curves' IDM line, U = "
+                f"{ref[0]:.3f}, is {ref[1]}.{cap}", ""]
     return [f"**IDM baseline** (every vehicle driven by IDM; per seed the mean over all its "
             f"tests): U = {tabs.fmt_ms(*idm)} over {idm[2]} seed(s).{cap}", ""]
 
@@ -289,7 +319,8 @@ def _ci(row: dict[str, Any]) -> str:
 def _overhead_section(groups: dict[str, dict[str, list[Run]]], cap: str) -> list[str]:
     lines = ["## Communication overhead per update", "",
              "Value decomposition: N·N_epoch·N_batch values; FIRL: N·N_para/τ parameters "
-             "(SPEC 4), read from each run's config.yaml / summary.json (n/a when not "
+             "(counted as the paper counts them), read from each run's config.yaml / "
+             "summary.json (n/a when not "
              f"recorded). Paper: FIRL {PAPER_OVERHEAD['FIRL']:,.1f}, value decomposition "
              f"{PAPER_OVERHEAD['value decomposition']:,.0f} "
              f"({PAPER_OVERHEAD['saving_vs_firl_pct']:+.2f} % vs FIRL).{cap}", ""]
