@@ -4,7 +4,7 @@
 
 Prints, for every step in which a vehicle is on one of the centre junction's internal lanes,
 each such vehicle's lane, position on it and speed, and at a collision SUMO's record of it.
-It is how the README's account of SUMO's same-step tie was traced (needs svmix[sumo]).
+It shows how SUMO orders a same-step pair at the crossing (needs svmix[sumo]).
 """
 import argparse
 
