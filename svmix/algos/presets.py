@@ -31,9 +31,8 @@ keeps per-agent parameters under ``tuned``: its consensus mixes the agents' own 
 which one shared set would make meaningless. ``agent_id_input`` (slot one-hot) is available
 but off in both presets: figure eight's agents are interchangeable on the ring.
 
-Where the values come from: the ``tuned`` column is standard practice; what the reduced
-ablation on figureeight1 measured about each ingredient is in docs/results/ablation-* (no
-value here was picked on a test seed).
+Where the values come from: the ``tuned`` column is standard practice (no value here was
+picked on a test seed); CHANGELOG.md summarises what an ablation of the ingredients found.
 """
 
 from __future__ import annotations

@@ -19,44 +19,15 @@ ACTION_DISTS = ("gaussian", "tanh")
 class VDPPOConfig:
     """Hyperparameters of the value-decomposition PPO learner.
 
-    Paper values (SPEC 3): gamma, clip_eps, num_filters F, order K, keep_prob p. SPEC's
-    suggestions: batch_size N_batch = 256, epochs N_epoch = 4 (N_epoch * N_batch = 1024),
-    embed_dim C = 32. Everything else is our choice (the paper is silent), picked as common
-    PPO defaults: (64, 64) tanh MLPs, Adam with lr 3e-4 (actor) / 1e-3 (value path), global
-    gradient-norm clip 0.5, initial sigma = exp(log_std_init) = 1 m/s^2, no entropy bonus and
-    no advantage normalisation (the paper's loss, eq. (10), has neither).
-
-    These defaults were kept after a short sweep on figureeight1 (40 training episodes, seeds
-    0 and 1, seed 2 too for the two front runners; test U = mean of the 5 test episodes, "c" =
-    collided test episodes of 5; one thread each, two runs at a time):
-
-    ============================  ===================  ===================  ==============
-    change from the defaults      U@30 (s0 / s1 / s2)  U@40 (s0 / s1 / s2)  c@30+40 (/10)
-    ============================  ===================  ===================  ==============
-    none (defaults)               .066 / .045 / .094   .081 / .093 / .096   0 / 0 / 0
-    lr_actor 1e-3                 .062 / .039          .070 / .086          0 / 0
-    lr_actor 3e-3                 .054 / .055          .092 / .020          0 / 0
-    max_grad_norm 5               .053 / .045          .059 / .062          0 / 0
-    normalize_advantages          .077 / .084 / .107   .130 / .093 / .048   1 / 3 / 0
-    norm_adv + lr_actor 1e-3      .044 / .033          .038 / .096          0 / 0
-    norm_adv + log_std_init -.69  .019 / .048          .102 / .048          5 / 0
-    log_std_init -0.69 (sigma .5) .073 / .071          .066 / .044          0 / 0
-    ============================  ===================  ===================  ==============
-
-    A larger actor lr does move the policy (approx-KL 2e-4 -> 7e-3, clip fraction 0 -> 0.08
-    at 1e-3; 0.12-0.25 and unstable at 3e-3) but does not raise U by episode 40; a looser
-    gradient clip is worse (Adam is insensitive to the gradient's scale, the clip mostly caps
-    outliers). Advantage normalisation is the only change with a higher mean U at 30-40, but
-    with more collisions (4 of 30 test episodes at 30/40, 5 of 5 at episode 50 for seed 2,
-    19 vs 5 training-episode collisions in 3 x 40) and no clear margin at 2-3 seeds; extended
-    to 60 episodes it falls behind (U@60 .056 / .009 / .139 with 5 collisions, defaults .081 /
-    .125 / .087 with none), so it stays an option, not the default.
-
-    At the full 300 episodes (2026-12-13, seeds 0-3, mean test U over the evaluations at
-    210-300 episodes / share of collided test episodes there): defaults .071 / .315 / .121 /
-    .092 (mean .150, collided 24 %); normalize_advantages .270 / .206 / .069 / .126 (mean .168,
-    collided 36 %); per_agent_ratio on seeds 0 and 1 ended at .226 and .004 (defaults .042 and
-    .362). No setting beats the seed-to-seed spread, so the defaults stay the paper's.
+    The paper's values: gamma, clip_eps, num_filters F, order K, keep_prob p; N_batch = 256,
+    N_epoch = 4 (N_epoch * N_batch = 1024) and embed_dim C = 32 as the paper's setup suggests.
+    Everything else the paper leaves open and is a common PPO default: (64, 64) tanh MLPs,
+    Adam with lr 3e-4 (actor) / 1e-3 (value path), global gradient-norm clip 0.5, initial
+    sigma = exp(log_std_init) = 1 m/s^2, no entropy bonus and no advantage normalisation (the
+    paper's loss, eq. (10), has neither). A short sweep of learning rates, clip, advantage
+    normalisation and the initial sigma found no setting beyond the seed-to-seed spread, so
+    the defaults stay the paper's (CHANGELOG.md); the ``tuned`` preset (presets.py) is where
+    the field's other ingredients live.
     """
 
     algo: str = "svmix"  #: mixer name: svmix | qmix | vdn | mgan
@@ -89,11 +60,11 @@ class VDPPOConfig:
     mgan_heads: int = 4
     mgan_width: int = 32
     # Ingredients of the `tuned` preset (svmix/algos/presets.py), each switchable on its own;
-    # every default is the paper's learner (SPEC 3). share_parameters, normalize_advantages,
+    # every default is the paper's learner. share_parameters, normalize_advantages,
     # per_agent_ratio and normalise_shift above are ingredients too.
     agent_id_input: bool = False  #: append the slot one-hot to actor and critic inputs
     minibatches: int = 1  #: minibatches per epoch over the segment (1: full-batch steps)
-    advantage: str = "nstep"  #: "nstep" (SPEC 3's segment return minus V) or "gae"
+    advantage: str = "nstep"  #: "nstep" (the paper's segment return minus V) or "gae"
     gae_lambda: float = 0.95  #: GAE lambda (advantage="gae" only)
     value_norm: bool = False  #: the value path predicts ValueNorm-normalised targets
     action_dist: str = "gaussian"  #: "gaussian" (the env clips) or "tanh" (squashed, in bounds)

@@ -2,7 +2,7 @@
 
 For each backend, seed and scripted policy (`idm`: every vehicle on IDM, the human-only
 episode; `const`: every agent commands +1 m/s^2; `random`: uniform commands over the action
-range, seeded) one episode runs, and the figures the issue (10) names are measured:
+range, seeded) one episode runs, and these figures are measured:
 
 - Figure Eight: mean speed over 50-150 s and over the episode, U, crossing alternation (share
   of consecutive crossings of the centre that switch approach), mean crossing speed per
@@ -15,7 +15,7 @@ range, seeded) one episode runs, and the figures the issue (10) names are measur
   collisions.
 
 Means and stds over seeds per backend and policy, the ratios native / SUMO with their 95 %
-bootstrap CIs and the verdict against issue 10's targets (experiments.parity_targets) are
+bootstrap CIs and the verdict against the parity targets (experiments.parity_targets) are
 printed (`--json`: one object with every per-episode figure too).
 """
 
@@ -44,7 +44,8 @@ def add_parser(subparsers) -> None:
         "parity", formatter_class=DefaultsFormatter, help="native simulator vs SUMO over seeds and scripted policies",
         description="Run the same episodes (human-only, constant +1 m/s^2, uniform random "
                     "commands) on each backend over several seeds and compare the figures "
-                    "of issue 10: speeds, U, crossing alternation and speeds (Figure Eight), "
+                    "the parity targets name (docs/benchmarks.md): speeds, U, crossing "
+                    "alternation and speeds (Figure Eight), "
                     "speeds before/after the merge, the wave measure, flows (Merge).")
     p.add_argument("--scenario", default="figureeight1",
                    help="preset name (figureeight1, merge1, ...); default figureeight1")

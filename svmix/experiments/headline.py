@@ -4,7 +4,7 @@ tests, the mean speed of the last test, and the paper's value beside it.
 
     python -m svmix.experiments.headline RUNS/paper RUNS/tuned --label paper --label tuned
 
-This is the table at the top of the README's learning section and of docs/results. Only
+This makes the headline tables of the README and of docs/results. Only
 finished runs (checkpoints/final.pt) count; a method a runs dir has no finished run of is
 left out of that dir's rows.
 """

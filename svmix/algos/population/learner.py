@@ -1,4 +1,4 @@
-"""A population of PPO learners of one shape, trained together (issue 12).
+"""A population of PPO learners of one shape, trained together.
 
 :class:`PopulationLearner` takes S solo learners (each built with its own seed exactly as
 ``svmix train --seed k`` builds it) and trains them as one: their parameters are rows of one
