@@ -203,7 +203,7 @@ def test_merge_caps_rl_commands_at_sumos_idm_speed():
     """SPEC 1.2: RL cars run speed mode 9, so SUMO's safe speed, the IDM speed behind the
     leader (and towards a yield stop), caps every command (the default since 2026-12-18).
     Commanded to accelerate all the time, they keep IDM's gaps: on SUMO 1.28
-    (docs/parity/merge_headway_split.py, seeds 0-4, +1 m/s^2) 0.2 % of the agents' gaps are
+    (seeds 0-4, +1 m/s^2) 0.2 % of the agents' gaps are
     under 3 m, natively 0.7 %. With the failsafe alone (the
     earlier default, kept as rl_speed_cap="failsafe" and with right_of_way="main") half are."""
     capped = _agent_gaps(svmix.get_scenario("merge1"))
