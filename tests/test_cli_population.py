@@ -68,17 +68,17 @@ def test_train_set_changes_the_scenario_and_is_recorded(tmp_path):
     from svmix.experiments.protocol import ProtocolConfig, load_run
     argv = ["train", "--algo", "qmix", "--episodes", "1", "--horizon", "20", "--no-progress",
             "--test-episodes", "2", "--no-tensorboard", "--set", "rl_protected=false",
-            "--set", "num_rl=3", "--runs-dir", str(tmp_path)]
+            "--set", "start=flow", "--runs-dir", str(tmp_path)]
     assert main(argv) == 0
     run = tmp_path / "figureeight1-v1" / "qmix" / "seed0"
     cfg = yaml.safe_load((run / "config.yaml").read_text())
-    assert cfg["protocol"]["scenario_overrides"] == {"rl_protected": False, "num_rl": 3}
-    assert cfg["scenario"]["rl_protected"] is False and cfg["env"]["num_agents"] == 3
+    assert cfg["protocol"]["scenario_overrides"] == {"rl_protected": False, "start": "flow"}
+    assert cfg["scenario"]["rl_protected"] is False and cfg["scenario"]["start"] == "flow"
     pc, env, _, _ = load_run(run)
-    assert env.scenario.rl_protected is False and env.num_agents == 3
+    assert env.scenario.rl_protected is False and env.scenario.start == "flow"
     env.close()
     _, env, _, _ = load_run(run, rl_protected=True)  # a field given here wins
-    assert env.scenario.rl_protected is True and env.num_agents == 3
+    assert env.scenario.rl_protected is True and env.scenario.start == "flow"
     env.close()
     specs = [(ProtocolConfig(algo="idm"), None),
              (ProtocolConfig(algo="idm", scenario_overrides={"rl_protected": False}),
