@@ -109,7 +109,7 @@ def plan_for(budget: float) -> Plan:
 
 
 def horizon_of(benchmark: str) -> int:
-    from ..scenarios import get_scenario
+    from ..registry import get_scenario
     return get_scenario(benchmark).horizon_steps
 
 
