@@ -157,8 +157,8 @@ def _agent_gaps(sc, steps: int = 300, seed: int = 0) -> np.ndarray:
 def test_merge_caps_rl_commands_at_sumos_idm_speed():
     """RL cars run speed mode 9, so SUMO's safe speed, the IDM speed behind the leader (and
     towards a yield stop), caps every command. Commanded to accelerate all the time, they
-    keep IDM's gaps: on SUMO 1.28 (docs/parity/merge_headway_split.py, seeds 0-4, +1 m/s^2)
-    0.2 % of the agents' gaps are under 3 m, natively 0.7 %."""
+    keep IDM's gaps: on SUMO 1.28 (seeds 0-4, +1 m/s^2) 0.2 % of the agents' gaps are under
+    3 m, natively 0.7 %."""
     capped = _agent_gaps(svmix.get_scenario("merge1"))
     assert len(capped) > 1000
     assert (capped < 3.0).mean() < 0.02
