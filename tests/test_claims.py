@@ -61,9 +61,9 @@ def _curve(at30: float, final: float) -> dict[int, list[tuple[float, float, floa
 
 
 def _learners(root: Path, scen: str, algo: str, at30: float, finals: list[float],
-              comm: float | None = None) -> None:
+              comm: float | None = None, **summary) -> None:
     for k, u in enumerate(finals):
-        summ = {"final_collision_rate": 0.0, "final_mean_speed": 6.0}
+        summ = {"final_collision_rate": 0.0, "final_mean_speed": 6.0, **summary}
         if comm is not None:
             summ["comm_overhead_per_update"] = comm
         make_run(root, f"{scen}/{algo}/seed{k}", scen, algo, k, _curve(at30, u), summary=summ)
@@ -84,7 +84,8 @@ def build_claims_runs(root: Path) -> Path:
     _learners(root, F8, "svmix", 0.30, [0.50 + 0.01 * k for k in range(5)], comm=7168)
     _learners(root, F8, "qmix", 0.02, [0.05 + 0.10 * k for k in range(5)], comm=7168)
     _learners(root, F8, "mgan", 0.70, [0.70] * 5, comm=7168)
-    _learners(root, F8, "firl", 0.30, [0.505, 0.515, 0.525], comm=8157.1)
+    _learners(root, F8, "firl", 0.30, [0.505, 0.515, 0.525], comm=8157.1, n_para=11653,
+              tau=10)
     seeds = lambda base: [base + 0.001 * s for s in range(3)]
     for p, base in ((0.1, 0.10), (0.3, 0.15), (0.5, 0.20), (0.7, 0.30), (0.9, 0.40)):
         _study_cell(root, p, 3, 32, seeds(base))
@@ -96,7 +97,8 @@ def build_claims_runs(root: Path) -> Path:
 @pytest.fixture(scope="module")
 def verdicts(tmp_path_factory):
     root = build_claims_runs(tmp_path_factory.mktemp("claims") / "runs")
-    return {(c.scenario, c.kind, c.other or c.param): o
+    return {(c.scenario, c.kind, c.other or c.param) + (("paper",) if c.accounting == "paper"
+                                                        else ()): o
             for c, o in cl.evaluate_all(discover(root), reps=REPS, seed=0)}
 
 
@@ -188,6 +190,7 @@ def test_each_verdict_as_worked(verdicts):
     assert v[(F8, "better", "firl")] == cl.INCONCLUSIVE
     assert v[(F8, "faster", "firl")] == cl.INCONCLUSIVE
     assert v[(F8, "overhead", "firl")] == cl.CONFIRMED
+    assert v[(F8, "overhead", "firl", "paper")] == cl.CONFIRMED  # 7 * 11,653 / 10 = 8,157.1
     assert v[("merge1", "better", "qmix")] == cl.NOT_RUN
     assert v[("merge1", "overhead", "firl")] == cl.NOT_RUN
     assert v[(F8, "study", "p")] == cl.CONFIRMED
@@ -211,8 +214,31 @@ def test_figures_carry_the_deciding_numbers(verdicts):
     assert "permutation p = 1.000" in fig(F8, "study", "K")
 
 
+def test_overhead_under_both_accountings(tmp_path):
+    """Claim 12 in two rows: the paper's accounting (FIRL uploads N * N_para / tau to one
+    central agent) and what FIRL's consensus over its graph sent as run. A FIRL over G_t that
+    sent 39,200 numbers per update, with the paper's N_para = 11,653: the paper's count gives
+    exactly its 12.13 %, the measured one 81.7 %; with svmix's own N_para (9,795) the paper's
+    count makes SVMIX send 4.5 % more."""
+    claims = {c.accounting: c for c in cl.paper_claims()
+              if c.kind == "overhead" and c.scenario == F8}
+    root = tmp_path / "a"
+    _learners(root, F8, "svmix", 0.3, [0.5] * 3, comm=7168)
+    _learners(root, F8, "firl", 0.3, [0.5] * 3, comm=39200, n_para=11653, tau=10)
+    paper = cl.evaluate(claims["paper"], discover(root), reps=50)
+    measured = cl.evaluate(claims["measured"], discover(root), reps=50)
+    assert paper.verdict == cl.CONFIRMED and "saving 12.13 %" in paper.figure
+    assert measured.verdict == cl.REFUTED and "saving 81.71 %" in measured.figure
+    root = tmp_path / "b"
+    _learners(root, F8, "svmix", 0.3, [0.5] * 3, comm=7168)
+    _learners(root, F8, "firl", 0.3, [0.5] * 3, comm=39200, n_para=9795, tau=10)
+    paper = cl.evaluate(claims["paper"], discover(root), reps=50)
+    assert paper.verdict == cl.REFUTED and "saving -4.54 %" in paper.figure
+
+
 def test_overhead_refuted_and_inconclusive(tmp_path):
-    claim = next(c for c in cl.paper_claims() if c.kind == "overhead" and c.scenario == F8)
+    claim = next(c for c in cl.paper_claims() if c.kind == "overhead" and c.scenario == F8
+                 and c.accounting == "measured")
     root = tmp_path / "a"
     _learners(root, F8, "svmix", 0.3, [0.5] * 3, comm=9000)   # more than FIRL: no saving
     _learners(root, F8, "firl", 0.3, [0.5] * 3, comm=8157.1)
@@ -256,7 +282,7 @@ def test_report_claims_on_top_and_in_claims_md(tmp_path):
     assert "“SVMIX reduces 12.13% of the communication overheads compared to FIRL”" in claims_md
     assert "confirmed if the CI of P(SVMIX > X) lies above 0.5" in claims_md
     assert "### Probability of improvement" in md and "### Run summaries" in md
-    assert [c["verdict"] for c in res["claims"]["runs"]].count(cl.NOT_RUN) == 3  # merge1
+    assert [c["verdict"] for c in res["claims"]["runs"]].count(cl.NOT_RUN) == 4  # merge1
     assert "## The paper's claims" not in Path(
         build_report(root, tmp_path / "plain", bootstrap_reps=20)["report"]).read_text()
 
@@ -321,7 +347,7 @@ def test_report_cli_claims_and_labels(tmp_path, capsys):
                               "20", "--json"])
     assert report_cmd.run(args) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["labels"] == ["paper", "tuned"] and len(res["claims"]["tuned"]) == 16
+    assert res["labels"] == ["paper", "tuned"] and len(res["claims"]["tuned"]) == 18
     args = parser.parse_args(["report", str(a), "--out", str(tmp_path / "s"), "--claims",
                               "--bootstrap-reps", "20"])
     assert report_cmd.run(args) == 0

@@ -75,6 +75,10 @@ class Claim:
     other: str | None = None       # the method SVMIX is compared with
     param: str | None = None       # study: p, K or F
     band: tuple[float, float] | None = None   # overhead: saving in % the claim allows
+    #: overhead: "measured", what each learner sent as it ran (FIRL: its consensus messages
+    #: over the graph it ran on); "paper", the paper's accounting: FIRL's N*N_para/tau
+    #: parameters uploaded to one central agent, whatever graph the run used
+    accounting: str = "measured"
 
 
 def paper_claims() -> list[Claim]:
@@ -91,11 +95,16 @@ def paper_claims() -> list[Claim]:
     out.append(Claim("better", MERGE, "SVMIX > QMIX", merge_q, other="qmix"))
     out.append(Claim("spread", MERGE, "SVMIX has a smaller spread than QMIX", merge_q,
                      other="qmix"))
-    out.append(Claim("overhead", F8, "SVMIX sends 12.13 % less than FIRL",
-                     "SVMIX reduces 12.13% of the communication overheads compared to FIRL",
-                     other="firl", band=(11.13, 13.13)))
-    out.append(Claim("overhead", MERGE, "SVMIX sends less than FIRL",
-                     "SVMIX still superiors in terms of communication overheads",
+    quote12 = "SVMIX reduces 12.13% of the communication overheads compared to FIRL"
+    out.append(Claim("overhead", F8, "SVMIX sends 12.13 % less than FIRL (the paper's "
+                     "accounting: FIRL's N·N_para/τ uploads to a central agent)", quote12,
+                     other="firl", band=(11.13, 13.13), accounting="paper"))
+    out.append(Claim("overhead", F8, "SVMIX sends 12.13 % less than FIRL (measured: FIRL's "
+                     "consensus messages as run)", quote12, other="firl", band=(11.13, 13.13)))
+    quote13 = "SVMIX still superiors in terms of communication overheads"
+    out.append(Claim("overhead", MERGE, "SVMIX sends less than FIRL (the paper's accounting)",
+                     quote13, other="firl", band=(0.0, 100.0), accounting="paper"))
+    out.append(Claim("overhead", MERGE, "SVMIX sends less than FIRL (measured)", quote13,
                      other="firl", band=(0.0, 100.0)))
     quotes = {"p": "Obviously, the result of p=0.5 is the most unstable as there are many "
                    "outliers.",
@@ -248,9 +257,20 @@ def run_overhead(run: Run) -> float | None:
     return overhead_row(run.variant, [run])["overhead"]
 
 
+def paper_overhead(run: Run) -> float | None:
+    """FIRL's count as the paper makes it: N * N_para / tau (every agent uploads its
+    parameters to a central agent every tau updates), from the run's recorded N_para and tau."""
+    row = overhead_row(run.variant, [run])
+    n, n_para, tau = row["N"], row["N_para"], row["tau"]
+    if None in (n, n_para, tau) or not float(tau) > 0:
+        return None
+    return float(n) * float(n_para) / float(tau)
+
+
 def _overhead(claim: Claim, a: list[Run], b: list[Run], reps: int, seed: int) -> Outcome:
     oa = [v for v in map(run_overhead, a) if v is not None]
-    ob = [v for v in map(run_overhead, b) if v is not None and v > 0]
+    of_b = paper_overhead if claim.accounting == "paper" else run_overhead
+    ob = [v for v in map(of_b, b) if v is not None and v > 0]
     if not oa or not ob:
         return Outcome(NOT_RUN, "missing: no recorded communication count for "
                        + ("SVMIX" if not oa else "FIRL") + " (summary.json / config)")

@@ -281,7 +281,8 @@ def overhead_row(variant: str, runs: list[Run]) -> dict[str, Any]:
         row.update(formula="N·N_para/τ", N_epoch="—", N_batch="—",
                    N_para=_first(summ, "n_para", "N_para") or _first(
                        firl_cfg, "n_para") or _first(counts, "agent_total"),
-                   tau=_first(firl_cfg, "tau", "consensus_every", "sync_every"))
+                   tau=_first(firl_cfg, "tau", "consensus_every", "sync_every")
+                   or _first(summ, "tau"))
         if summ.get("comm_counted"):  # FIRL over a graph: what its agents actually sent
             row.update(formula=summ.get("comm_overhead_formula", row["formula"]),
                        overhead=float(summ["comm_overhead_per_update"]))
