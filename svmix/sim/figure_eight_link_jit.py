@@ -46,7 +46,10 @@ def _idm_stop_speed(w, gap, P):
     return min(r, gap / dt)
 
 
-@njit(cache=True)
+# inlined into figure_eight_jit._env_step: as a call, its sixteen arguments (arrays passed as
+# their fields, ~140 words) were copied onto the stack once per env and substep, and that copy
+# took up to a quarter of the step depending on the caller's frame layout (0e5f19a: +25 %)
+@njit(cache=True, inline="always")
 def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols, protect,
                       lane_j, lane_n, acc, lim):
     """One simulation step of env b: SUMO's junction model under Flow's speed mode 1
