@@ -39,3 +39,17 @@ def test_a_crossing_collision_is_classified():
     rows = collision_study.summarise([{"run": "r", "backend": "native", "episodes": 3,
                                        "collisions": [rec]}])
     assert rows[0]["collided"] == 1 and rows[0]["rl_involved"] == 1
+
+
+def test_test_episodes_record_the_kind_of_collision():
+    """rollout.evaluate's records say whether a test episode ended at the crossing or by a
+    rear-end collision (metrics.csv's conflict_collision / rear_end_collision)."""
+    from svmix.algos.rollout import evaluate
+    env = svmix.make_vec_env("figureeight2", num_envs=3, seed=7, rl_protected=False)
+    env.reset(seed=1)
+    rng = np.random.default_rng(11)
+    recs = evaluate(lambda obs: rng.normal(0.0, 4.0, (3, env.num_agents)), env)
+    assert any(r["collided"] for r in recs)
+    for r in recs:
+        kinds = r["conflict_collision"] + r["rear_end_collision"]
+        assert (kinds > 0) == bool(r["collided"])

@@ -55,7 +55,8 @@ def episode_record(info: dict, b: int, terminated: np.ndarray) -> dict:
 class TestTally:
     """What a test episode reports beyond U, accumulated step by step: U's two reward terms
     (each summed and divided by L, as U is), the vehicles that left the network and those
-    still waiting to enter at the end (merge; 0 on the figure eight)."""
+    still waiting to enter at the end (merge; 0 on the figure eight), and what kind of
+    collision ended it: at the crossing / merge zone, or rear-end (both 0 without one)."""
 
     def __init__(self, env) -> None:
         B = env.num_envs
@@ -64,6 +65,8 @@ class TestTally:
         self.penalty = np.zeros(B)
         self.exited = np.zeros(B, np.int64)
         self.waiting = np.zeros(B, np.int64)
+        self.conflict = np.zeros(B, bool)
+        self.rear_end = np.zeros(B, bool)
 
     def add(self, info: dict, terminated: np.ndarray, pending: np.ndarray) -> None:
         counted = pending & ~terminated  # a collision's step earns no reward
@@ -72,11 +75,16 @@ class TestTally:
         self.penalty += np.where(counted, terms["headway_penalty"], 0.0)
         self.exited += np.where(pending, info["exited"], 0)
         self.waiting = np.where(pending, info["waiting"], self.waiting)
+        ended = pending & terminated
+        self.conflict |= ended & info["conflict"]
+        self.rear_end |= ended & info["rear_end"]
 
     def record(self, b: int) -> dict:
         return {"speed_term": float(self.speed[b] / self.horizon),
                 "headway_penalty": float(self.penalty[b] / self.horizon),
-                "exited": int(self.exited[b]), "waiting_end": int(self.waiting[b])}
+                "exited": int(self.exited[b]), "waiting_end": int(self.waiting[b]),
+                "conflict_collision": int(self.conflict[b]),
+                "rear_end_collision": int(self.rear_end[b])}
 
 
 class _Buffer:

@@ -19,7 +19,7 @@ from .sweep import MANIFEST, SWEEP_DIR, VARIANTS_DIR
 from .sweep_grid import parse_run_name
 
 METRIC_FLOATS = ("utility", "mean_speed", "collided", "length", "speed_term", "headway_penalty",
-                 "exited", "waiting_end")
+                 "exited", "waiting_end", "conflict_collision", "rear_end_collision")
 
 # Hyperparameter aliases: the report's short names (paper notation) -> keys we may meet in
 # a manifest's params or in config.yaml's learner section.

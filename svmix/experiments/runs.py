@@ -25,10 +25,12 @@ __all__ = ["METRIC_COLUMNS", "TRAIN_COLUMNS", "DIAGNOSTICS", "run_dir", "folder_
            "check_start", "RunFolder", "check_writable_dir", "save_checkpoint", "write_csv",
            "read_csv", "write_config", "read_config", "plot_curve"]
 
-#: per test episode: U, Flow's metric (mean speed), U's two reward terms, and the merge's
-#: vehicles that left the network and those still waiting to enter at the end
+#: per test episode: U, Flow's metric (mean speed), U's two reward terms, the merge's
+#: vehicles that left the network and those still waiting to enter at the end, and the kind
+#: of collision that ended it (at the crossing / merge zone, rear-end)
 METRIC_COLUMNS = ["episode", "test_index", "utility", "mean_speed", "collided", "length",
-                  "speed_term", "headway_penalty", "exited", "waiting_end"]
+                  "speed_term", "headway_penalty", "exited", "waiting_end",
+                  "conflict_collision", "rear_end_collision"]
 #: learner diagnostics logged per update (means over the round's updates): approximate KL,
 #: explained variance of the value path, std across agents of their mean action, gradient
 #: norms before clipping (clip_fraction, approx_kl are in TRAIN_COLUMNS already)
