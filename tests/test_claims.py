@@ -279,6 +279,9 @@ def test_report_claims_on_top_and_in_claims_md(tmp_path):
     assert md.index("## The paper's claims") < md.index("Built from")
     claims_md = (tmp_path / "r" / "claims.md").read_text()
     assert "| 1 | figureeight1 | SVMIX > QMIX |" in claims_md
+    assert "| 12a | figureeight1 | SVMIX sends 12.13 % less than FIRL (the paper's" in claims_md
+    assert "| 12b | figureeight1 | SVMIX sends 12.13 % less than FIRL (measured" in claims_md
+    assert "| 13b | merge1 |" in claims_md and "| 16 | figureeight1 |" in claims_md
     assert "“SVMIX reduces 12.13% of the communication overheads compared to FIRL”" in claims_md
     assert "confirmed if the CI of P(SVMIX > X) lies above 0.5" in claims_md
     assert "### Probability of improvement" in md and "### Run summaries" in md

@@ -366,23 +366,39 @@ RULES = (
     "is missing.")
 
 
+def claim_numbers(claims: Sequence[Claim]) -> list[str]:
+    """The paper's claim numbers, 1-16: a claim tested under two accountings keeps its
+    number, as 12a (the paper's accounting) and 12b (measured)."""
+    out, n = [], 0
+    for i, c in enumerate(claims):
+        twin = i > 0 and c.kind == "overhead" and claims[i - 1].kind == "overhead" \
+            and claims[i - 1].scenario == c.scenario
+        if not twin:
+            n += 1
+        paired = c.kind == "overhead" and any(
+            o is not c and o.kind == "overhead" and o.scenario == c.scenario for o in claims)
+        out.append(f"{n}{'a' if c.accounting == 'paper' else 'b'}" if paired else str(n))
+    return out
+
+
 def md_claims_table(columns: list[tuple[str, list[tuple[Claim, Outcome]]]]) -> str:
     """One row per claim, a (figure, verdict) column pair per runs dir / preset label."""
     head = "| # | scenario | claim | the paper | " + " | ".join(
         f"figure ({lab}) | verdict ({lab})" for lab, _ in columns) + " |"
     lines = [head, "|---|---|---|---|" + "---|---|" * len(columns)]
     claims = [c for c, _ in columns[0][1]]
-    first_with: dict[str, int] = {}
+    numbers = claim_numbers(claims)
+    first_with: dict[str, str] = {}
     for i, c in enumerate(claims):
         # a sentence backing several rows is quoted once, then pointed to
         quote = (f"(as #{first_with[c.quote]})" if c.quote in first_with
                  else f"“{c.quote}”")
-        first_with.setdefault(c.quote, i + 1)
+        first_with.setdefault(c.quote, numbers[i])
         cells = []
         for _, outs in columns:
             o = outs[i][1]
             cells += [o.figure.replace("|", "\\|"), f"**{o.verdict}**"]
-        lines.append(f"| {i + 1} | {c.scenario} | {c.text} | {quote} | "
+        lines.append(f"| {numbers[i]} | {c.scenario} | {c.text} | {quote} | "
                      + " | ".join(cells) + " |")
     return "\n".join(lines)
 
