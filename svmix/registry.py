@@ -65,6 +65,18 @@ VERSIONS: dict[str, tuple[Scenario, str]] = {
                   "25 % RL, N = 13 (the paper's); as merge0-v2"),
     "merge2-v2": (_merge("merge2", 2, 1.0 / 3.0, 17, "flow"),
                   "33 % RL, N = 17; as merge0-v2"),
+    "merge0-queue-v1": (Merge(name="merge0-queue", version=1, rl_fraction=0.1, agents=5,
+                              reward="flow", reward_counts_waiting=True),
+                        "merge0-v2 whose speed term counts every vehicle waiting to enter "
+                        "at speed 0 (holding vehicles out does not pay)"),
+    "merge1-queue-v1": (Merge(name="merge1-queue", version=1, rl_fraction=0.25, agents=13,
+                              reward="flow", reward_counts_waiting=True),
+                        "merge1-v2 with the waiting vehicles in the speed term, as "
+                        "merge0-queue-v1"),
+    "merge2-queue-v1": (Merge(name="merge2-queue", version=1, rl_fraction=1.0 / 3.0,
+                              agents=17, reward="flow", reward_counts_waiting=True),
+                        "merge2-v2 with the waiting vehicles in the speed term, as "
+                        "merge0-queue-v1"),
 }
 
 #: versions that were registered once and are gone: ID -> (what it was, the last svmix
@@ -215,8 +227,11 @@ def _unrecorded_before_versions(name: str) -> dict[str, Any]:
     """Fields a run recorded before versions existed lacks, with the values it ran on: the
     merge's reward was the distance penalty (the figure eight's, with alpha = 0, is the speed
     term either way)."""
-    return {"reward": "distance" if name.startswith("merge") else "flow",
-            "headway_time_s": 1.0}
+    out: dict[str, Any] = {"reward": "distance" if name.startswith("merge") else "flow",
+                           "headway_time_s": 1.0}
+    if name.startswith("merge"):
+        out["reward_counts_waiting"] = False
+    return out
 #: fields that selected models svmix no longer has, with the values under which such a run
 #: ran on today's model (None: the field acted only with a removed model, any value does)
 _REMOVED_FIELDS: dict[str, tuple | None] = {

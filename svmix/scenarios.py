@@ -331,9 +331,16 @@ class Merge(Scenario):
     #: merge benchmarks start with 5; sim/flow_start.flow_merge_start). 0: an empty road,
     #: the native kernel until the evening of 2026-12-18 (runs without this field ran on it)
     initial_humans: int = 5
+    #: the speed term of the reward also counts every vehicle waiting to enter as a vehicle
+    #: at speed 0 (over M_t + W vehicles: V_d = v_d sqrt(M_t + W), cost sqrt(sum (v_d -
+    #: v_i)^2 + W v_d^2)), so that holding vehicles out of the network does not raise it
+    #: (the merge*-queue versions); False: Flow's term, over the vehicles in the network
+    reward_counts_waiting: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        _require(isinstance(self.reward_counts_waiting, bool), "reward_counts_waiting",
+                 "true or false", self.reward_counts_waiting)
         _require(isinstance(self.rl_cap_includes_yield, bool), "rl_cap_includes_yield",
                  "true or false", self.rl_cap_includes_yield)
         most = min(self.vehicle_slots,

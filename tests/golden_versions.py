@@ -29,6 +29,9 @@ GOLDEN = {
     "merge0-v2": 3,
     "merge1-v2": 3,
     "merge2-v2": 3,
+    "merge0-queue-v1": 3,
+    "merge1-queue-v1": 3,
+    "merge2-queue-v1": 3,
 }
 STEPS = 300
 

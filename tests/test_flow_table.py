@@ -14,6 +14,7 @@ from svmix.experiments import flow_table as ft
 
 def test_parser_names_match_the_experiment():
     assert cmd.BENCHMARKS == ft.BENCHMARKS and cmd.ALGOS == ft.ALGOS
+    assert cmd.QUEUE_BENCHMARKS == ft.QUEUE_BENCHMARKS
     assert set(ft.FLOW_TABLE) == set(ft.BENCHMARKS)
 
 
@@ -86,3 +87,13 @@ def test_bad_values_are_one_line_errors(flag, value, needle):
     assert r.returncode == 2
     err = r.stderr.strip().splitlines()
     assert len(err) == 1 and needle in err[0] and "Traceback" not in r.stderr, r.stderr
+
+
+def test_queue_benchmarks_compare_with_their_merge_and_fewer_exits_are_marked():
+    assert ft.flow_row("merge1-queue-v1") is ft.FLOW_TABLE["merge1"]
+    assert ft.flow_row("merge1") is ft.FLOW_TABLE["merge1"]
+    row = {"exited": 35.0, "human_exited": 328.0, "mean_speed": 9.0, "human_mean_speed": 8.4}
+    note = ft.exits_note(row)
+    assert "fewer exits than human" in note and "beats the human's only so" in note
+    assert ft.exits_note({**row, "exited": 330.0}) == "exits +1% vs human"
+    assert ft.exits_note({"exited": "", "human_exited": ""}) == ""

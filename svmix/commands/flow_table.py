@@ -10,6 +10,7 @@ from .argtypes import DefaultsFormatter, positive_int, seed_list
 
 # spelt out here so that building the parser imports nothing heavy (tests check they match)
 BENCHMARKS = ("figureeight0", "figureeight1", "figureeight2", "merge0", "merge1", "merge2")
+QUEUE_BENCHMARKS = ("merge0-queue-v1", "merge1-queue-v1", "merge2-queue-v1")
 ALGOS = ("ars", "es", "ppo")
 
 
@@ -48,8 +49,11 @@ def add_parser(subparsers) -> None:
                     "checkpoint/, summary.json; unfinished runs resume), evaluate every final "
                     "policy on 10 test episodes beside the human (IDM) baseline on the same "
                     "episodes, and write table.md, table.csv and curves.png to --out.")
-    p.add_argument("--benchmarks", type=_names(BENCHMARKS, "benchmarks"),
-                   default=list(BENCHMARKS), help="comma-separated benchmarks")
+    p.add_argument("--benchmarks", type=_names(BENCHMARKS + QUEUE_BENCHMARKS, "benchmarks"),
+                   default=list(BENCHMARKS),
+                   help="comma-separated benchmarks (Flow's six; also the merges whose "
+                        "reward counts the waiting vehicles, " + ",".join(QUEUE_BENCHMARKS)
+                        + ")")
     p.add_argument("--algos", type=_names(ALGOS, "algos"), default=list(ALGOS),
                    help="comma-separated algorithms")
     p.add_argument("--budget", type=_budget, default=1.0, metavar="FRACTION",
@@ -61,6 +65,11 @@ def add_parser(subparsers) -> None:
                    help="folder of table.md, table.csv, curves.png (default: the runs dir)")
     p.add_argument("--workers", type=positive_int, default=1,
                    help="runs trained in parallel processes")
+    p.add_argument("--sumo-check", action="store_true",
+                   help="also evaluate each benchmark's best run and the human baseline on "
+                        "5 SUMO test episodes (the sumo_mean_speed column)")
+    p.add_argument("--table-only", action="store_true",
+                   help="train nothing: write the table from the finished runs")
     p.add_argument("--dry-run", action="store_true",
                    help="list the runs, their state and planned env steps, then exit")
     p.add_argument("--json", action="store_true", help="print the table rows as JSON")
@@ -79,7 +88,8 @@ def run(args) -> int:
         return 0
     out = Path(args.out) if args.out else runs
     r = ft.run_table(args.benchmarks, args.algos, args.seeds, args.budget, runs, out,
-                     workers=args.workers, stream=sys.stderr)
+                     workers=args.workers, stream=sys.stderr, train=not args.table_only,
+                     sumo=args.sumo_check)
     emit(r, args.json, Path(r["table_md"]).read_text().rstrip("\n")
          + f"\n\nwrote {r['table_md']}, {r['table_csv']}, {r['curves_png']}")
     return 0

@@ -167,13 +167,13 @@ class FigureEightFast:
         obs, state, *_ = self._run(k, self._no_collision)
         return obs, state, self._mask
 
-    def outputs(self, k, collided):
+    def outputs(self, k, collided, waiting=None):
         """(obs, state, mask, reward terms, mean speed, agent graph, V2V graph)."""
         obs, state, reward, speed, penalty, mean_speed, v2v = self._run(k, collided)
         terms = {"reward": reward, "speed": speed, "headway_penalty": penalty}
         return obs, state, self._mask, terms, mean_speed, self._graph, v2v
 
-    def rewards(self, k, collided):
+    def rewards(self, k, collided, waiting=None):
         _, _, reward, speed, penalty, mean_speed, _ = self._run(k, collided)
         return {"reward": reward, "speed": speed, "headway_penalty": penalty}, mean_speed
 

@@ -16,7 +16,7 @@ from .mdp import _EPS32
 
 @njit(cache=True, error_model="numpy")
 def _step(F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise, has_noise,
-          evb, evi, vmax, half, r2, vd, coef, desired_gap, t_min, flow, eps, obs, mask, g,
+          evb, evi, vmax, half, r2, vd, coef, desired_gap, t_min, flow, eps, cw, obs, mask, g,
           close, out, t, acc, horizon):
     """One VecEnv step in one call: the kernel step (MergeKernel.step), the MDP outputs
     (merge_mdp.outputs) and the episode bookkeeping (fast_step). evb rows: rear-end,
@@ -33,7 +33,7 @@ def _step(F, I, Z, XY, P, T, E, AV, INS, ST, prm, V0, SF, cmd, has_cmd, noise, h
             n += Z[b, ALIVE, m]
         evi[3, b] = n
     merge_mdp.outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, t_min, flow,
-                      eps, evb[2], obs, mask, g, close, out)
+                      eps, cw, evi[2], evb[2], obs, mask, g, close, out)
     return count_episode_ends(t, acc, horizon, out[:, 0], out[:, 3], evb[3], evb[4])
 
 
@@ -53,7 +53,7 @@ class MergeFast:
                             float(sc.comm_range_m) ** 2)
         self._rew_consts = (float(sc.desired_speed_mps), float(sc.penalty_coef),
                             float(sc.desired_gap_m), float(sc.headway_time_s),
-                            sc.reward == "flow", _EPS32)
+                            sc.reward == "flow", _EPS32, bool(sc.reward_counts_waiting))
 
     def _buffers(self, k):
         B, N = k.num_envs, k.num_agents
@@ -67,18 +67,27 @@ class MergeFast:
         self._mask, self._g, self._close = mask, g, close
         return obs, obs.reshape(k.num_envs, -1), mask
 
-    def rewards(self, k, collided):
+    def rewards(self, k, collided, waiting=None):
         out = np.empty((k.num_envs, 4))
         merge_mdp.rewards(k._F, k._I, k._Z, k._xy, k._P, k.agent_vehicle, *self._rew_consts,
-                          np.ascontiguousarray(collided, bool), out)
+                          self._waiting(k, waiting), np.ascontiguousarray(collided, bool), out)
         return {"reward": out[:, 0], "speed": out[:, 1], "headway_penalty": out[:, 2]}, out[:, 3]
 
-    def outputs(self, k, collided):
+    def _waiting(self, k, waiting):
+        """The (B,) int64 waiting counts the speed term needs (reward_counts_waiting)."""
+        if waiting is None:
+            if self._rew_consts[-1]:
+                raise ValueError("reward_counts_waiting needs the waiting counts")
+            return np.zeros(k.num_envs, np.int64)
+        return np.ascontiguousarray(waiting, np.int64)
+
+    def outputs(self, k, collided, waiting=None):
         """(obs, state, mask, reward terms, mean speed, agent graph, V2V graph) in one call."""
         obs, mask, g, close = self._buffers(k)
         out = np.empty((k.num_envs, 4))
         merge_mdp.outputs(k._F, k._I, k._Z, k._xy, k._P, k.agent_vehicle, *self._obs_consts,
-                          *self._rew_consts, np.ascontiguousarray(collided, bool),
+                          *self._rew_consts, self._waiting(k, waiting),
+                          np.ascontiguousarray(collided, bool),
                           obs, mask, g, close, out)
         self._mask, self._g, self._close = mask, g, close
         terms = {"reward": out[:, 0], "speed": out[:, 1], "headway_penalty": out[:, 2]}

@@ -76,15 +76,24 @@ def global_state(k, obs: np.ndarray, feats: np.ndarray | None = None) -> np.ndar
     return obs.reshape(k.num_envs, -1)
 
 
-def reward_terms(k, collided: np.ndarray) -> dict[str, np.ndarray]:
+def reward_terms(k, collided: np.ndarray,
+                 waiting: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The reward as named terms, each (B,): `speed` (Flow's desired-velocity term, clipped at
     0), `headway_penalty` (>= 0) and `reward`, 0 on a collision. reward="flow": Flow's
     reward, speed - penalty floored at 0, the penalty over the controlled RL vehicles' time
-    headways; reward="distance": the paper's speed - alpha * D (see Scenario.reward)."""
+    headways; reward="distance": the paper's speed - alpha * D (see Scenario.reward).
+    With reward_counts_waiting (merge), the speed term also counts the ``waiting`` (B,)
+    vehicles due to enter but not yet in the network as vehicles at speed 0."""
     sc = k.scenario
     vd = sc.desired_speed_mps
     n = k.alive.sum(axis=1)
     cost = np.sqrt(np.sum(np.where(k.alive, (vd - k.v) ** 2, 0.0), axis=1))
+    if getattr(sc, "reward_counts_waiting", False):
+        if waiting is None:
+            raise ValueError(f"{sc.name}: reward_counts_waiting needs the waiting counts")
+        w = np.asarray(waiting, dtype=np.int64)
+        n = n + w
+        cost = np.sqrt(np.sum(np.where(k.alive, (vd - k.v) ** 2, 0.0), axis=1) + w * vd * vd)
     max_cost = vd * np.sqrt(n)
     speed = np.where(n > 0, np.maximum(max_cost - cost, 0.0) / (max_cost + _EPS32), 0.0)
     if sc.penalty_coef > 0 and sc.reward == "flow":

@@ -132,12 +132,14 @@ class VecEnv:
         t += 1
         fast = self._fast
         if fast is not None and hasattr(fast, "outputs"):
-            obs, state, mask, terms, mean_speed, agent_g, v2v_g = fast.outputs(k, ev.collided)
+            obs, state, mask, terms, mean_speed, agent_g, v2v_g = fast.outputs(
+                k, ev.collided, ev.waiting)
         else:
             if fast is not None:
-                terms, mean_speed = fast.rewards(k, ev.collided)
+                terms, mean_speed = fast.rewards(k, ev.collided, ev.waiting)
             else:
-                terms, mean_speed = mdp.reward_terms(k, ev.collided), self._mean_speed()
+                terms, mean_speed = mdp.reward_terms(k, ev.collided, ev.waiting), \
+                    self._mean_speed()
             obs, state, mask = self._observe()
             if fast is not None:
                 agent_g, v2v_g = fast.graphs(k, mask)

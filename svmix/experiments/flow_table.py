@@ -33,10 +33,15 @@ from typing import Any, Callable
 import numpy as np
 
 BENCHMARKS = ("figureeight0", "figureeight1", "figureeight2", "merge0", "merge1", "merge2")
+#: the merges whose reward counts the vehicles waiting to enter (svmix.registry): not in
+#: Flow's table; compared with Flow's numbers of the merge they vary
+QUEUE_BENCHMARKS = ("merge0-queue-v1", "merge1-queue-v1", "merge2-queue-v1")
 ALGOS = ("ars", "es", "ppo")
 FLOW_ITERATIONS = 500
 FLOW_ROLLOUTS = 50
 EVAL_EPISODES = 10
+#: test episodes of the SUMO cross-check (each benchmark's best policy on the SUMO backend)
+SUMO_EPISODES = 5
 #: traffic seed of the test episodes (every run, and the human baseline, sees the same ones;
 #: training draws its seeds from the run's Generator)
 EVAL_SEED = 20181029
@@ -56,6 +61,12 @@ FLOW_TABLE: dict[str, dict[str, float | None]] = {
     "merge2": {"human": 7.39, "ars": 11.5, "es": 17.36, "trpo": 14.14, "ppo": 14.54,
                "ratio": 2.35},
 }
+
+def flow_row(benchmark: str) -> dict[str, float | None]:
+    """Flow's Table 1 row of a benchmark (a queue version: the merge it varies)."""
+    from ..registry import family
+    return FLOW_TABLE[family(benchmark).removesuffix("-queue")]
+
 
 CSV_COLUMNS = ("benchmark", "algo", "seeds", "env_steps", "mean_speed", "human_mean_speed",
                "ratio", "flow_ratio", "sumo_mean_speed", "exited", "human_exited",
@@ -109,7 +120,7 @@ def plan_for(budget: float) -> Plan:
 
 
 def horizon_of(benchmark: str) -> int:
-    from ..scenarios import get_scenario
+    from ..registry import get_scenario
     return get_scenario(benchmark).horizon_steps
 
 
@@ -159,13 +170,14 @@ def load_checkpoint(folder: Path, learner) -> dict[str, Any] | None:
 
 # -- evaluation ---------------------------------------------------------------------------
 def evaluate(benchmark: str, act: Callable | None, episodes: int = EVAL_EPISODES,
-             seed: int = EVAL_SEED) -> dict[str, Any]:
+             seed: int = EVAL_SEED, backend: str = "native") -> dict[str, Any]:
     """``episodes`` test episodes (one batched env, traffic seed ``seed``) with the policy
     ``act`` (None: every vehicle human, the IDM baseline): Flow's metric and, on the merge,
-    exits, vehicles waiting at the end, outflow and the speed with waiting vehicles at 0."""
+    exits, vehicles waiting at the end, outflow and the speed with waiting vehicles at 0.
+    ``backend="sumo"``: the same on SUMO (one process per episode)."""
     from ..algos.blackbox import rollout
     from ..envs.central import CentralVecEnv
-    env = CentralVecEnv(benchmark, episodes)
+    env = CentralVecEnv(benchmark, episodes, backend=backend)
     try:
         r = rollout(env, act if act is not None else (lambda obs: None), seed, extras=True)
         sc = env.scenario
@@ -198,6 +210,61 @@ def human_baseline(runs_dir: Path, benchmark: str) -> dict[str, Any]:
     f.parent.mkdir(parents=True, exist_ok=True)
     f.write_text(json.dumps(h, indent=1))
     return h
+
+
+# -- the SUMO cross-check ----------------------------------------------------------------
+def best_run(runs_dir: Path, benchmark: str, algos, seeds) -> tuple[str, int, dict] | None:
+    """(algo, seed, summary) of the finished run with the highest test speed."""
+    best = None
+    for a in algos:
+        for s in seeds:
+            f = run_dir(runs_dir, benchmark, a, s) / "summary.json"
+            if f.is_file():
+                sm = json.loads(f.read_text())
+                if best is None or sm["mean_speed"] > best[2]["mean_speed"]:
+                    best = (a, s, sm)
+    return best
+
+
+def _load_learner(folder: Path):
+    import yaml
+    cfg = yaml.safe_load((folder / "config.yaml").read_text())
+    plan = Plan(int(cfg["iterations"]), int(cfg["rollouts_per_iteration"]))
+    learner = build_learner(cfg["algo"], cfg["benchmark"], int(cfg["seed"]), plan)
+    load_checkpoint(folder / "checkpoint", learner)
+    return learner
+
+
+def sumo_check(runs_dir: Path, benchmark: str, algos, seeds,
+               episodes: int = SUMO_EPISODES) -> dict[str, Any] | None:
+    """The benchmark's best policy (highest native test speed) and the human baseline on
+    ``episodes`` SUMO test episodes, beside the native numbers; cached in
+    <runs-dir>/<benchmark>/sumo.json (redone when the best run changes)."""
+    runs_dir = Path(runs_dir)
+    best = best_run(runs_dir, benchmark, algos, seeds)
+    if best is None:
+        return None
+    algo, seed, sm = best
+    f = runs_dir / benchmark / "sumo.json"
+    if f.is_file():
+        old = json.loads(f.read_text())
+        if (old.get("algo"), old.get("seed"), old.get("episodes"),
+                old.get("native_mean_speed")) == (algo, seed, episodes, sm["mean_speed"]):
+            return old
+    t0 = time.perf_counter()
+    learner = _load_learner(run_dir(runs_dir, benchmark, algo, seed))
+    try:
+        ev = evaluate(benchmark, learner.act, episodes, EVAL_SEED, backend="sumo")
+    finally:
+        learner.close()
+    human = evaluate(benchmark, None, episodes, EVAL_SEED, backend="sumo")
+    out = {"benchmark": benchmark, "algo": algo, "seed": seed, "episodes": episodes,
+           "seed_traffic": EVAL_SEED, "native_mean_speed": sm["mean_speed"],
+           "native_human_mean_speed": sm["human_mean_speed"],
+           "sumo_mean_speed": ev["mean_speed"], "sumo_human_mean_speed": human["mean_speed"],
+           "eval": ev, "human": human, "wall_s": time.perf_counter() - t0}
+    f.write_text(json.dumps(out, indent=1))
+    return out
 
 
 # -- one run ------------------------------------------------------------------------------
@@ -373,9 +440,13 @@ def _worker(job):
 
 
 def run_table(benchmarks, algos, seeds, budget: float, runs_dir: Path, out: Path,
-              workers: int = 1, stream=sys.stderr) -> dict[str, Any]:
-    """Train what is unfinished, then write table.md, table.csv and curves.png to ``out``."""
+              workers: int = 1, stream=sys.stderr, train: bool = True,
+              sumo: bool = False) -> dict[str, Any]:
+    """Train what is unfinished (unless not ``train``), run the SUMO cross-check if ``sumo``,
+    then write table.md, table.csv and curves.png to ``out`` from the finished runs."""
     runs_dir, out = Path(runs_dir), Path(out)
+    if not train:
+        return _finish(runs_dir, out, benchmarks, algos, seeds, sumo, stream)
     jobs = runs_of(benchmarks, algos, seeds)
     total = 0
     pending = []
@@ -409,6 +480,20 @@ def run_table(benchmarks, algos, seeds, budget: float, runs_dir: Path, out: Path
                       f"{dt:.0f} s: {summary['mean_speed']:.2f} m/s "
                       f"({summary['env_steps']:,} env steps); {el:.0f} s elapsed",
                       file=stream, flush=True)
+    return _finish(runs_dir, out, benchmarks, algos, seeds, sumo, stream)
+
+
+def _finish(runs_dir, out, benchmarks, algos, seeds, sumo, stream):
+    if sumo:
+        for b in benchmarks:
+            t = time.perf_counter()
+            r = sumo_check(runs_dir, b, algos, seeds)
+            if r is not None:
+                print(f"SUMO cross-check {b} ({r['algo']} seed {r['seed']}): "
+                      f"{r['sumo_mean_speed']:.2f} m/s on SUMO, {r['native_mean_speed']:.2f} "
+                      f"native; human {r['sumo_human_mean_speed']:.2f} / "
+                      f"{r['native_human_mean_speed']:.2f} "
+                      f"({time.perf_counter() - t:.0f} s)", file=stream, flush=True)
     return write_table(runs_dir, out, benchmarks, algos, seeds)
 
 
@@ -432,7 +517,7 @@ def collect(runs_dir: Path, benchmarks, algos, seeds) -> list[dict[str, Any]]:
                    "env_steps": int(round(mean("env_steps"))),
                    "mean_speed": round(ms, 3), "human_mean_speed": round(hs, 3),
                    "ratio": round(ms / hs, 3) if hs > 0 else "",
-                   "flow_ratio": FLOW_TABLE[b]["ratio"], "sumo_mean_speed": "",
+                   "flow_ratio": flow_row(b)["ratio"], "sumo_mean_speed": "",
                    "exited": round(mean("exited", "eval"), 1) if merge else "",
                    "human_exited": round(mean("exited", "human"), 1) if merge else "",
                    "waiting_end": round(mean("waiting_end", "eval"), 1) if merge else "",
@@ -445,6 +530,12 @@ def collect(runs_dir: Path, benchmarks, algos, seeds) -> list[dict[str, Any]]:
                 row["_speed0"] = mean("speed_waiting_at_0", "eval")
                 row["_human_speed0"] = mean("speed_waiting_at_0", "human")
             row["_collisions"] = mean("collision_rate", "eval")
+            sf = runs_dir / b / "sumo.json"
+            if sf.is_file():
+                sumo = json.loads(sf.read_text())
+                if sumo["algo"] == a and sumo["seed"] in seeds:
+                    row["sumo_mean_speed"] = round(sumo["sumo_mean_speed"], 3)
+                    row["_sumo"] = sumo
             rows.append(row)
     return rows
 
@@ -467,6 +558,19 @@ def _f(x, fmt="{:.2f}") -> str:
     return "–" if x is None or x == "" else fmt.format(x)
 
 
+def exits_note(r: dict[str, Any]) -> str:
+    """'fewer exits than human (-x %)' where a merge policy lets fewer vehicles through."""
+    ex, hx = r.get("exited"), r.get("human_exited")
+    if ex in (None, "") or not hx:
+        return ""
+    d = (ex - hx) / hx
+    if d < -0.05:
+        return (f"**fewer exits than human ({d:+.0%})**: holds vehicles out"
+                + (" (its speed beats the human's only so)" if r["mean_speed"]
+                   > r["human_mean_speed"] else ""))
+    return f"exits {d:+.0%} vs human"
+
+
 def table_markdown(rows: list[dict[str, Any]], benchmarks) -> str:
     by = {(r["benchmark"], r["algo"]): r for r in rows}
     lines = ["# Flow's benchmarks on the native simulator", "",
@@ -478,7 +582,7 @@ def table_markdown(rows: list[dict[str, Any]], benchmarks) -> str:
              "| human | ARS | ES | PPO | best/human | env steps (per run) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for b in benchmarks:
-        fl = FLOW_TABLE[b]
+        fl = flow_row(b)
         ours = [by.get((b, a)) for a in ALGOS]
         if not any(ours):
             continue
@@ -491,6 +595,22 @@ def table_markdown(rows: list[dict[str, Any]], benchmarks) -> str:
                      f"{_f(fl['trpo'])} | {_f(fl['ppo'])} | {_f(fl['ratio'])} | {_f(human)} | "
                      f"{' | '.join(cells)} | {_f(best / human if best and human else None)} | "
                      f"{steps} |")
+    lines += ["", "Per row: the seeds' mean test speed against the human baseline, beside "
+              "Flow's best/human ratio; on the merge the vehicles that left the network and "
+              "those still waiting to enter at the end, per episode (human in brackets). A "
+              "speed bought with fewer exits than the humans' is marked: it holds vehicles "
+              "out of the network, which Flow's metric does not see.", "",
+              "| benchmark | algo | seeds | speed | human | ratio | Flow's ratio | exited "
+              "(human) | waiting at the end (human) | note |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        merge = r["benchmark"].startswith("merge")
+        lines.append(f"| {r['benchmark']} | {r['algo']} | {r['seeds']} | "
+                     f"{_f(r['mean_speed'])} | {_f(r['human_mean_speed'])} | "
+                     f"{_f(r['ratio'])} | {_f(r['flow_ratio'])} | "
+                     + (f"{r['exited']} ({r['human_exited']}) | {r['waiting_end']} "
+                        f"({r['human_waiting_end']}) | {exits_note(r)} |" if merge
+                        else "– | – | |"))
     merge_rows = [r for r in rows if r["benchmark"].startswith("merge")]
     if merge_rows:
         lines += ["", "Merge, measures a policy cannot raise by holding vehicles out of the "
@@ -506,6 +626,25 @@ def table_markdown(rows: list[dict[str, Any]], benchmarks) -> str:
                          f"{r['_human_speed0']:.2f} | {r['exited']} | {r['human_exited']} | "
                          f"{r['waiting_end']} | {r['human_waiting_end']} | "
                          f"{r['_collisions']:.2f} |")
+    sumo_rows = [r for r in rows if "_sumo" in r]
+    if sumo_rows:
+        lines += ["", f"SUMO cross-check: each benchmark's best run (highest native test "
+                  f"speed) and the human baseline on {SUMO_EPISODES} SUMO test episodes, "
+                  f"beside the native {EVAL_EPISODES}.", "",
+                  "| benchmark | run | native | SUMO | SUMO / native | native human | SUMO human "
+                  "| SUMO ratio | SUMO exited (human) | SUMO waiting (human) |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in sumo_rows:
+            sm = r["_sumo"]
+            ev, hu = sm["eval"], sm["human"]
+            ex = (f"{ev['exited']:.1f} ({hu['exited']:.1f}) | {ev['waiting_end']:.1f} "
+                  f"({hu['waiting_end']:.1f})") if "exited" in ev else "– | –"
+            lines.append(f"| {r['benchmark']} | {sm['algo']} seed {sm['seed']} | "
+                         f"{sm['native_mean_speed']:.2f} | {sm['sumo_mean_speed']:.2f} | "
+                         f"{sm['sumo_mean_speed'] / sm['native_mean_speed']:.2f} | "
+                         f"{sm['native_human_mean_speed']:.2f} | "
+                         f"{sm['sumo_human_mean_speed']:.2f} | "
+                         f"{sm['sumo_mean_speed'] / sm['sumo_human_mean_speed']:.2f} | {ex} |")
     lines += ["", "| benchmark | algo | seeds | env steps | wall time per run (s) |",
               "|---|---|---|---|---|"]
     for r in rows:
@@ -576,7 +715,7 @@ def dry_run_lines(benchmarks, algos, seeds, budget: float, runs_dir: Path) -> li
     return out
 
 
-__all__ = ["BENCHMARKS", "ALGOS", "FLOW_TABLE", "CSV_COLUMNS", "Plan", "plan_for",
+__all__ = ["BENCHMARKS", "QUEUE_BENCHMARKS", "ALGOS", "FLOW_TABLE", "CSV_COLUMNS", "Plan", "plan_for",
            "parse_names", "parse_budget", "build_learner", "evaluate", "train_run",
            "run_table", "write_table", "collect", "dry_run_lines"]
 

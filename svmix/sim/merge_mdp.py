@@ -82,12 +82,14 @@ def observe(F, I, XY, AV, vmax, half, r2, obs, mask, g, close):
 
 
 @jit
-def _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, collided,
-                 out):
+def _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, cw,
+                 waiting, collided, out):
     """The reward of env b: out[b] = (reward, speed term, headway penalty, mean speed). The
     speed term's sums run over the slots in order (as NumPy's bincount over the vehicles
     present did). flow: Flow's merge reward (the controlled RL vehicles' time-headway
-    penalty, the reward floored at 0); else the paper's distance penalty (svmix.envs.mdp)."""
+    penalty, the reward floored at 0); else the paper's distance penalty (svmix.envs.mdp).
+    cw (reward_counts_waiting): the speed term also counts the waiting[b] vehicles due to
+    enter as vehicles at speed 0 (the mean speed, Flow's metric, does not)."""
     M = F.shape[2] - 1
     v = F[b, V]
     alive = Z[b, ALIVE]
@@ -113,8 +115,12 @@ def _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps,
                 d = d if d > 0.0 else 0.0
             close += d
     speed = 0.0
-    if n > 0:
-        max_cost = vd * math.sqrt(n)
+    nw = n
+    if cw:
+        nw += waiting[b]
+        sq += waiting[b] * vd * vd
+    if nw > 0:
+        max_cost = vd * math.sqrt(nw)
         s = max_cost - math.sqrt(sq)
         speed = (s if s > 0.0 else 0.0) / (max_cost + eps)
     if coef > 0 and flow:
@@ -137,17 +143,18 @@ def _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps,
 
 
 @jit
-def rewards(F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, collided, out):
+def rewards(F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, cw, waiting,
+            collided, out):
     for b in range(F.shape[0]):
-        _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps,
-                     collided, out)
+        _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, cw,
+                     waiting, collided, out)
 
 
 @jit
 def outputs(F, I, Z, XY, P, AV, vmax, half, r2, vd, coef, desired_gap, t_min, flow, eps,
-            collided, obs, mask, g, close, out):
+            cw, waiting, collided, obs, mask, g, close, out):
     """Everything VecEnv.step needs after the kernel step, in one call."""
     for b in range(F.shape[0]):
         _observe_env(b, F, I, XY, AV, vmax, half, r2, obs, mask, g, close)
-        _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps,
-                     collided, out)
+        _rewards_env(b, F, I, Z, XY, P, AV, vd, coef, desired_gap, t_min, flow, eps, cw,
+                     waiting, collided, out)
