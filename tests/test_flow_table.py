@@ -94,6 +94,6 @@ def test_queue_benchmarks_compare_with_their_merge_and_fewer_exits_are_marked():
     assert ft.flow_row("merge1") is ft.FLOW_TABLE["merge1"]
     row = {"exited": 35.0, "human_exited": 328.0, "mean_speed": 9.0, "human_mean_speed": 8.4}
     note = ft.exits_note(row)
-    assert "fewer exits than human" in note and "beats the human's only so" in note
+    assert "fewer exits than human" in note and "Flow's metric fooled" in note
     assert ft.exits_note({**row, "exited": 330.0}) == "exits +1% vs human"
     assert ft.exits_note({"exited": "", "human_exited": ""}) == ""

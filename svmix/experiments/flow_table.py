@@ -566,7 +566,7 @@ def exits_note(r: dict[str, Any]) -> str:
     d = (ex - hx) / hx
     if d < -0.05:
         return (f"**fewer exits than human ({d:+.0%})**: holds vehicles out"
-                + (" (its speed beats the human's only so)" if r["mean_speed"]
+                + ("; its speed above the human's is Flow's metric fooled" if r["mean_speed"]
                    > r["human_mean_speed"] else ""))
     return f"exits {d:+.0%} vs human"
 
