@@ -559,15 +559,16 @@ def _f(x, fmt="{:.2f}") -> str:
 
 
 def exits_note(r: dict[str, Any]) -> str:
-    """'fewer exits than human (-x %)' where a merge policy lets fewer vehicles through."""
+    """'fewer exits than human (-x%)' where a merge policy lets fewer vehicles through
+    (more than 5 % fewer), marked as Flow's metric fooled where its speed beats the human's."""
     ex, hx = r.get("exited"), r.get("human_exited")
     if ex in (None, "") or not hx:
         return ""
     d = (ex - hx) / hx
     if d < -0.05:
-        return (f"**fewer exits than human ({d:+.0%})**: holds vehicles out"
-                + ("; its speed above the human's is Flow's metric fooled" if r["mean_speed"]
-                   > r["human_mean_speed"] else ""))
+        return (f"**fewer exits than human ({d:+.0%})**"
+                + (": a speed above the human's with fewer vehicles let through (Flow's "
+                   "metric fooled)" if r["mean_speed"] > r["human_mean_speed"] else ""))
     return f"exits {d:+.0%} vs human"
 
 
@@ -597,9 +598,10 @@ def table_markdown(rows: list[dict[str, Any]], benchmarks) -> str:
                      f"{steps} |")
     lines += ["", "Per row: the seeds' mean test speed against the human baseline, beside "
               "Flow's best/human ratio; on the merge the vehicles that left the network and "
-              "those still waiting to enter at the end, per episode (human in brackets). A "
-              "speed bought with fewer exits than the humans' is marked: it holds vehicles "
-              "out of the network, which Flow's metric does not see.", "",
+              "those still waiting to enter at the end, per episode (human in brackets). "
+              "Fewer exits than the humans' are marked: a speed above the human's with "
+              "fewer exits comes from vehicles held out of the network, which Flow's metric "
+              "does not see.", "",
               "| benchmark | algo | seeds | speed | human | ratio | Flow's ratio | exited "
               "(human) | waiting at the end (human) | note |",
               "|---|---|---|---|---|---|---|---|---|---|"]
