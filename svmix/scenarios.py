@@ -285,9 +285,16 @@ class Merge(Scenario):
     #: humans on the road at reset, at rest, where Flow's "uniform" start puts them (Flow's
     #: merge benchmarks start with 5; sim/flow_start.flow_merge_start)
     initial_humans: int = 5
+    #: the speed term of the reward also counts every vehicle waiting to enter as a vehicle
+    #: at speed 0 (over M_t + W vehicles: V_d = v_d sqrt(M_t + W), cost sqrt(sum (v_d -
+    #: v_i)^2 + W v_d^2)), so that holding vehicles out of the network does not raise it
+    #: (the merge*-queue versions); False: Flow's term, over the vehicles in the network
+    reward_counts_waiting: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        _require(isinstance(self.reward_counts_waiting, bool), "reward_counts_waiting",
+                 "true or false", self.reward_counts_waiting)
         most = min(self.vehicle_slots,
                    int((self.main_length_m + self.ramp_length_m) // self.vehicle_length_m))
         _require(isinstance(self.initial_humans, int) and not isinstance(self.initial_humans, bool)
