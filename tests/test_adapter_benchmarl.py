@@ -73,4 +73,6 @@ def test_bad_override_and_discrete_actions_raise():
 
 
 def test_tasks_are_the_presets():
-    assert {t.name.lower() for t in SvmixTask} == set(svmix.PRESETS)
+    """One task per benchmark of Flow's table (the latest versions); the queue variants
+    (`merge1-queue`, ...) have no task: a BenchMARL task name is an identifier."""
+    assert {t.name.lower() for t in SvmixTask} == {n for n in svmix.PRESETS if "-" not in n}
