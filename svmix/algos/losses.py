@@ -35,10 +35,11 @@ def discounted_returns(
         (T, B) G_t = r_t + gamma * (1 - terminated_t) * X_t, where X_t = next_values[t] if
         t = T-1 or truncated[t], else G_{t+1}. ``terminated`` wins where both flags are set.
 
-    For one segment j = 1..|B| with no flag set before its end this is the SPEC's
+    For one segment j = 1..|B| with no flag set before its end this is the paper's
     G_j = sum_{k=j}^{|B|} gamma^{k-j} r_k + (1 - done) gamma^{|B|-j+1} V(o_{|B|+1}), with
     done = terminated[-1]. (The paper's eq. (advantage_in_batch) writes gamma^{|B|-j}; the n-step return needs
-    |B|-j+1, as in the SPEC.) Pass next_values detached: returns are regression targets.
+    |B|-j+1, as in the paper's Algorithm 1.) Pass next_values detached: returns are
+    regression targets.
     """
     if rewards.dim() != 2:
         raise ValueError(f"rewards must be (T, B), got {tuple(rewards.shape)}")
@@ -130,7 +131,7 @@ def gae_advantages(
     Returns:
         (T, C) A_t = sum_k (gamma lam)^(k-t) delta_k over the unbroken run from t, with
         delta_t = r_t + gamma (1 - terminated_t) V(o_{t+1}) - V(o_t). With lam = 1 this is
-        exactly ``discounted_returns(...) - values`` (the SPEC's segment advantage); with
+        exactly ``discounted_returns(...) - values`` (the paper's segment advantage); with
         lam = 0 the one-step TD error. The regression target of the value path is A + V.
     """
     if not 0.0 <= lam <= 1.0:

@@ -1,7 +1,7 @@
 """Named hyperparameter presets for every learner (DESIGN convention 14).
 
-``paper`` is the paper as written (SPEC 3): per-agent parameters theta_i, the joint PPO
-ratio, N_batch = 256, N_epoch = 4 full-batch steps, the segment advantage of SPEC 3 (no GAE),
+``paper`` is the paper as written: per-agent parameters theta_i, the joint PPO
+ratio, N_batch = 256, N_epoch = 4 full-batch steps, the paper's segment advantage (no GAE),
 no value or advantage normalisation, the unnormalised SGNN shift S = A + I, a plain Gaussian
 policy whose samples the environment clips, and the paper's table values (gamma 0.99,
 epsilon 0.2, F 32, K 3, p 0.7, tau 10). They are :class:`LearnerConfig`'s defaults, so

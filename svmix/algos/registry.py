@@ -103,7 +103,7 @@ def build_learner(lc: VDPPOConfig, num_agents: int, obs_dim: int, state_dim: int
 
 
 def communication_overhead(policy, num_agents: int) -> dict:
-    """Numbers exchanged per update (SPEC 4), from the learner actually built.
+    """Numbers exchanged per update, from the learner actually built.
 
     firl: what was actually sent (``numbers_sent``, counted by the learner) per update so
     far, with the nominal formula of its graph (complete: N*N_para/tau, the paper's; ring:

@@ -1,4 +1,4 @@
-"""`svmix reproduce`: the paper's experiment (SPEC 5) as a sweep, then the report."""
+"""`svmix reproduce`: the paper's experiment as a sweep, then the report."""
 
 from __future__ import annotations
 

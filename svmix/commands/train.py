@@ -16,7 +16,7 @@ if TYPE_CHECKING:  # torch-heavy: imported where a run needs them (the parser mu
     from ..algos.registry import LearnerConfig
     from ..experiments import protocol
 
-_DEFAULT_EPISODES = 300  # SPEC 5
+_DEFAULT_EPISODES = 300  # the paper's N_episode
 
 # CLI flag -> LearnerConfig field, for the hyperparameters exposed on the command line.
 _LEARNER_FLAGS = {

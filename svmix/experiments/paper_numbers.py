@@ -1,4 +1,4 @@
-"""The paper's published numbers (SPEC 4-5), printed beside ours in the report.
+"""The paper's published numbers, printed beside ours in the report.
 
 Table rows are (mean, std) of test utility after 30, 60, ..., 210 training episodes.
 """
@@ -30,11 +30,11 @@ PAPER_TABLES: dict[str, dict[str, list[tuple[float, float]]]] = {
     },
 }
 
-# Communication overhead per update (SPEC 4): FIRL N*N_para/tau, value decomposition
+# Communication overhead per update: FIRL N*N_para/tau, value decomposition
 # N*N_epoch*N_batch; SVMIX's saving is quoted relative to FIRL.
 PAPER_OVERHEAD = {"FIRL": 8157.1, "value decomposition": 7168.0, "saving_vs_firl_pct": -12.13}
 
-# Seeds per scenario in the paper's protocol (SPEC 5).
+# Seeds per scenario in the paper's protocol.
 PAPER_SEEDS = {"figureeight": 10, "merge": 5}
 
 

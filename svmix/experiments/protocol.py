@@ -1,4 +1,4 @@
-"""The paper's protocol (SPEC 5): train N_episode episodes, test with mu_i every 10.
+"""The paper's protocol: train N_episode episodes, test with mu_i every 10.
 
 Evaluation happens once before training (episode 0) and whenever the number of training
 episodes crosses a multiple of ``eval_every`` (and at the end): ``test_episodes`` episodes,
@@ -40,7 +40,7 @@ ALGOS = registry.algo_names()
 
 @dataclass(frozen=True)
 class ProtocolConfig:
-    """What is trained where, and how it is evaluated (SPEC 5 defaults)."""
+    """What is trained where, and how it is evaluated (the paper's defaults, Section V)."""
 
     scenario: str = "figureeight1"
     algo: str = "svmix"
@@ -195,8 +195,8 @@ def _summary(pc: ProtocolConfig, policy, env, metric_rows, counters, wall_s) -> 
         "wall_s": float(wall_s),
         "parameter_counts": policy.parameter_counts(),
     }
-    # SPEC 4, from the built learner: N*N_epoch*N_batch (value decomposition, mappo),
-    # N*N_para/tau (firl, with n_para and tau), 0 (ippo); nothing for idm.
+    # from the built learner: N*N_epoch*N_batch (value decomposition, mappo), what FIRL's
+    # consensus sent (firl, with n_para and tau), 0 (ippo); nothing for idm
     out.update(registry.communication_overhead(policy, env.num_agents))
     return out
 

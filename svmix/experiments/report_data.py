@@ -29,7 +29,7 @@ PARAM_ALIASES = {"p": ("keep_prob",), "K": ("order",), "F": ("num_filters", "fil
 # "qmix" (the paper's name); the report shows them as one method, qmix.
 ALGO_ALIASES = {"vmix": "qmix"}
 
-# The paper's protocol (SPEC 5): a run with other values is flagged in the report.
+# The paper's protocol: a run with other values is flagged in the report.
 PROTOCOL = {"episodes": 300, "eval_every": 10, "test_episodes": 5, "num_envs": 1,
             "horizon": None}
 

@@ -21,7 +21,7 @@ from .report_data import Run
 from .report_tables import idm_reference, label, seed_value
 from .stats import iqm, stratified_bootstrap_ci
 
-# The SGNN study (SPEC 5): each parameter varied with the other two held at these values.
+# The SGNN study: each parameter varied with the other two held at these values.
 STUDY_DEFAULTS = {"p": 0.7, "K": 3, "F": 32}
 STUDY_NAMES = {"p": "RES keep probability p", "K": "filter order K", "F": "filters F"}
 BOX_EPISODES = tuple(range(100, 201, 10))

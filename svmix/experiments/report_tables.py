@@ -1,6 +1,6 @@
 """The report's numbers and their Markdown tables.
 
-Table protocol (SPEC 5): for each run (seed) take the mean test utility U of the test
+Table protocol: for each run (seed) take the mean test utility U of the test
 episodes after e training episodes; a cell is the mean +- sample std (ddof=1) of those per-seed
 means across seeds. Best mean per column in bold, among the learners (IDM is the baseline
 line, not a contender).

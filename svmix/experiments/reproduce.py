@@ -1,4 +1,4 @@
-"""The paper's experiments as sweep grids (SPEC 5), full size or reduced (`--quick`).
+"""The paper's experiments as sweep grids, full size or reduced (`--quick`).
 
 Kept apart from the command so that the grids can be read, tested and reused (e.g. written
 out as a YAML file for `svmix sweep --config`).
@@ -68,7 +68,7 @@ def parse_algos(text: str) -> list[str]:
 
 def paper_cells(scenarios: list[str], size: Size, extended: bool = False,
                 algos: list[str] | None = None) -> list[RunSpec]:
-    """SPEC 5's main experiment: every method on every scenario, that scenario's seeds."""
+    """The paper's main experiment: every method on every scenario, that scenario's seeds."""
     algos = list(algos or (PAPER_ALGOS + (EXTENDED_ALGOS if extended else ())))
     grids = [Grid([s], algos, list(range(size.seeds[s])), size.episodes, {}, _fixed(size))
              for s in scenarios]
@@ -76,7 +76,7 @@ def paper_cells(scenarios: list[str], size: Size, extended: bool = False,
 
 
 def sgnn_study_cells(size: Size, scenario: str = "figureeight1") -> list[RunSpec]:
-    """SPEC 5's SGNN study: p, K, F each varied with the other two held (p=0.7, K=3, F=32).
+    """The paper's SGNN study: p, K, F each varied with the other two held (p=0.7, K=3, F=32).
 
     All three are in every cell's name, so the shared cell p=0.7, K=3, F=32 is one set of
     runs, not three."""
