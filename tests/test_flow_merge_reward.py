@@ -110,7 +110,7 @@ def test_fast_path_equals_the_generic_terms_on_the_same_state(version):
     env = svmix.make_vec_env(version, num_envs=2, seed=3)
     env.reset(seed=3)
     rng = np.random.default_rng(0)
-    seen_penalty = seen_waiting = False
+    seen_waiting = False
     for t in range(300):
         _, _, reward, term, _, info = env.step(rng.uniform(-1.5, 1.5, (2, env.num_agents)))
         if term.any():
@@ -120,7 +120,6 @@ def test_fast_path_equals_the_generic_terms_on_the_same_state(version):
         assert np.allclose(ref["speed"], info["reward_terms"]["speed"], rtol=1e-12, atol=1e-12)
         assert np.allclose(ref["headway_penalty"], info["reward_terms"]["headway_penalty"],
                            rtol=1e-12, atol=1e-12)
-        seen_penalty |= bool((ref["headway_penalty"] > 0).any())
         seen_waiting |= bool((info["waiting"] > 0).any())
     if env.scenario.reward_counts_waiting:
         assert seen_waiting  # the term was exercised with vehicles waiting
