@@ -2,7 +2,7 @@
 traffic, natively and on the Flow-faithful SUMO backend, every collision classified.
 
     python benchmarks/collision_study.py RUNS_DIR [--evals 21-30] [--backends native,sumo]
-        [--out docs/results/DIR/collisions.json]
+        [--actions mean|sampled] [--out docs/results/DIR/collisions.json]
 
 For every finished run under RUNS_DIR (figure eight), the final policy (mean actions) drives the
 test traffic of the protocol's evaluations `--evals` (5 episodes each, seeded as the protocol
@@ -14,7 +14,10 @@ natively from the kernel's state at the step it happens:
   - rear-end: a vehicle's front overlaps its leader's rear;
 with the vehicles involved (RL or human) and the RL commands of that step. On SUMO (same seeds;
 the traffic then differs as the two backends differ) each collision is counted as crossing or
-rear-end. Prints a table and writes the JSON.
+rear-end. `--actions sampled` drives with the policy's training-time distribution instead of
+its mean (torch seeded per evaluation), which tells a collision the deterministic test policy
+walks into on every such traffic from one the policy risks as it trains. Prints a table and
+writes the JSON.
 """
 
 from __future__ import annotations
@@ -66,19 +69,21 @@ def classify(k, b: int, actions: np.ndarray | None, info: dict) -> dict:
     return rec
 
 
-def study_run(run: Path, evals: list[int], backend: str) -> dict:
+def study_run(run: Path, evals: list[int], backend: str, sampled: bool = False) -> dict:
+    import torch
     from svmix.experiments.protocol import eval_seed, load_run
     pc, env, policy, _ = load_run(run, "final", EPISODES_PER_EVAL, backend=backend,
                                   auto_reset=False)
     out = {"run": str(run.relative_to(run.parents[2])), "backend": backend, "episodes": 0,
-           "collisions": []}
+           "actions": "sampled" if sampled else "mean", "collisions": []}
     try:
         for e in evals:
             env.kernel.seed(eval_seed(pc.seed, e))
+            torch.manual_seed(eval_seed(pc.seed, e))
             obs, _, _ = env.reset()
             pending = np.ones(env.num_envs, bool)
             while pending.any():
-                a = policy.act(obs, deterministic=True)[0]
+                a = policy.act(obs, deterministic=not sampled)[0]
                 obs, _, _, term, trunc, info = env.step(a)
                 for b in np.flatnonzero(term & pending):
                     t = int(info["t"][b])
@@ -99,7 +104,8 @@ def summarise(results: list[dict]) -> list[dict]:
     rows = []
     for r in results:
         c = r["collisions"]
-        rows.append({"run": r["run"], "backend": r["backend"], "episodes": r["episodes"],
+        rows.append({"run": r["run"], "backend": r["backend"], "actions": r["actions"],
+                     "episodes": r["episodes"],
                      "collided": len(c),
                      "crossing_same_step": sum(bool(x.get("same_step_entry")) for x in c),
                      "crossing_other": sum(x["crossing"] and not x.get("same_step_entry")
@@ -115,6 +121,8 @@ def main() -> None:
     ap.add_argument("runs_dir")
     ap.add_argument("--evals", default="21-30", help="protocol evaluation indices, a-b")
     ap.add_argument("--backends", default="native,sumo")
+    ap.add_argument("--actions", choices=("mean", "sampled"), default="mean",
+                    help="the policy's mean actions (the protocol's tests) or samples")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     lo, _, hi = a.evals.partition("-")
@@ -123,14 +131,15 @@ def main() -> None:
     results = []
     for run in runs:
         for backend in a.backends.split(","):
-            results.append(study_run(run, evals, backend))
+            results.append(study_run(run, evals, backend, a.actions == "sampled"))
             print(json.dumps(summarise(results[-1:])[0]), flush=True)
     rows = summarise(results)
-    print("| run | backend | episodes | collided | crossing, same-step entry | crossing, other "
-          "| rear-end | RL involved |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    print("| run | backend | actions | episodes | collided | crossing, same-step entry | "
+          "crossing, other | rear-end | RL involved |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['run']} | {r['backend']} | {r['episodes']} | {r['collided']} | "
+        print(f"| {r['run']} | {r['backend']} | {r['actions']} | {r['episodes']} | "
+              f"{r['collided']} | "
               f"{r['crossing_same_step']} | {r['crossing_other']} | {r['rear_end']} | "
               f"{r['rl_involved']} |")
     if a.out:
