@@ -104,8 +104,9 @@ def summarise(results: list[dict]) -> list[dict]:
     rows = []
     for r in results:
         c = r["collisions"]
-        rows.append({"run": r["run"], "backend": r["backend"], "actions": r["actions"],
-                     "episodes": r["episodes"],
+        # results written before --actions existed drove with the mean action
+        rows.append({"run": r["run"], "backend": r["backend"],
+                     "actions": r.get("actions", "mean"), "episodes": r["episodes"],
                      "collided": len(c),
                      "crossing_same_step": sum(bool(x.get("same_step_entry")) for x in c),
                      "crossing_other": sum(x["crossing"] and not x.get("same_step_entry")
