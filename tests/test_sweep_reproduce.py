@@ -85,3 +85,14 @@ def test_reproduce_algos_runs_only_the_named_methods(tmp_path, capsys):
         argv = r["argv"]
         assert argv[argv.index("--episodes") + 1] == "300"
         assert argv[argv.index("--preset") + 1] == "tuned"
+
+
+def test_asking_for_the_protocols_own_seeds_is_not_a_reduced_run(tmp_path, capsys):
+    """--seeds 10 on figureeight1 is the paper's size: no 'reduced' label; --seeds 3 is."""
+    def reduced(seeds):
+        args = _parse(["--scenario", "figureeight1", "--seeds", seeds, "--dry-run", "--json",
+                       "--runs-dir", str(tmp_path), "--trainer-cmd", f"{sys.executable} {FAKE}"])
+        assert reproduce_cmd.run(args) == 0
+        return json.loads(capsys.readouterr().out)["reduced"]
+    assert reduced("10") is None
+    assert "3 seeds" in reduced("3")

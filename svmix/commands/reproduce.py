@@ -71,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
         cells = [dataclasses.replace(c, fixed=(*c.fixed, ("preset", args.preset)))
                  for c in cells]
     reduced = (rp.quick_note(size, scenarios or ["figureeight1"])
-               if args.quick or args.seeds is not None or args.episodes is not None else None)
+               if args.quick or rp.departs_from_protocol(size, scenarios, args.study == "sgnn")
+               else None)
     if reduced and not args.quick:
         reduced = reduced.replace("svmix reproduce --quick", "svmix reproduce with overrides")
     runs_dir = args.runs_dir or ("runs/reproduce-quick" if args.quick else "runs/reproduce")

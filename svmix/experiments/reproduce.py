@@ -39,6 +39,17 @@ QUICK_NOTE = "reduced run (svmix reproduce --quick): {seeds} seeds, {episodes} e
              "{tests} test episodes per evaluation, horizon {horizon}"
 
 
+def departs_from_protocol(size: Size, scenarios: list[str], study: bool = False) -> bool:
+    """Whether ``size`` differs from the paper's protocol for these experiments (asking for
+    the protocol's own seed count or episodes is not a reduced run)."""
+    if any(size.seeds.get(s) != FULL.seeds.get(s) for s in scenarios):
+        return True
+    if study and size.study_seeds != FULL.study_seeds:
+        return True
+    return any(getattr(size, f) != getattr(FULL, f)
+               for f in ("episodes", "eval_every", "test_episodes", "horizon"))
+
+
 def quick_note(size: Size, scenarios: list[str]) -> str:
     seeds = "/".join(str(size.seeds.get(s, max(size.seeds.values()))) for s in scenarios)
     return QUICK_NOTE.format(seeds=seeds, episodes=size.episodes, tests=size.test_episodes,
