@@ -47,6 +47,23 @@ def train(scenario: str, algo: str, graph: str | None, episodes: int, runs: Path
     return out
 
 
+def message_row(scenario: str, graph: str, n: int, firl: dict, svmix: dict) -> dict:
+    """One table row from a FIRL run's and an SVMIX run's summary.json."""
+    if not firl.get("comm_numbers_sent"):
+        raise SystemExit(f"{scenario}: FIRL ({graph}) sent nothing: its run ended before its "
+                         f"first consensus round (every tau = {firl.get('tau')} updates); "
+                         "train more --episodes")
+    per_update = float(firl["comm_overhead_per_update"])
+    paper = n * firl["n_para"] / firl["tau"]
+    sv = float(svmix["comm_overhead_per_update"])
+    return {"scenario": scenario, "graph": graph, "N": n, "N_para": firl["n_para"],
+            "tau": firl["tau"], "updates": round(firl["comm_numbers_sent"] / per_update),
+            "sent": firl["comm_numbers_sent"], "per_update": per_update,
+            "paper_formula": paper, "svmix": sv,
+            "saving_vs_measured": 100.0 * (1.0 - sv / per_update),
+            "saving_vs_paper": 100.0 * (1.0 - sv / paper)}
+
+
 def rows_for(scenario: str, episodes: int, runs: Path) -> list[dict]:
     from svmix.registry import get_scenario
     n = get_scenario(scenario).num_agents
@@ -54,16 +71,7 @@ def rows_for(scenario: str, episodes: int, runs: Path) -> list[dict]:
     out = []
     for graph in GRAPHS:
         s = train(scenario, "firl", graph, episodes, runs / scenario)
-        per_update = float(s["comm_overhead_per_update"])
-        updates = round(s["comm_numbers_sent"] / per_update) if per_update else 0
-        paper = n * s["n_para"] / s["tau"]
-        svmix = float(sv["comm_overhead_per_update"])
-        out.append({"scenario": scenario, "graph": graph, "N": n, "N_para": s["n_para"],
-                    "tau": s["tau"], "updates": updates, "sent": s["comm_numbers_sent"],
-                    "per_update": per_update, "paper_formula": paper, "svmix": svmix,
-                    "saving_vs_measured": 100.0 * (1.0 - svmix / per_update),
-                    "saving_vs_paper": 100.0 * (1.0 - svmix / paper),
-                    "wall_s": s["_wall_s"]})
+        out.append({**message_row(scenario, graph, n, s, sv), "wall_s": s["_wall_s"]})
     return out
 
 
