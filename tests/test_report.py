@@ -185,6 +185,7 @@ def test_reduced_note_on_every_caption(runs_dir, tmp_path):
     md = (Path(build_report(runs_dir, tmp_path / "r", bootstrap_reps=50)["report"])
           .read_text())
     assert md.count("REDUCED RUN") == 1
+    assert "svmix only: " + note in md and "the others ran it in full" in md
     captions = [ln for ln in md.splitlines() if ln.startswith(("Test U:", "Per seed",
                                                                "Interquartile", "*Figure",
                                                                "SVMIX test U", "Value dec"))]
@@ -396,3 +397,17 @@ def test_terms_and_queue_table_on_the_merge(tmp_path):
     md = Path(build_report(root, tmp_path / "r", bootstrap_reps=50)["report"]).read_text()
     assert "### U's terms and the queue" in md
     assert "| SVMIX | 2 | 0.330±0.057 | 0.350±0.071 | 0.020±0.014 | 310.0±14.1 | 70.0±14.1 |" in md
+
+
+def test_reduced_label_names_the_methods_it_covers():
+    """References added with fewer seeds must not label the full-protocol methods reduced."""
+    from svmix.experiments.report import reduced_note
+    from svmix.experiments.report_data import Run
+    note = "reduced run (svmix reproduce with overrides): 5 seeds"
+    full = [Run(f"fe/svmix/seed{k}", "fe", "svmix", k, "svmix") for k in range(2)]
+    refs = [Run(f"fe/vdn/seed{k}", "fe", "vdn", k, "vdn", note=note) for k in range(2)]
+    refs += [Run(f"fe/ippo/seed{k}", "fe", "ippo", k, "ippo", note=note) for k in range(2)]
+    assert reduced_note(full + refs, None) == f"ippo, vdn only: {note}"
+    assert reduced_note(refs, None) == note  # every run reduced: the note as it is
+    assert reduced_note(full, None) is None
+    assert reduced_note(full, "given") == "given"

@@ -49,7 +49,17 @@ def reduced_note(runs: list[Run], override: str | None) -> str | None:
     if override:
         return override
     notes = sorted({r.note for r in runs if r.note})
-    return "; ".join(notes) if notes else None
+    if not notes:
+        return None
+    if all(r.note for r in runs):
+        return "; ".join(notes)
+    # Only some methods were run reduced (references added with fewer seeds, say): name
+    # them, so the label does not cover the methods that ran the full protocol.
+    parts = []
+    for note in notes:
+        variants = sorted({r.variant for r in runs if r.note == note})
+        parts.append(f"{', '.join(variants)} only: {note}")
+    return "; ".join(parts)
 
 
 def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = None,
@@ -77,7 +87,10 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     short = seeds_short_of_protocol(runs)
     figures: list[str] = []
     md: list[str] = [f"# {title or 'svmix reproduction report'}", ""]
-    if explicit:
+    if explicit and not reduced and not all(r.note for r in runs):
+        md += [f"> **REDUCED RUN — {red}.** Those methods ran fewer seeds, episodes and/or "
+               "a shorter horizon than the paper's protocol; the others ran it in full.", ""]
+    elif explicit:
         md += [f"> **REDUCED RUN — {red}.** Fewer seeds, episodes and/or a shorter horizon "
                "than the paper's protocol; the numbers below are not a reproduction of the "
                "paper's tables.", ""]
