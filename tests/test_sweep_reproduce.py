@@ -96,3 +96,27 @@ def test_asking_for_the_protocols_own_seeds_is_not_a_reduced_run(tmp_path, capsy
         return json.loads(capsys.readouterr().out)["reduced"]
     assert reduced("10") is None
     assert "3 seeds" in reduced("3")
+
+
+def test_a_larger_budget_is_labelled_extended_not_reduced(tmp_path, capsys):
+    def note(*flags):
+        args = _parse(["--scenario", "figureeight1", *flags, "--dry-run", "--json",
+                       "--runs-dir", str(tmp_path), "--trainer-cmd", f"{sys.executable} {FAKE}"])
+        assert reproduce_cmd.run(args) == 0
+        return json.loads(capsys.readouterr().out)["reduced"]
+    assert note("--episodes", "1500") == ("extended run (svmix reproduce with overrides): "
+                                          "1500 episodes (protocol: 300)")
+    assert note("--seeds", "5", "--episodes", "1500").startswith("off the paper's protocol")
+    assert note("--seeds", "3") == ("reduced run (svmix reproduce with overrides): "
+                                    "3 seeds on figureeight1 (protocol: 10)")
+
+
+def test_an_extended_report_is_not_called_reduced(tmp_path):
+    from svmix.experiments.report import build_report
+    from tests.test_report import make_run
+    note = "extended run (svmix reproduce with overrides): 1500 episodes (protocol: 300)"
+    runs = tmp_path / "runs"
+    make_run(runs, "figureeight1/svmix/seed0", "figureeight1", "svmix", 0,
+             {0: [(0.1, 5.0, 0)] * 2, 30: [(0.2, 5.0, 0)] * 2, 60: [(0.3, 5.0, 0)] * 2})
+    md = Path(build_report(runs, tmp_path / "r", reduced=note, bootstrap_reps=20)["report"]).read_text()
+    assert "OFF THE PAPER'S PROTOCOL — " + note in md and "REDUCED RUN" not in md

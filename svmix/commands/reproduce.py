@@ -70,11 +70,12 @@ def run(args: argparse.Namespace) -> int:
     if args.preset != "paper":
         cells = [dataclasses.replace(c, fixed=(*c.fixed, ("preset", args.preset)))
                  for c in cells]
-    reduced = (rp.quick_note(size, scenarios or ["figureeight1"])
-               if args.quick or rp.departs_from_protocol(size, scenarios, args.study == "sgnn")
-               else None)
-    if reduced and not args.quick:
-        reduced = reduced.replace("svmix reproduce --quick", "svmix reproduce with overrides")
+    if args.quick:
+        reduced = rp.quick_note(size, scenarios or ["figureeight1"])
+    elif rp.departs_from_protocol(size, scenarios, args.study == "sgnn"):
+        reduced = rp.override_note(size, scenarios, args.study == "sgnn")
+    else:
+        reduced = None
     runs_dir = args.runs_dir or ("runs/reproduce-quick" if args.quick else "runs/reproduce")
     if args.preset != "paper" and not args.runs_dir:
         runs_dir += f"-{args.preset}"

@@ -87,13 +87,14 @@ def build_report(runs_dir: str | Path, out: str | Path, reduced: str | None = No
     short = seeds_short_of_protocol(runs)
     figures: list[str] = []
     md: list[str] = [f"# {title or 'svmix reproduction report'}", ""]
+    # a note that names no reduction (a larger budget, say) is not called reduced
+    head = "REDUCED RUN" if "reduced" in (explicit or "") else "OFF THE PAPER'S PROTOCOL"
     if explicit and not reduced and not all(r.note for r in runs):
-        md += [f"> **REDUCED RUN — {red}.** Those methods ran fewer seeds, episodes and/or "
-               "a shorter horizon than the paper's protocol; the others ran it in full.", ""]
+        md += [f"> **{head} — {red}.** Those methods did not run the paper's protocol as "
+               "written; the others ran it in full.", ""]
     elif explicit:
-        md += [f"> **REDUCED RUN — {red}.** Fewer seeds, episodes and/or a shorter horizon "
-               "than the paper's protocol; the numbers below are not a reproduction of the "
-               "paper's tables.", ""]
+        md += [f"> **{head} — {red}.** Not the paper's protocol as written; the numbers "
+               "below are not a reproduction of the paper's tables.", ""]
     elif red:
         md += [f"> **{red}.** The numbers below are not comparable with the paper's "
                "tables.", ""]

@@ -50,6 +50,34 @@ def departs_from_protocol(size: Size, scenarios: list[str], study: bool = False)
                for f in ("episodes", "eval_every", "test_episodes", "horizon"))
 
 
+def override_note(size: Size, scenarios: list[str], study: bool = False) -> str:
+    """The label of a run whose size was set by hand: each departure from the protocol with the
+    protocol's value, called *reduced* only if every departure is a reduction, *extended* if
+    every one is an increase (a larger budget), *off the paper's protocol* otherwise."""
+    changes: list[tuple[str, int]] = []  # (text, sign: -1 smaller, +1 larger, 0 other)
+    for s in scenarios:
+        mine, paper = size.seeds.get(s), FULL.seeds.get(s)
+        if mine is not None and paper is not None and mine != paper:
+            changes.append((f"{mine} seeds on {s} (protocol: {paper})", -1 if mine < paper else 1))
+    if study and size.study_seeds != FULL.study_seeds:
+        changes.append((f"{size.study_seeds} seeds per study setting (protocol: "
+                        f"{FULL.study_seeds})", -1 if size.study_seeds < FULL.study_seeds else 1))
+    if size.episodes != FULL.episodes:
+        changes.append((f"{size.episodes} episodes (protocol: {FULL.episodes})",
+                        -1 if size.episodes < FULL.episodes else 1))
+    if size.test_episodes != FULL.test_episodes:
+        changes.append((f"{size.test_episodes} test episodes per evaluation (protocol: "
+                        f"{FULL.test_episodes})", -1 if size.test_episodes < FULL.test_episodes else 1))
+    if size.eval_every != FULL.eval_every:
+        changes.append((f"tests every {size.eval_every} episodes (protocol: {FULL.eval_every})", 0))
+    if size.horizon is not None:
+        changes.append((f"horizon {size.horizon} (protocol: the scenario's)", -1))
+    signs = {sign for _, sign in changes}
+    kind = ("reduced run" if signs == {-1} else "extended run" if signs == {1}
+            else "off the paper's protocol")
+    return f"{kind} (svmix reproduce with overrides): " + ", ".join(t for t, _ in changes)
+
+
 def quick_note(size: Size, scenarios: list[str]) -> str:
     seeds = "/".join(str(size.seeds.get(s, max(size.seeds.values()))) for s in scenarios)
     return QUICK_NOTE.format(seeds=seeds, episodes=size.episodes, tests=size.test_episodes,
