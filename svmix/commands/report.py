@@ -18,8 +18,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("runs_dir", metavar="RUNS_DIR", nargs="+")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--reduced", default=None, metavar="NOTE",
-                   help="mark every caption as reduced with NOTE (reproduce --quick runs "
-                        "are marked automatically from the sweep manifest)")
+                   help="mark every caption with NOTE, how the runs depart from the paper's "
+                        "protocol (headed REDUCED RUN if it says 'reduced', else OFF THE "
+                        "PAPER'S PROTOCOL); `svmix reproduce` runs are marked automatically "
+                        "from the sweep manifest")
     p.add_argument("--bootstrap-reps", type=int, default=2000,
                    help="bootstrap resamples for the IQM confidence intervals")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
