@@ -60,7 +60,8 @@ def test_paper_preset_is_the_learner_defaults_for_every_algo():
 def test_tuned_preset_resolves_to_the_documented_table():
     documented = {"share_parameters": True, "minibatches": 4, "advantage": "gae",
                   "gae_lambda": 0.95, "value_norm": True, "normalize_advantages": True,
-                  "per_agent_ratio": True, "normalise_shift": True, "action_dist": "tanh"}
+                  "per_agent_ratio": True, "normalise_shift": True, "action_dist": "tanh",
+                  "bootstrap_truncation": True}
     for algo in ALGOS:
         lc = resolve("tuned", algo)
         want = {**documented, **({"share_parameters": False} if algo == "firl" else {})}

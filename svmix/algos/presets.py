@@ -23,6 +23,7 @@ adv_norm          normalize_advantages        False       True
 per_agent_ratio   per_agent_ratio             False       True
 sgnn_norm         normalise_shift             False       True (svmix only acts on it)
 squash            action_dist                 gaussian    tanh (in [low, high])
+bootstrap         bootstrap_truncation        False       True (horizon = time limit)
 ================  ==========================  ==========  =========================
 
 Every other value is the paper's in both presets (learning rates, widths, clip, gamma, the
@@ -56,6 +57,11 @@ INGREDIENTS: dict[str, tuple[str, Any, Any]] = {
     "per_agent_ratio": ("per_agent_ratio", False, True),
     "sgnn_norm": ("normalise_shift", False, True),
     "squash": ("action_dist", "gaussian", "tanh"),
+    # The horizon is a time limit, not a terminal state: the time step is not in the
+    # observation, so a 0 target at step 1,500 is a drop the critic cannot predict, and on the
+    # figure eight it blurs the one real terminal (a collision). Bootstrapping V_tot of the last
+    # observation there removed SVMIX's and MGAN's test collisions (CHANGELOG.md).
+    "bootstrap": ("bootstrap_truncation", False, True),
 }
 
 # Per-algo exceptions to the tuned column, and why.
