@@ -49,18 +49,18 @@ def test_overwrite_keeps_the_old_run_until_the_new_one_checkpoints(tmp_path, cap
     assert _train(tmp_path, "--overwrite", "--shift", "bogus") == 2
     assert _digest(run) == before
     # Ctrl-C before the new run's first checkpoint: the old run comes back.
-    real = protocol._run_tests
+    real = protocol.run_tests
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(protocol, "_run_tests", interrupted)
+    monkeypatch.setattr(protocol, "run_tests", interrupted)
     capsys.readouterr()
     assert _train(tmp_path, "--overwrite", "--seed", "0", "--lr-actor", "0.01") == 130
     assert "nothing was kept" in capsys.readouterr().err
     assert _digest(run) == before
     assert sorted(p.name for p in run.parent.iterdir()) == ["seed0"]
     # A new run replaces it; the old one is gone once the new one has its checkpoint.
-    monkeypatch.setattr(protocol, "_run_tests", real)
+    monkeypatch.setattr(protocol, "run_tests", real)
     assert _train(tmp_path, "--overwrite", "--lr-actor", "0.01", "--no-tensorboard") == 0
     assert sorted(p.name for p in run.parent.iterdir()) == ["seed0"]
     assert runs.read_config(run / "config.yaml")["learner"]["lr_actor"] == 0.01
@@ -180,7 +180,7 @@ def test_kill_of_a_real_process_keeps_its_checkpoint(tmp_path):
 def test_ctrl_c_before_the_first_checkpoint_leaves_nothing(tmp_path, capsys, monkeypatch):
     def interrupted(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(protocol, "_run_tests", interrupted)
+    monkeypatch.setattr(protocol, "run_tests", interrupted)
     root = tmp_path / "new-runs"
     assert _train(root, "--no-tensorboard") == 130
     assert "nothing was kept" in capsys.readouterr().err

@@ -30,8 +30,8 @@ from ..envs.vec import make_vec_env
 from .. import registry as benchmarks
 from . import checkpoints, provenance, run_lock, runs
 
-__all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "train",
-           "evaluate_checkpoint"]
+__all__ = ["ALGOS", "ProtocolConfig", "build_env", "build_policy", "eval_seed", "run_tests",
+           "train", "evaluate_checkpoint"]
 
 #: --algo choices when this module was imported; validation reads the registry live, so a
 #: mixer registered later is accepted too.
@@ -104,7 +104,11 @@ def eval_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index, 0x7E57]).generate_state(1)[0])
 
 
-def _run_tests(policy, eval_env, seed: int, index: int) -> list[dict]:
+def run_tests(policy, eval_env, seed: int, index: int) -> list[dict]:
+    """The protocol's test episodes at evaluation ``index`` of the run seeded ``seed``: every
+    env of ``eval_env`` once, on that evaluation's traffic, with ``policy.act``'s
+    deterministic actions (anything with svmix's learners' ``act`` method: a third-party
+    policy is tested on the same traffic this way)."""
     eval_env.kernel.seed(eval_seed(seed, index))
     return evaluate(lambda obs: policy.act(obs, deterministic=True)[0], eval_env)
 
@@ -399,7 +403,7 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
                 folder.commit()  # the new run is safe on disk: the replaced one can go
 
         def run_eval() -> float:
-            recs = _run_tests(policy, eval_env, pc.seed, counters["evals"])
+            recs = run_tests(policy, eval_env, pc.seed, counters["evals"])
             for i, r in enumerate(recs):
                 metric_rows.append({"episode": counters["episodes"], "test_index": i, **r})
             counters["evals"] += 1
