@@ -117,6 +117,23 @@ def summarise(results: list[dict]) -> list[dict]:
     return rows
 
 
+def per_method(rows: list[dict]) -> list[dict]:
+    """The per-run rows summed per (method, backend); the method is the folder above
+    ``seed<k>`` (``.../<benchmark>/<method>/seed<k>``)."""
+    out: dict[tuple[str, str], dict] = {}
+    keys = ("episodes", "collided", "crossing_same_step", "crossing_other", "rear_end")
+    for r in rows:
+        method = Path(r["run"]).parent.name
+        agg = out.setdefault((method, r["backend"]), {"method": method, "backend": r["backend"],
+                                                      "runs": 0, "runs_collided": 0,
+                                                      **{k: 0 for k in keys}})
+        agg["runs"] += 1
+        agg["runs_collided"] += r["collided"] > 0
+        for k in keys:
+            agg[k] += r[k]
+    return [out[k] for k in sorted(out)]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs_dir")
@@ -143,9 +160,17 @@ def main() -> None:
               f"{r['collided']} | "
               f"{r['crossing_same_step']} | {r['crossing_other']} | {r['rear_end']} | "
               f"{r['rl_involved']} |")
+    by_method = per_method(rows)
+    print("\n| method | backend | runs | episodes | collided | crossing, same-step entry | "
+          "crossing, other | rear-end | runs with a collision |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for r in by_method:
+        print(f"| {r['method']} | {r['backend']} | {r['runs']} | {r['episodes']} | "
+              f"{r['collided']} | {r['crossing_same_step']} | {r['crossing_other']} | "
+              f"{r['rear_end']} | {r['runs_collided']} |")
     if a.out:
-        Path(a.out).write_text(json.dumps({"evals": evals, "rows": rows, "runs": results},
-                                          indent=1))
+        Path(a.out).write_text(json.dumps({"evals": evals, "rows": rows,
+                                           "per_method": by_method, "runs": results}, indent=1))
 
 
 if __name__ == "__main__":

@@ -53,3 +53,19 @@ def test_test_episodes_record_the_kind_of_collision():
     for r in recs:
         kinds = r["conflict_collision"] + r["rear_end_collision"]
         assert (kinds > 0) == bool(r["collided"])
+
+
+def test_the_per_method_table_sums_each_methods_runs_per_backend():
+    row = dict(episodes=5, crossing_same_step=0, crossing_other=0, rear_end=0, rl_involved=0,
+               actions="mean")
+    rows = [{**row, "run": "R/figureeight1-v1/qmix/seed0", "backend": "native", "collided": 2,
+             "crossing_same_step": 2},
+            {**row, "run": "R/figureeight1-v1/qmix/seed1", "backend": "native", "collided": 0},
+            {**row, "run": "R/figureeight1-v1/qmix/seed0", "backend": "sumo", "collided": 1},
+            {**row, "run": "R/figureeight1-v1/svmix/seed0", "backend": "native", "collided": 0}]
+    got = {(r["method"], r["backend"]): r for r in collision_study.per_method(rows)}
+    assert set(got) == {("qmix", "native"), ("qmix", "sumo"), ("svmix", "native")}
+    q = got["qmix", "native"]
+    assert (q["runs"], q["episodes"], q["collided"], q["crossing_same_step"],
+            q["runs_collided"]) == (2, 10, 2, 2, 1)
+    assert got["svmix", "native"]["runs_collided"] == 0
