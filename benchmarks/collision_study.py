@@ -117,6 +117,15 @@ def summarise(results: list[dict]) -> list[dict]:
     return rows
 
 
+def print_table(columns: list[tuple[str, str]], rows: list[dict], text_columns: int) -> None:
+    """A markdown table of ``rows``: (key, header) per column, the first ``text_columns``
+    left-aligned and the rest (counts) right-aligned."""
+    print("| " + " | ".join(h for _, h in columns) + " |")
+    print("|" + "|".join("---" if i < text_columns else "---:" for i in range(len(columns))) + "|")
+    for r in rows:
+        print("| " + " | ".join(str(r[k]) for k, _ in columns) + " |")
+
+
 def per_method(rows: list[dict]) -> list[dict]:
     """The per-run rows summed per (method, backend); the method is the folder above
     ``seed<k>`` (``.../<benchmark>/<method>/seed<k>``)."""
@@ -152,22 +161,15 @@ def main() -> None:
             results.append(study_run(run, evals, backend, a.actions == "sampled"))
             print(json.dumps(summarise(results[-1:])[0]), flush=True)
     rows = summarise(results)
-    print("| run | backend | actions | episodes | collided | crossing, same-step entry | "
-          "crossing, other | rear-end | RL involved |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
-        print(f"| {r['run']} | {r['backend']} | {r['actions']} | {r['episodes']} | "
-              f"{r['collided']} | "
-              f"{r['crossing_same_step']} | {r['crossing_other']} | {r['rear_end']} | "
-              f"{r['rl_involved']} |")
+    kinds = [("collided", "collided"), ("crossing_same_step", "crossing, same-step entry"),
+             ("crossing_other", "crossing, other"), ("rear_end", "rear-end")]
+    print_table([("run", "run"), ("backend", "backend"), ("actions", "actions"),
+                 ("episodes", "episodes"), *kinds, ("rl_involved", "RL involved")], rows, 3)
     by_method = per_method(rows)
-    print("\n| method | backend | runs | episodes | collided | crossing, same-step entry | "
-          "crossing, other | rear-end | runs with a collision |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for r in by_method:
-        print(f"| {r['method']} | {r['backend']} | {r['runs']} | {r['episodes']} | "
-              f"{r['collided']} | {r['crossing_same_step']} | {r['crossing_other']} | "
-              f"{r['rear_end']} | {r['runs_collided']} |")
+    print()
+    print_table([("method", "method"), ("backend", "backend"), ("runs", "runs"),
+                 ("episodes", "episodes"), *kinds, ("runs_collided", "runs with a collision")],
+                by_method, 2)
     if a.out:
         Path(a.out).write_text(json.dumps({"evals": evals, "rows": rows,
                                            "per_method": by_method, "runs": results}, indent=1))
