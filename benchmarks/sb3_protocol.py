@@ -8,7 +8,9 @@ training episodes it is tested exactly as svmix's learners are: ``--test-episode
 deterministic episodes on the protocol's test traffic of that evaluation (the same seeds as a
 svmix run of the same seed). Each run is a run folder, ``RUNS/<benchmark id>/sb3-ppo/seed<k>/``
 with ``config.yaml`` (protocol section, the SB3 version and hyperparameters), ``metrics.csv``
-and ``summary.json``, so ``svmix report RUNS`` puts it beside svmix's methods.
+and ``summary.json``, read the way svmix's run folders are. ``svmix report`` does not table
+these runs yet: it counts a run without ``checkpoints/final.pt`` (svmix's own checkpoint) as
+unfinished, so their figures are read from ``metrics.csv``.
 
 A finished run (its summary.json is there) is skipped, so a killed sweep resumes at run
 granularity; a run killed midway starts again from the beginning (SB3's rollout state is not
@@ -61,11 +63,6 @@ class _DeterministicSB3:
         B, N, d = obs.shape
         a, _ = self.model.predict(obs.reshape(B * N, d), deterministic=deterministic)
         return np.asarray(a, np.float64).reshape(B, N), None
-
-
-def _idm_reference(pc, eval_env, evals: int) -> dict:
-    from svmix.experiments import protocol
-    return protocol.idm_reference(pc, eval_env, evals)
 
 
 def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every: int,
@@ -145,7 +142,7 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
                    "episodes": state["episodes"], "env_steps": state["env_steps"],
                    "evaluations": state["evals"], "final_utility_mean": float(np.mean(last)),
                    "wall_s": wall, "test_s": state["test_s"],
-                   "idm_reference": _idm_reference(pc, eval_env, state["evals"]),
+                   "idm_reference": protocol.idm_reference(pc, eval_env, state["evals"]),
                    "provenance": {**cfg["provenance"], "finished_utc": provenance.now()}}
         runs.plot_curve(rows, path / "curve.png", f"{ALGO} on {pc.scenario}, seed {seed}",
                         summary["idm_reference"])

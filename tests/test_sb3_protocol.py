@@ -59,7 +59,7 @@ def test_its_tests_use_the_same_traffic_as_svmix_runs_of_the_seed(tmp_path, monk
     assert len({r["utility"] for r in sb3_rows}) > 3  # the evaluations' traffic differs
 
 
-def test_the_report_finds_it_beside_svmix_methods(sb3_runs):
+def test_the_reports_discovery_reads_it_as_a_run_of_its_benchmark(sb3_runs):
     (run,) = discover(sb3_runs)
     assert run.algo == "sb3-ppo" and run.scenario == "figureeight1-v1" and run.seed == 0
     assert any("horizon 30" in d for d in run.departures())  # a quick run says so
