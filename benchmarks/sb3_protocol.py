@@ -6,11 +6,12 @@ drives every RL vehicle; SB3's defaults, one torch thread), trained for ``--epis
 training episodes of the benchmark. Before the first and after every ``--eval-every``
 training episodes it is tested exactly as svmix's learners are: ``--test-episodes``
 deterministic episodes on the protocol's test traffic of that evaluation (the same seeds as a
-svmix run of the same seed). Each run is a run folder, ``RUNS/<benchmark id>/sb3-ppo/seed<k>/``
+svmix run of the same seed). Each run is a run folder, ``RUNS/<benchmark id>/sb3_ppo/seed<k>/``
 with ``config.yaml`` (protocol section, the SB3 version and hyperparameters), ``metrics.csv``
-and ``summary.json``, read the way svmix's run folders are. ``svmix report`` does not table
-these runs yet: it counts a run without ``checkpoints/final.pt`` (svmix's own checkpoint) as
-unfinished, so their figures are read from ``metrics.csv``.
+and ``summary.json``, read the way svmix's run folders are: ``svmix report`` and
+``svmix headline`` table them beside svmix's learners (as "SB3 PPO"). The config names the
+library (``learner.library``), so a run counts as finished once its summary.json, written
+last, is there.
 
 A finished run (its summary.json is there) is skipped, so a killed sweep resumes at run
 granularity; a run killed midway starts again from the beginning (SB3's rollout state is not
@@ -35,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-ALGO = "sb3-ppo"
+ALGO = "sb3_ppo"
 
 
 def parse_seeds(text: str) -> list[int]:

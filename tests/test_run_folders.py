@@ -201,3 +201,18 @@ def test_checkpoint_every_n_episodes(tmp_path, monkeypatch):
     assert saved == [("latest.pt", 0), ("latest.pt", 2), ("latest.pt", 4), ("latest.pt", 5),
                      ("final.pt", 5)]
     assert not list(_run(tmp_path).rglob("*.tmp"))
+
+
+def test_a_run_of_another_library_is_finished_by_its_summary_and_a_svmix_run_by_final_pt(
+        tmp_path):
+    from svmix.experiments.runs import external_library, is_finished
+    ours, theirs = {"learner": {"algo": "svmix"}}, {"learner": {"library": "lib 1.0"}}
+    assert external_library(ours) is None and external_library(theirs) == "lib 1.0"
+    (tmp_path / "summary.json").write_text("{}")
+    # a svmix run with a summary but no final checkpoint is not finished; the other is
+    assert not is_finished(tmp_path, ours) and is_finished(tmp_path, theirs)
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "final.pt").write_text("x")
+    assert is_finished(tmp_path, ours)
+    (tmp_path / "summary.json").unlink()
+    assert is_finished(tmp_path, ours) and is_finished(tmp_path, {"learner": "not a dict"})

@@ -28,7 +28,7 @@ __all__ = ["headline_rows", "markdown", "main"]
 
 #: row order and display names (methods not listed follow, in name order)
 METHODS = {"svmix": "SVMIX", "qmix": "QMIX", "mgan": "MGAN", "firl": "FIRL (v2v consensus)",
-           "vdn": "VDN", "mappo": "MAPPO", "ippo": "IPPO"}
+           "vdn": "VDN", "mappo": "MAPPO", "ippo": "IPPO", "sb3_ppo": "SB3 PPO (defaults)"}
 
 
 def _final(run: Run, key: str) -> float:

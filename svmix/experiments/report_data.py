@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from .runs import external_library, is_finished
 from .sweep import MANIFEST, SWEEP_DIR, VARIANTS_DIR
 from .sweep_grid import parse_run_name
 
@@ -76,7 +77,8 @@ class Run:
         if not self.metrics:
             out.append("no test results (metrics.csv missing or empty)")
         if not self.finished:
-            out.append("unfinished: no checkpoints/final.pt")
+            out.append("unfinished: no summary.json" if external_library(self.config)
+                       else "unfinished: no checkpoints/final.pt")
         n = len(self.evaluations)
         if self.expected_evals is not None and self.metrics and n < self.expected_evals:
             out.append(f"unfinished: {n} of {self.expected_evals} evaluations")
@@ -241,7 +243,7 @@ def _load_run(root: Path, rel: str, entry: dict[str, Any] | None) -> Run:
                seed=int(seed) if seed is not None else None, variant=canonical(str(variant)),
                params=params, config=cfg, summary=_load_json(d / "summary.json"),
                metrics=read_metrics(d / "metrics.csv"),
-               finished=(d / "checkpoints" / "final.pt").is_file(),
+               finished=is_finished(d, cfg),
                expected_evals=expected_evaluations(
                    int(episodes) if episodes is not None else None,
                    int(eval_every) if eval_every else None),

@@ -18,15 +18,17 @@ from .report_data import Run
 from .stats import mean_std
 
 VALUE_DECOMPOSITION = ("svmix", "qmix", "mgan", "vdn")
-METHOD_ORDER = ("svmix", "qmix", "mgan", "vdn", "firl", "ippo", "mappo", "idm")
+METHOD_ORDER = ("svmix", "qmix", "mgan", "vdn", "firl", "ippo", "mappo", "sb3_ppo", "idm")
+#: methods trained by another library under svmix's protocol, and how tables name them
+EXTERNAL_LABELS = {"sb3_ppo": "SB3 PPO"}
 
 
 def label(variant: str) -> str:
     """'svmix' -> 'SVMIX'; 'svmix-keep_prob=0.5' -> 'SVMIX (keep_prob=0.5)'."""
     if "-" in variant:
         algo, rest = variant.split("-", 1)
-        return f"{algo.upper()} ({rest.replace('+', ', ')})"
-    return variant.upper()
+        return f"{label(algo)} ({rest.replace('+', ', ')})"
+    return EXTERNAL_LABELS.get(variant, variant.upper())
 
 
 def variant_params(variant: str) -> dict[str, str]:

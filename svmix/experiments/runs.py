@@ -7,6 +7,10 @@ each written to a uniquely named temporary file, fsynced and renamed; latest.pt 
 link to the newest of the kept ckpt-<episode>.pt files, see checkpoints.py), curve.png,
 summary.json. While a command writes the folder it holds the lock on its .lock file
 (run_lock.py).
+
+A run trained by another library under svmix's protocol (its config.yaml names the library
+in ``learner.library``, as ``benchmarks/sb3_protocol.py`` writes it) has no svmix checkpoint:
+it is finished once its summary.json is written, which its runner does last.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 import yaml
 
 __all__ = ["METRIC_COLUMNS", "TRAIN_COLUMNS", "DIAGNOSTICS", "run_dir", "folder_state",
+           "is_finished", "external_library",
            "check_start", "RunFolder", "check_writable_dir", "save_checkpoint", "write_csv",
            "read_csv", "write_config", "read_config", "plot_curve"]
 
@@ -57,6 +62,22 @@ def folder_state(path: Path) -> str:
     if (ck / "latest.pt").is_file():
         return "partial"
     return "stale"
+
+
+def external_library(config: dict[str, Any]) -> str | None:
+    """The library that trained a run outside svmix (``learner.library`` of its config), or
+    None for svmix's own runs."""
+    learner = config.get("learner") if isinstance(config, dict) else None
+    lib = learner.get("library") if isinstance(learner, dict) else None
+    return str(lib) if lib else None
+
+
+def is_finished(path: Path, config: dict[str, Any]) -> bool:
+    """A svmix run is finished when checkpoints/final.pt is written; a run of another
+    library (`external_library`) when its summary.json is."""
+    if (path / "checkpoints" / "final.pt").is_file():
+        return True
+    return external_library(config) is not None and (path / "summary.json").is_file()
 
 
 def _bookkeeping(name: str) -> bool:
