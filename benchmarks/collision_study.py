@@ -14,7 +14,8 @@ natively from the kernel's state at the step it happens:
   - rear-end: a vehicle's front overlaps its leader's rear;
 with the vehicles involved (RL or human) and the RL commands of that step. On SUMO (same seeds;
 the traffic then differs as the two backends differ) each collision is counted as crossing or
-rear-end. `--actions sampled` drives with the policy's training-time distribution instead of
+rear-end. `--scenario` drives the policies on another version of their benchmark (the same traffic
+seeds). `--actions sampled` drives with the policy's training-time distribution instead of
 its mean (torch seeded per evaluation), which tells a collision the deterministic test policy
 walks into on every such traffic from one the policy risks as it trains. Prints a table and
 writes the JSON.
@@ -69,13 +70,15 @@ def classify(k, b: int, actions: np.ndarray | None, info: dict) -> dict:
     return rec
 
 
-def study_run(run: Path, evals: list[int], backend: str, sampled: bool = False) -> dict:
+def study_run(run: Path, evals: list[int], backend: str, sampled: bool = False,
+              scenario: str | None = None) -> dict:
     import torch
     from svmix.experiments.protocol import eval_seed, load_run
     pc, env, policy, _ = load_run(run, "final", EPISODES_PER_EVAL, backend=backend,
-                                  auto_reset=False)
+                                  scenario=scenario, auto_reset=False)
     out = {"run": str(run.relative_to(run.parents[2])), "backend": backend, "episodes": 0,
-           "actions": "sampled" if sampled else "mean", "collisions": []}
+           "scenario": pc.scenario, "actions": "sampled" if sampled else "mean",
+           "collisions": []}
     try:
         for e in evals:
             env.kernel.seed(eval_seed(pc.seed, e))
@@ -105,7 +108,7 @@ def summarise(results: list[dict]) -> list[dict]:
     for r in results:
         c = r["collisions"]
         # results written before --actions existed drove with the mean action
-        rows.append({"run": r["run"], "backend": r["backend"],
+        rows.append({"run": r["run"], "backend": r["backend"], "scenario": r.get("scenario"),
                      "actions": r.get("actions", "mean"), "episodes": r["episodes"],
                      "collided": len(c),
                      "crossing_same_step": sum(bool(x.get("same_step_entry")) for x in c),
@@ -150,6 +153,9 @@ def main() -> None:
     ap.add_argument("--backends", default="native,sumo")
     ap.add_argument("--actions", choices=("mean", "sampled"), default="mean",
                     help="the policy's mean actions (the protocol's tests) or samples")
+    ap.add_argument("--scenario", default=None,
+                    help="drive the policies on another version of their benchmark (e.g. "
+                         "figureeight1-v2 for runs trained on figureeight1-v1)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
     lo, _, hi = a.evals.partition("-")
@@ -158,7 +164,7 @@ def main() -> None:
     results = []
     for run in runs:
         for backend in a.backends.split(","):
-            results.append(study_run(run, evals, backend, a.actions == "sampled"))
+            results.append(study_run(run, evals, backend, a.actions == "sampled", a.scenario))
             print(json.dumps(summarise(results[-1:])[0]), flush=True)
     rows = summarise(results)
     kinds = [("collided", "collided"), ("crossing_same_step", "crossing, same-step entry"),

@@ -37,8 +37,9 @@ VARIANT_FIELDS: dict[str, str] = {
 }
 
 
-def _figure_eight(name: str, num_rl: int) -> FigureEight:
-    return FigureEight(name=name, version=1, num_rl=num_rl)
+def _figure_eight(name: str, num_rl: int, version: int = 1) -> FigureEight:
+    return FigureEight(name=name, version=version, num_rl=num_rl,
+                       rl_stops_dead_on_junction=version >= 2)
 
 
 def _merge(name: str, version: int, rl_fraction: float, agents: int, reward: str) -> Merge:
@@ -55,6 +56,15 @@ VERSIONS: dict[str, tuple[Scenario, str]] = {
                         "7 RL + 7 human, alternating (the paper's); as figureeight0-v1"),
     "figureeight2-v1": (_figure_eight("figureeight2", 14),
                         "14 RL vehicles; as figureeight0-v1"),
+    "figureeight0-v2": (_figure_eight("figureeight0", 1, 2),
+                        "as figureeight0-v1, but an RL car under commands stops for a "
+                        "junction foe on its internal lane within one step, as SUMO stops "
+                        "it (v1: at most the emergency deceleration, so a same-step pair "
+                        "collided where SUMO's does not)"),
+    "figureeight1-v2": (_figure_eight("figureeight1", 7, 2),
+                        "7 RL + 7 human, alternating (the paper's); as figureeight0-v2"),
+    "figureeight2-v2": (_figure_eight("figureeight2", 14, 2),
+                        "14 RL vehicles; as figureeight0-v2"),
     "merge0-v2": (_merge("merge0", 2, 0.1, 5, "flow"),
                   "10 % RL, N = 5; SUMO 1.28's merge (ramp priority, insertion, Flow's "
                   "start); Flow's merge reward (time-headway penalty of the RL vehicles)"),
@@ -226,11 +236,13 @@ def label(sc: Scenario) -> str:
 def _unrecorded_before_versions(name: str) -> dict[str, Any]:
     """Fields a run recorded before versions existed lacks, with the values it ran on: the
     merge's reward was the distance penalty (the figure eight's, with alpha = 0, is the speed
-    term either way)."""
+    term either way); the figure eight's RL cars braked on the junction as in v1."""
     out: dict[str, Any] = {"reward": "distance" if name.startswith("merge") else "flow",
                            "headway_time_s": 1.0}
     if name.startswith("merge"):
         out["reward_counts_waiting"] = False
+    else:  # figure-eight runs then braked RL cars on the junction as v1 does
+        out["rl_stops_dead_on_junction"] = False
     return out
 #: fields that selected models svmix no longer has, with the values under which such a run
 #: ran on today's model (None: the field acted only with a removed model, any value does)

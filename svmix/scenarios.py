@@ -141,8 +141,13 @@ class FigureEight(Scenario):
     (junction_human), as SUMO's adaptToJunctionLeader computes them. RL commands are capped
     as SUMO's safe speed caps them: at the RL vType's own IDM speed behind the leader.
     `rl_protected` (the default) holds RL commands at the junction like a human's; False lets
-    them through. Measured against SUMO in the README's parity section;
-    svmix/sim/figure_eight_link_jit.py.
+    them through. `rl_stops_dead_on_junction` (figureeight*-v2): a commanded RL car on its
+    internal lane stops for a junction foe without a deceleration limit, as SUMO does for a
+    vehicle under Flow's slowDown commands and speed mode 1 (bit 2, the deceleration limit,
+    off), where a driver SUMO drives itself (a human on the internal lane) brakes at most at
+    emergency_decel_mps2; v1 held RL cars to that limit too, and let a same-step pair
+    collide where SUMO stops the slower one. Measured against SUMO in the README's parity
+    section; svmix/sim/figure_eight_link_jit.py.
     """
 
     name: str = "figureeight"
@@ -151,6 +156,9 @@ class FigureEight(Scenario):
     num_rl: int = 7
     human_noise_std: float = 0.2
     rl_protected: bool = True  #: RL commands are capped at the junction like human drivers
+    #: a commanded RL car on its internal lane may stop for a junction foe within one step
+    #: (SUMO under Flow's commands); False: at most emergency_decel_mps2 (figureeight*-v1)
+    rl_stops_dead_on_junction: bool = False
     #: length of each crossing's internal lane in Flow's SUMO network (adds to the loop)
     junction_length_m: float = 9.4
     #: the short internal lanes where a straight meets a ring (4 of them; Flow's loop: 421.9 m)
@@ -175,6 +183,8 @@ class FigureEight(Scenario):
         _require(self.joint_length_m >= 0, "joint_length_m", ">= 0", self.joint_length_m)
         _require(isinstance(self.rl_protected, bool), "rl_protected", "a bool",
                  self.rl_protected)
+        _require(isinstance(self.rl_stops_dead_on_junction, bool),
+                 "rl_stops_dead_on_junction", "a bool", self.rl_stops_dead_on_junction)
         _require(self.start in ("clear", "flow"), "start", "one of 'clear', 'flow'",
                  self.start)
         if not isinstance(self.junction_human, IDMParams):

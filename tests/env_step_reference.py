@@ -28,11 +28,11 @@ import numpy as np
 #: the horizon too; the merge runs were recorded with the distance reward; "unprotected" lets RL commands through the crossing, so that random
 #: actions cause crossing collisions there as well.
 RUNS = [
-    ("fe1_b1", "figureeight1", 1, {"horizon_steps": 70}),
-    ("fe1_b3", "figureeight1", 3, {"horizon_steps": 70}),
-    ("fe2_b1", "figureeight2", 1, {"horizon_steps": 90}),
-    ("fe2_b3_unprotected", "figureeight2", 3, {"horizon_steps": 400, "rl_protected": False}),
-    ("fe1_b3_unprotected", "figureeight1", 3, {"horizon_steps": 300, "rl_protected": False}),
+    ("fe1_b1", "figureeight1-v1", 1, {"horizon_steps": 70}),
+    ("fe1_b3", "figureeight1-v1", 3, {"horizon_steps": 70}),
+    ("fe2_b1", "figureeight2-v1", 1, {"horizon_steps": 90}),
+    ("fe2_b3_unprotected", "figureeight2-v1", 3, {"horizon_steps": 400, "rl_protected": False}),
+    ("fe1_b3_unprotected", "figureeight1-v1", 3, {"horizon_steps": 300, "rl_protected": False}),
     ("m1_b1", "merge1-v1", 1, {"horizon_steps": 100}),
     ("m1_b3", "merge1-v1", 3, {"horizon_steps": 100}),
     ("m2_b1", "merge2", 1, {"horizon_steps": 110, "reward": "distance"}),

@@ -142,8 +142,9 @@ class ReferenceFigureEight:
         drive up to minGap before its crossing point, at the IDM stop speed, timed by the
         foe's clearing time. On its internal lane ego ignores foes that entered later (a
         same-step pair: the slower yields, the lower index on equal speeds) unless their
-        front has reached the crossing point, and brakes at most at b_e. A driver held by a
-        foe keeps its vType's IDM speeds."""
+        front has reached the crossing point, and brakes at most at b_e (an RL car under
+        commands with rl_stops_dead_on_junction: without a limit). A driver held by a foe
+        keeps its vType's IDM speeds."""
         sc, p, M, L = self.sc, self.sc.human, self.M, self.L
         q = sc.junction_human
         dt = sc.dt_s / sc.sim_substeps
@@ -172,6 +173,8 @@ class ReferenceFigureEight:
                 s_star = drv.min_gap_m + max(0.0, vv * drv.time_headway_s + vv * (vv - vl) / sq)
                 return (s_star / max(g, 1e-3)) ** 2
             ratio = 0.0 if M == 1 else inter(v[i], v[j], gap)
+            # v2: an RL car under commands stops dead on its internal lane if it must
+            stop_dead = sc.rl_stops_dead_on_junction and cmd is not None and self.is_rl[i]
             cap = math.inf
             look = v[i] * dt + (v[i] + sc.rl_accel_max_mps2 * dt) ** 2 / (2 * p.decel_mps2) \
                 + half + 5.0
@@ -200,6 +203,8 @@ class ReferenceFigureEight:
                             self.idm_free(v[i]) - (s_j / max(g + q.min_gap_m, 1e-3)) ** 2))
                     elif not on_junction:
                         r = self.idm_stop_speed(v[i], dc - half - 0.1, dt)  # POSITION_EPS
+                    elif stop_dead:
+                        r = 0.0
                     else:
                         r = max(v[i] - be * dt, 0.0)
                     dd = d_edge - q.min_gap_m
@@ -216,7 +221,8 @@ class ReferenceFigureEight:
             w = self.commanded_speed(i, acc, cmd, gap, v[j], dt)
             capped = (not self.is_rl[i]) or sc.rl_protected or cmd is None
             if cap < math.inf and capped:
-                w = min(w, max(cap, max(v[i] - be * dt, 0.0)) if on_junction else cap)
+                w = min(w, max(cap, max(v[i] - be * dt, 0.0))
+                        if on_junction and not stop_dead else cap)
             if cmd is not None and self.is_rl[i]:
                 w = min(w, self.rl_idm_cap(v[i], v[j], gap, dt))
             v_new.append(w)

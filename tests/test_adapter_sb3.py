@@ -43,7 +43,7 @@ def test_sub_env_per_agent_slot_and_truncation(name, n):
 
 def test_collision_is_not_truncation():
     from conftest import crossing_actions, place_crossing_pair
-    env = SB3VecEnv("figureeight2", num_envs=1, seed=0, human_noise_std=0.0)
+    env = SB3VecEnv("figureeight2-v1", num_envs=1, seed=0, human_noise_std=0.0)
     env.reset()
     place_crossing_pair(env.env.kernel)
     a = crossing_actions(1, 14).reshape(14, 1)

@@ -297,11 +297,11 @@ def test_firl_resume_restores_the_consensus_state(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["train", *common, "--episodes", "4", "--runs-dir", str(a)]) == 0
     assert main(["train", *common, "--episodes", "2", "--runs-dir", str(b)]) == 0
-    mid = torch.load(b / "figureeight1-v1/firl/seed0/checkpoints/latest.pt", weights_only=False)
+    mid = torch.load(b / "figureeight1-v2/firl/seed0/checkpoints/latest.pt", weights_only=False)
     assert {k: v for k, v in mid["policy"]["firl"].items() if k != "numbers_sent"} == {
         "updates_done": 8, "consensus_rounds": 2, "tau": 3}
     assert main(["train", *common, "--episodes", "4", "--runs-dir", str(b), "--resume"]) == 0
-    ra, rb = (p / "figureeight1-v1" / "firl" / "seed0" for p in (a, b))
+    ra, rb = (p / "figureeight1-v2" / "firl" / "seed0" for p in (a, b))
     assert (ra / "metrics.csv").read_text() == (rb / "metrics.csv").read_text()
     fa = torch.load(ra / "checkpoints" / "final.pt", weights_only=False)["policy"]
     fb = torch.load(rb / "checkpoints" / "final.pt", weights_only=False)["policy"]

@@ -37,7 +37,7 @@ def test_svmix_learns_on_figure_eight(tmp_path, seed):
     torch.set_num_threads(1)
     pc = ProtocolConfig(scenario="figureeight1", algo="svmix", seed=seed, episodes=60)
     s = train(pc, VDPPOConfig(algo="svmix"), runs_dir=tmp_path, progress=False, tensorboard=False)
-    run = tmp_path / "figureeight1-v1" / "svmix" / f"seed{seed}"
+    run = tmp_path / "figureeight1-v2" / "svmix" / f"seed{seed}"
     u, c = _by_episode(run, "utility"), _by_episode(run, "collided")
     print(f"seed {seed}: U0={u[0]:.4f} U60={u[60]:.4f} coll0={c[0]:.2f} coll60={c[60]:.2f} "
           f"wall={s['wall_s']:.0f}s")

@@ -19,7 +19,7 @@ QUICK = ["--horizon", "15", "--no-progress", "--no-tensorboard", "--episodes", "
 def run_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("cli-complete")
     assert main(["train", "--runs-dir", str(root), *QUICK]) == 0
-    return root / "figureeight1-v1" / "svmix" / "seed0"
+    return root / "figureeight1-v2" / "svmix" / "seed0"
 
 
 def _eval(capsys, run_dir, *extra):
@@ -52,7 +52,7 @@ def test_render_trained_policy(run_dir, tmp_path, capsys):
     out = tmp_path / "trained.gif"
     assert main(["render", "--run", str(run_dir), "--out", str(out), "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["policy"].startswith("trained (svmix") and r["scenario"] == "figureeight1-v1"
+    assert r["policy"].startswith("trained (svmix") and r["scenario"] == "figureeight1-v2"
     assert r["steps"] == 15  # the run's own horizon
     from svmix import get_scenario
     dt = get_scenario("figureeight1").dt_s
@@ -86,7 +86,7 @@ def test_reproduce_dry_run_lists_its_runs(tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("reproduce plan: 15 runs")
     listed = [ln for ln in lines if ln.strip().startswith("new ")]
-    assert len(listed) == 15 and any("figureeight1-v1/mgan/seed2" in ln for ln in listed)
+    assert len(listed) == 15 and any("figureeight1-v2/mgan/seed2" in ln for ln in listed)
     assert not any(tmp_path.iterdir())
 
 
@@ -98,7 +98,7 @@ def test_train_zero_episodes_evaluates_once(tmp_path, capsys):
     assert main(args) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["episodes_trained"] == 0
-    d = tmp_path / "figureeight1-v1" / "svmix" / "seed0"
+    d = tmp_path / "figureeight1-v2" / "svmix" / "seed0"
     rows = (d / "metrics.csv").read_text().splitlines()[1:]
     assert [r.split(",")[:2] for r in rows] == [["0", "0"], ["0", "1"]]  # one evaluation
     assert (d / "checkpoints" / "final.pt").is_file() and (d / "config.yaml").is_file()

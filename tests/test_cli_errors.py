@@ -33,7 +33,7 @@ def world(tmp_path_factory):
     (base / "afile").write_text("not a folder\n")
     (base / "empty").mkdir()
     return {"base": base, "runs": runs,
-            "run": runs / "figureeight1-v1" / "svmix" / "seed0"}
+            "run": runs / "figureeight1-v2" / "svmix" / "seed0"}
 
 
 @pytest.fixture
@@ -61,7 +61,7 @@ CASES = [
     (["train", "--runs-dir", "{runs}", "--overwrite", "--set", "rl_protected=1"],
      ["--set", "rl_protected=1", "bool"], False),
     (["train", "--runs-dir", "{runs}", "--overwrite", "--set", "human_noise_std=0"],
-     ["--set", "human_noise_std is not a variant of figureeight1-v1", "rl_protected"], False),
+     ["--set", "human_noise_std is not a variant of figureeight1-v2", "rl_protected"], False),
     (["train", "--runs-dir", "{runs}", "--overwrite", "--scenario", "merge1-v9"],
      ["merge1-v9", "merge1-v1, merge1-v2"], False),
     (["train", "--runs-dir", "{runs}", "--overwrite", "--set", "nosuchfield=3"],

@@ -28,7 +28,7 @@ def test_train_seeds_writes_one_folder_per_seed(tmp_path, capsys):
     out = json.loads(capsys.readouterr().out)
     assert [s["seed"] for s in out] == [0, 2]
     for k in (0, 2):
-        run = tmp_path / "figureeight1-v1" / "qmix" / f"seed{k}"
+        run = tmp_path / "figureeight1-v2" / "qmix" / f"seed{k}"
         assert (run / "checkpoints" / "final.pt").is_file()
         assert "population:" in (run / "config.yaml").read_text()
 
@@ -70,7 +70,7 @@ def test_train_set_changes_the_scenario_and_is_recorded(tmp_path):
             "--test-episodes", "2", "--no-tensorboard", "--set", "rl_protected=false",
             "--set", "start=flow", "--runs-dir", str(tmp_path)]
     assert main(argv) == 0
-    run = tmp_path / "figureeight1-v1" / "qmix" / "seed0"
+    run = tmp_path / "figureeight1-v2" / "qmix" / "seed0"
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     assert cfg["protocol"]["scenario_overrides"] == {"rl_protected": False, "start": "flow"}
     assert cfg["scenario"]["rl_protected"] is False and cfg["scenario"]["start"] == "flow"

@@ -69,13 +69,13 @@ def test_baseline_set_changes_the_scenario_and_names_a_bad_field(capsys):
     flow = json.loads(out2)
     assert rc == rc2 == 0
     assert flow["scenario_overrides"] == {"start": "flow"}
-    assert flow["scenario"] == "figureeight1-v1 (start='flow')"
-    assert default["scenario_overrides"] == {} and default["scenario"] == "figureeight1-v1"
+    assert flow["scenario"] == "figureeight1-v2 (start='flow')"
+    assert default["scenario_overrides"] == {} and default["scenario"] == "figureeight1-v2"
     assert flow["utility"] != default["utility"]
     rc, _, err = _run(capsys, ["baseline", "--set", "start=\"yield\""])
     assert rc == 2 and "start='yield' is invalid" in err and "Traceback" not in err
     rc, _, err = _run(capsys, ["baseline", "--set", "human_noise_std=0"])
-    assert rc == 2 and "human_noise_std is not a variant of figureeight1-v1" in err
+    assert rc == 2 and "human_noise_std is not a variant of figureeight1-v2" in err
     assert len(err.strip().splitlines()) == 1
 
 

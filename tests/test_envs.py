@@ -132,7 +132,7 @@ def test_bad_num_envs():
 
 # -- termination, truncation, auto-reset ----------------------------------------------------
 def test_collision_terminates_with_zero_reward():
-    env = svmix.make_vec_env("figureeight2", num_envs=2, seed=0, auto_reset=False,
+    env = svmix.make_vec_env("figureeight2-v1", num_envs=2, seed=0, auto_reset=False,
                              human_noise_std=0.0)
     env.reset(seed=0)
     place_crossing_pair(env.kernel)
@@ -181,7 +181,7 @@ def test_truncated_at_horizon_and_auto_reset():
 
 
 def test_auto_reset_only_finished_envs():
-    env = svmix.make_vec_env("figureeight2", num_envs=2, seed=0, human_noise_std=0.0)
+    env = svmix.make_vec_env("figureeight2-v1", num_envs=2, seed=0, human_noise_std=0.0)
     env.reset(seed=0)
     for _ in range(30):
         env.step(np.full((2, 14), 1.0))

@@ -28,7 +28,7 @@ def test_short_run_writes_the_run_folder(tmp_path, capsys):
             "--horizon", "30", "--no-progress", "--json"]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
-    run = tmp_path / "figureeight1-v1" / "svmix" / "seed0"
+    run = tmp_path / "figureeight1-v2" / "svmix" / "seed0"
     for name in ("config.yaml", "metrics.csv", "train.csv", "curve.png", "summary.json",
                  "checkpoints/latest.pt", "checkpoints/final.pt"):
         assert (run / name).is_file(), name
@@ -55,7 +55,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
     assert _train(a, episodes=4, every=2) == 0
     assert _train(b, episodes=2, every=2) == 0
     assert _train(b, "--resume", episodes=4, every=2) == 0
-    ra, rb = (p / "figureeight1-v1" / "svmix" / "seed0" for p in (a, b))
+    ra, rb = (p / "figureeight1-v2" / "svmix" / "seed0" for p in (a, b))
     assert (ra / "metrics.csv").read_text() == (rb / "metrics.csv").read_text()
     ta, tb = _rows(ra / "train.csv"), _rows(rb / "train.csv")
     assert [r["return"] for r in ta] == [r["return"] for r in tb]
@@ -66,7 +66,7 @@ def test_resume_equals_uninterrupted_run(tmp_path):
 
 def test_existing_run_is_not_overwritten(tmp_path, capsys):
     assert _train(tmp_path, episodes=1) == 0
-    marker = tmp_path / "figureeight1-v1" / "svmix" / "seed0" / "metrics.csv"
+    marker = tmp_path / "figureeight1-v2" / "svmix" / "seed0" / "metrics.csv"
     before = marker.read_text()
     capsys.readouterr()
     assert _train(tmp_path, episodes=1) == 2

@@ -221,7 +221,8 @@ def test_random_rl_actions_never_rear_end():
 
 
 def test_two_vehicles_into_crossing_is_a_collision():
-    sc = svmix.get_scenario("figureeight2", human_noise_std=0.0)
+    # v1: the same-step pair collides (v2 stops the slower car dead: test_junction_tie.py)
+    sc = svmix.get_scenario("figureeight2-v1", human_noise_std=0.0)
     k = make_kernel(sc, 2, seed=0)
     place_crossing_pair(k)
     collided = np.zeros(2, bool)

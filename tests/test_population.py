@@ -116,7 +116,7 @@ def _metrics(path):
 
 
 def _run_dir(root, algo, seed):
-    return root / "figureeight1-v1" / algo / f"seed{seed}"
+    return root / "figureeight1-v2" / algo / f"seed{seed}"
 
 
 def test_population_run_folders_match_solo_runs(tmp_path):

@@ -352,7 +352,7 @@ def test_train_preset_goes_into_the_run_config_with_every_value(tmp_path, capsys
             "--share-parameters", "off", "--runs-dir", str(tmp_path), *QUICK]
     assert main(argv) == 0
     capsys.readouterr()
-    run = tmp_path / "figureeight1-v1" / "svmix" / "seed0"
+    run = tmp_path / "figureeight1-v2" / "svmix" / "seed0"
     cfg = yaml.safe_load((run / "config.yaml").read_text())["learner"]
     want = {**dataclasses.asdict(resolve("tuned", "svmix", {"minibatches": 2, "batch_size": 16,
                                                             "epochs": 2,
@@ -390,8 +390,8 @@ def test_sweep_and_reproduce_pass_the_preset_to_every_run(tmp_path, capsys):
                  "--episodes", "2", "--preset", "tuned", "--runs-dir", str(tmp_path),
                  "--dry-run", "--json"]) == 0
     runs = json.loads(capsys.readouterr().out)["runs"]
-    assert {r["key"] for r in runs} == {"figureeight1-v1/qmix-preset=tuned/seed0",
-                                        "figureeight1-v1/firl-preset=tuned/seed0"}
+    assert {r["key"] for r in runs} == {"figureeight1-v2/qmix-preset=tuned/seed0",
+                                        "figureeight1-v2/firl-preset=tuned/seed0"}
     assert all(r["argv"][-2:] == ["--preset", "tuned"] for r in runs)
     assert main(["reproduce", "--quick", "--preset", "tuned", "--dry-run", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)["sweep"]
@@ -408,7 +408,7 @@ def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
     for variant, seed, us in (("qmix-preset=paper", 0, [0.1, 0.2]),
                               ("qmix-preset=paper", 1, [0.3, 0.4]),
                               ("qmix-preset=tuned", 0, [0.5, 0.5])):
-        run = tmp_path / "variants" / variant / "figureeight1-v1" / "qmix" / f"seed{seed}"
+        run = tmp_path / "variants" / variant / "figureeight1-v2" / "qmix" / f"seed{seed}"
         run.mkdir(parents=True)
         with open(run / "metrics.csv", "w") as f:
             f.write("episode,test_index,utility,mean_speed,collided,length\n")
@@ -419,7 +419,7 @@ def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
             f.write("episode,approx_kl,clip_fraction,action_spread,explained_variance\n")
             f.write("10,0.001,0.01,0.2,0.5\n20,0.003,0.03,0.4,0.7\n")
         (run / "summary.json").write_text(json.dumps({"wall_s": 12.0, "episodes_trained": 20}))
-    plain = tmp_path / "plain" / "figureeight1-v1" / "qmix" / "seed0"
+    plain = tmp_path / "plain" / "figureeight1-v2" / "qmix" / "seed0"
     plain.mkdir(parents=True)
     (plain / "metrics.csv").write_text("episode,test_index,utility,mean_speed,collided,length\n")
     groups = collect([tmp_path])
@@ -440,14 +440,14 @@ def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
 
 def test_ablation_collect_follows_symlinked_run_folders(tmp_path):
     from svmix.experiments.ablation import collect
-    real = tmp_path / "elsewhere" / "figureeight1-v1" / "qmix-preset=tuned" / "seed0"
+    real = tmp_path / "elsewhere" / "figureeight1-v2" / "qmix-preset=tuned" / "seed0"
     real.mkdir(parents=True)
     (real / "metrics.csv").write_text("episode,test_index,utility,mean_speed,collided,length\n")
-    linked = tmp_path / "table" / "figureeight1-v1" / "qmix-preset=tuned"
+    linked = tmp_path / "table" / "figureeight1-v2" / "qmix-preset=tuned"
     linked.mkdir(parents=True)
     (linked / "seed0").symlink_to(real, target_is_directory=True)
     (tmp_path / "table" / "base").symlink_to(tmp_path / "elsewhere", target_is_directory=True)
     groups = collect([tmp_path / "table"])
     # the linked seed folder and the seed folder inside the linked tree are both found
     assert sorted(str(p.relative_to(tmp_path / "table")) for p in groups["qmix-preset=tuned"]) == [
-        "base/figureeight1-v1/qmix-preset=tuned/seed0", "figureeight1-v1/qmix-preset=tuned/seed0"]
+        "base/figureeight1-v2/qmix-preset=tuned/seed0", "figureeight1-v2/qmix-preset=tuned/seed0"]

@@ -13,7 +13,7 @@ QUICK = ["--horizon", "20", "--no-progress", "--no-tensorboard", "--episodes", "
 
 
 def _run(root, algo="svmix", seed=0):
-    return root / "figureeight1-v1" / algo / f"seed{seed}"
+    return root / "figureeight1-v2" / algo / f"seed{seed}"
 
 
 def test_provenance_recorded(tmp_path, capsys):

@@ -44,7 +44,7 @@ def _compare(sc, k, steps, rng, scale=1.2, all_human_every=0, bias=0.0, atol=1e-
     return events
 
 
-@pytest.mark.parametrize("name", ["figureeight1", "figureeight2"])
+@pytest.mark.parametrize("name", ["figureeight1-v1", "figureeight1", "figureeight2"])
 def test_kernel_matches_reference_from_reset(name):
     """SUMO's link leaders: the same trajectories through commands, all-human steps and the
     clear start's first crossings, and foes were followed."""

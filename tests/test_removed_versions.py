@@ -12,7 +12,7 @@ import yaml
 
 from svmix.experiments.protocol import configs_from_dict
 
-TRAIN = ["train", "--scenario", "figureeight1", "--algo", "idm", "--episodes", "1",
+TRAIN = ["train", "--scenario", "figureeight1-v1", "--algo", "idm", "--episodes", "1",
          "--eval-every", "1", "--test-episodes", "1", "--horizon", "20", "--no-progress",
          "--no-tensorboard"]
 
@@ -61,7 +61,7 @@ def test_removed_state_is_refused_in_one_line(run_dir, tmp_path, command):
         out = _svmix("eval", "--run", str(run), "--episodes", "1")
     else:
         out = _svmix("train", "--resume", "--runs-dir", str(tmp_path), "--scenario",
-                     "figureeight1", "--algo", "idm", "--episodes", "2", "--no-progress")
+                     "figureeight1-v1", "--algo", "idm", "--episodes", "2", "--no-progress")
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1, out.stderr

@@ -20,7 +20,7 @@ def _train(root, *extra, episodes=2, every=2):
 
 
 def _run(root):
-    return root / "figureeight1-v1" / "svmix" / "seed0"
+    return root / "figureeight1-v2" / "svmix" / "seed0"
 
 
 def _digest(folder):

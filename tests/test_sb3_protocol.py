@@ -30,7 +30,7 @@ def sb3_runs(tmp_path_factory):
 
 
 def test_a_run_is_a_run_folder_tested_on_the_protocols_schedule(sb3_runs):
-    folder = sb3_runs / "figureeight1-v1" / "sb3_ppo" / "seed0"
+    folder = sb3_runs / "figureeight1-v2" / "sb3_ppo" / "seed0"
     rows = runs.read_csv(folder / "metrics.csv")
     # tests before training and after each of the 2 episodes, 5 episodes each
     assert [int(r["episode"]) for r in rows] == [0] * 5 + [1] * 5 + [2] * 5
@@ -52,7 +52,7 @@ def test_its_tests_use_the_same_traffic_as_svmix_runs_of_the_seed(tmp_path, monk
     mine = protocol.train(pc, resolve("paper", "idm"), runs_dir=tmp_path / "idm",
                           progress=False, tensorboard=False)
     idm_rows = runs.read_csv(Path(mine["run_dir"]) / "metrics.csv")
-    sb3_rows = runs.read_csv(tmp_path / "sb3" / "figureeight1-v1" / "sb3_ppo" / "seed3"
+    sb3_rows = runs.read_csv(tmp_path / "sb3" / "figureeight1-v2" / "sb3_ppo" / "seed3"
                              / "metrics.csv")
     assert len(sb3_rows) == len(idm_rows) == 15
     assert [r["utility"] for r in sb3_rows] == [r["utility"] for r in idm_rows]
@@ -61,17 +61,17 @@ def test_its_tests_use_the_same_traffic_as_svmix_runs_of_the_seed(tmp_path, monk
 
 def test_the_reports_discovery_reads_it_as_a_run_of_its_benchmark(sb3_runs):
     (run,) = discover(sb3_runs)
-    assert run.algo == "sb3_ppo" and run.scenario == "figureeight1-v1" and run.seed == 0
+    assert run.algo == "sb3_ppo" and run.scenario == "figureeight1-v2" and run.seed == 0
     assert any("horizon 30" in d for d in run.departures())  # a quick run says so
 
 
 def test_a_finished_run_is_skipped_and_a_written_one_refused(sb3_runs, capsys):
-    folder = sb3_runs / "figureeight1-v1" / "sb3_ppo" / "seed0"
+    folder = sb3_runs / "figureeight1-v2" / "sb3_ppo" / "seed0"
     before = (folder / "metrics.csv").read_text()
     assert sb3_protocol.main([*QUICK, "--seeds", "0", "--runs-dir", str(sb3_runs)]) == 0
     assert "finished already, skipped" in capsys.readouterr().out
     assert (folder / "metrics.csv").read_text() == before
-    busy = sb3_runs / "figureeight1-v1" / "sb3_ppo" / "seed1"
+    busy = sb3_runs / "figureeight1-v2" / "sb3_ppo" / "seed1"
     with run_lock.acquire(busy):
         assert sb3_protocol.main([*QUICK, "--seeds", "1", "--runs-dir", str(sb3_runs)]) == 2
     assert run_lock.IN_USE_PHRASE in capsys.readouterr().err
@@ -93,7 +93,7 @@ def test_the_report_tables_it_as_a_finished_method_named_sb3_ppo(sb3_runs, tmp_p
     import shutil
     copy = tmp_path / "copy"
     shutil.copytree(sb3_runs, copy)
-    (copy / "figureeight1-v1" / "sb3_ppo" / "seed0" / "summary.json").unlink()
+    (copy / "figureeight1-v2" / "sb3_ppo" / "seed0" / "summary.json").unlink()
     (half,) = discover(copy)
     assert not half.finished
     assert "unfinished: no summary.json" in half.problems()

@@ -42,7 +42,7 @@ def _train(root, *extra, episodes=4, every=10):
 
 
 def _run(root, algo="svmix", seed=0):
-    return root / "figureeight1-v1" / algo / f"seed{seed}"
+    return root / "figureeight1-v2" / algo / f"seed{seed}"
 
 
 def _digest(folder):
@@ -289,7 +289,7 @@ def test_a_sweep_skips_a_cell_that_is_running_elsewhere(tmp_path):
     from svmix.experiments.sweep_grid import Grid
     fake = [sys.executable, str(ROOT / "tests" / "fixtures" / "fake_trainer.py")]
     cells = Grid(["figureeight1"], ["svmix"], [0, 1], 10, {}, {}).cells()
-    busy = tmp_path / "figureeight1-v1" / "svmix" / "seed1"
+    busy = tmp_path / "figureeight1-v2" / "svmix" / "seed1"
     holder = _hold_lock(busy)
     try:
         s = run_sweep(cells, SweepOptions(runs_dir=tmp_path, workers=1, trainer_cmd=fake,
@@ -327,8 +327,8 @@ def test_two_identical_sweeps_at_once_end_as_one_clean_sweep(tmp_path):
     assert clean.returncode == 0, out
     for algo in ("svmix", "vdn"):
         for seed in (0, 1):
-            x = tmp_path / "shared" / "figureeight1-v1" / algo / f"seed{seed}"
-            y = tmp_path / "clean" / "figureeight1-v1" / algo / f"seed{seed}"
+            x = tmp_path / "shared" / "figureeight1-v2" / algo / f"seed{seed}"
+            y = tmp_path / "clean" / "figureeight1-v2" / algo / f"seed{seed}"
             assert _same_final(x, y), (algo, seed)
 
 
@@ -351,7 +351,7 @@ def test_chaos_sweep_short(tmp_path):
 def test_readers_say_a_run_is_being_written(tmp_path, reference):
     import shutil
     from svmix.experiments.report_data import discover
-    run = tmp_path / "figureeight1-v1" / "svmix" / "seed0"
+    run = tmp_path / "figureeight1-v2" / "svmix" / "seed0"
     shutil.copytree(reference, run)
     holder = _hold_lock(run)
     try:

@@ -121,7 +121,7 @@ def test_training_does_not_import_dynamo(tmp_path, algo):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["code"] == 0
-    with open(tmp_path / "figureeight1-v1" / algo / "seed0" / "train.csv") as f:
+    with open(tmp_path / "figureeight1-v2" / algo / "seed0" / "train.csv") as f:
         rows = list(csv.DictReader(f))
     assert int(rows[-1]["updates"]) >= 1  # the optimisers did step
     assert out["dynamo"] == []

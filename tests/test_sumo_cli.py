@@ -16,7 +16,7 @@ def test_train_on_sumo_writes_a_run(tmp_path, capsys):
     assert rc == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["env_steps"] == 20 and out["final_collision_rate"] == 0.0
-    cfg = (tmp_path / "figureeight1-v1" / "svmix" / "seed0" / "config.yaml").read_text()
+    cfg = (tmp_path / "figureeight1-v2" / "svmix" / "seed0" / "config.yaml").read_text()
     assert "backend: sumo" in cfg
 
 

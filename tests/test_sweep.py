@@ -81,8 +81,8 @@ def test_grid_expands_cartesian_and_names_swept_params():
     cells = g.cells()
     assert len(cells) == 2 * 2 * 2
     keys = {c.key for c in cells}
-    assert "figureeight1-v1/svmix-keep_prob=0.1/seed0" in keys
-    assert "figureeight1-v1/qmix-keep_prob=0.3/seed1" in keys
+    assert "figureeight1-v2/svmix-keep_prob=0.1/seed0" in keys
+    assert "figureeight1-v2/qmix-keep_prob=0.3/seed1" in keys
     assert sg.parse_run_name("svmix-keep_prob=0.3+order=3") == (
         "svmix", {"keep_prob": 0.3, "order": 3})
 
@@ -106,7 +106,7 @@ def test_yaml_grid_with_subgrids_unites_duplicates(tmp_path):
 
 def test_reproduce_grids_follow_the_protocol():
     cells = paper_cells(["figureeight1", "merge1"], FULL)
-    fe = [c for c in cells if c.scenario == "figureeight1-v1"]
+    fe = [c for c in cells if c.scenario == "figureeight1-v2"]
     assert len(fe) == 5 * 10 and len(cells) - len(fe) == 5 * 5
     assert all(c.episodes == 300 and dict(c.fixed)["eval_every"] == 10 for c in cells)
     study = sgnn_study_cells(FULL)
@@ -120,13 +120,13 @@ def test_train_argv_modes_and_layout(tmp_path):
     lay = sw.Layout(tmp_path, run_name_flag=False)
     # No --run-name in the trainer: the cell gets a runs dir of its own
     assert lay.run_dir(spec) == (tmp_path / "variants" / "svmix-keep_prob=0.5" /
-                                 "figureeight1-v1" / "svmix" / "seed2")
+                                 "figureeight1-v2" / "svmix" / "seed2")
     argv = sw.train_argv(spec, lay, "partial")
     assert argv[-1] == "--resume" and "--no-progress" in argv
     assert argv[argv.index("--keep-prob") + 1] == "0.5"
     assert sw.train_argv(spec, lay, "stale")[-1] == "--overwrite"
     lay2 = sw.Layout(tmp_path, run_name_flag=True)
-    assert lay2.run_dir(spec) == tmp_path / "figureeight1-v1" / "svmix-keep_prob=0.5" / "seed2"
+    assert lay2.run_dir(spec) == tmp_path / "figureeight1-v2" / "svmix-keep_prob=0.5" / "seed2"
     assert "--run-name" in sw.train_argv(spec, lay2, "new")
 
 
@@ -137,11 +137,11 @@ def test_sweep_two_runs_local_workers(tmp_path, fake_env):
     summary = sw.run_sweep(cells, _opts(tmp_path))
     assert (summary["done"], summary["failed"], summary["skipped"]) == (2, 0, 0)
     for k in (0, 1):
-        d = tmp_path / "runs" / "figureeight1-v1" / "svmix" / f"seed{k}"
+        d = tmp_path / "runs" / "figureeight1-v2" / "svmix" / f"seed{k}"
         assert (d / "checkpoints" / "final.pt").is_file()
         assert (d / "metrics.csv").read_text().count("\n") == 1 + 3 * 5
     manifest = json.loads((tmp_path / "runs" / sw.MANIFEST).read_text())
-    assert set(manifest["runs"]) == {"figureeight1-v1/svmix/seed0", "figureeight1-v1/svmix/seed1"}
+    assert set(manifest["runs"]) == {"figureeight1-v2/svmix/seed0", "figureeight1-v2/svmix/seed1"}
     # a second start skips both: nothing is run again
     n_calls = len(_calls(fake_env))
     again = sw.run_sweep(cells, _opts(tmp_path))
@@ -159,7 +159,7 @@ def test_failed_run_is_retried_once_and_others_complete(tmp_path, fake_env, monk
     assert by["mgan"]["status"] == "failed" and by["mgan"]["attempts"] == 2  # never a third
     assert "exit 3" in by["mgan"]["error"] and "failing on purpose" in by["mgan"]["log_tail"]
     assert summary["failed"] == 1 and summary["done"] == 2
-    assert "failed: figureeight1-v1/mgan/seed0" in sw.format_summary(summary)
+    assert "failed: figureeight1-v2/mgan/seed0" in sw.format_summary(summary)
     assert sum(1 for c in _calls(fake_env) if "mgan" in c) == 2
 
 
@@ -192,8 +192,8 @@ def test_killed_sweep_resumes_without_redoing_finished_run(tmp_path, fake_env):
     root = Path(__file__).resolve().parents[1]
     proc = subprocess.Popen([sys.executable, "-c", code, *argv], cwd=root, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    s0 = runs / "figureeight1-v1" / "svmix" / "seed0"
-    s1 = runs / "figureeight1-v1" / "svmix" / "seed1"
+    s0 = runs / "figureeight1-v2" / "svmix" / "seed0"
+    s1 = runs / "figureeight1-v2" / "svmix" / "seed1"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (
             (s0 / "checkpoints" / "final.pt").is_file()
@@ -228,7 +228,7 @@ def test_killed_sweep_resumes_without_redoing_finished_run(tmp_path, fake_env):
 
 
 def test_stale_folder_without_checkpoint_is_overwritten(tmp_path, fake_env):
-    d = tmp_path / "runs" / "figureeight1-v1" / "svmix" / "seed0"
+    d = tmp_path / "runs" / "figureeight1-v2" / "svmix" / "seed0"
     d.mkdir(parents=True)
     (d / "config.yaml").write_text("half: written\n")
     cells = sg.Grid(["figureeight1"], ["svmix"], [0], 10).cells()
@@ -269,7 +269,7 @@ def test_sweep_one_real_tiny_run(tmp_path):
                            run_name_flag=False, run_timeout_s=300)
     summary = sw.run_sweep(cells, opts)
     assert summary["done"] == 1, summary
-    d = tmp_path / "runs" / "figureeight1-v1" / "svmix" / "seed0"
+    d = tmp_path / "runs" / "figureeight1-v2" / "svmix" / "seed0"
     header = (d / "metrics.csv").read_text().splitlines()[0].split(",")
     assert {"episode", "test_index", "utility", "mean_speed", "collided"} <= set(header)
 
@@ -284,7 +284,7 @@ def test_ray_runs_two_tiny_runs(tmp_path, fake_env):
         ray.shutdown()
     assert summary["backend"] == "ray" and summary["done"] == 2, summary
     for k in (0, 1):
-        assert (tmp_path / "runs" / "figureeight1-v1" / "svmix" / f"seed{k}" / "checkpoints" /
+        assert (tmp_path / "runs" / "figureeight1-v2" / "svmix" / f"seed{k}" / "checkpoints" /
                 "final.pt").is_file()
     assert len(_calls(fake_env)) == 2
 

@@ -87,12 +87,12 @@ def test_sumo_idm_and_file_cells_run_alone(tmp_path):
                        {"backend": "sumo"}).cells())
     jobs = _jobs(cells, tmp_path, 16)
     pops = [j for j in jobs if j.population]
-    assert [_keys(j) for j in pops] == [["figureeight1-v1/svmix/seed0", "figureeight1-v1/svmix/seed1"]]
+    assert [_keys(j) for j in pops] == [["figureeight1-v2/svmix/seed0", "figureeight1-v2/svmix/seed1"]]
     alone = sorted(k for j in jobs if not j.population for k in _keys(j))
-    assert alone == ["figureeight1-v1/idm/seed0", "figureeight1-v1/idm/seed1",
-                     "figureeight1-v1/qmix/seed0", "figureeight1-v1/qmix/seed1"]
+    assert alone == ["figureeight1-v2/idm/seed0", "figureeight1-v2/idm/seed1",
+                     "figureeight1-v2/qmix/seed0", "figureeight1-v2/qmix/seed1"]
     # a run folder that is a file: its own `svmix train` reports it, the others still pack
-    bad = tmp_path / "runs" / "figureeight1-v1" / "svmix" / "seed1"
+    bad = tmp_path / "runs" / "figureeight1-v2" / "svmix" / "seed1"
     bad.parent.mkdir(parents=True)
     bad.write_text("not a folder")
     cells = sg.Grid(["figureeight1"], ["svmix"], [0, 1, 2], 10).cells()
@@ -142,11 +142,11 @@ def test_population_jobs_train_every_cell_from_its_folder_state(tmp_path, fake_e
     cells = sg.Grid(["figureeight1"], ["svmix", "qmix"], [0, 1, 2], 20).cells()
     # qmix seed 0 finished, seed 1 has a checkpoint, seed 2 a folder without one
     sw.run_sweep(cells[3:4], _opts(tmp_path, population=1))
-    part = runs / "figureeight1-v1" / "qmix" / "seed1"
+    part = runs / "figureeight1-v2" / "qmix" / "seed1"
     (part / "checkpoints").mkdir(parents=True)
     (part / "checkpoints" / "latest.pt").write_text("evals=1")
-    (runs / "figureeight1-v1" / "qmix" / "seed2").mkdir(parents=True)
-    (runs / "figureeight1-v1" / "qmix" / "seed2" / "config.yaml").write_text("half: written\n")
+    (runs / "figureeight1-v2" / "qmix" / "seed2").mkdir(parents=True)
+    (runs / "figureeight1-v2" / "qmix" / "seed2" / "config.yaml").write_text("half: written\n")
     n0 = len(_calls(fake_env))
     summary = sw.run_sweep(cells, _opts(tmp_path))
     assert (summary["done"], summary["skipped"], summary["failed"]) == (5, 1, 0), summary
@@ -162,8 +162,8 @@ def test_population_jobs_train_every_cell_from_its_folder_state(tmp_path, fake_e
         assert (d / "checkpoints" / "final.pt").is_file()
         assert (d / "metrics.csv").read_text().count("\n") == 1 + 3 * 5
     res = {r["key"]: r for r in summary["runs"]}
-    assert res["figureeight1-v1/qmix/seed1"]["modes"] == ["resume"]
-    assert res["figureeight1-v1/svmix/seed0"]["job_size"] == 3
+    assert res["figureeight1-v2/qmix/seed1"]["modes"] == ["resume"]
+    assert res["figureeight1-v2/svmix/seed0"]["job_size"] == 3
     members_dir = runs / sw.SWEEP_DIR / "members"
     assert len(list(members_dir.glob("pop-*.json"))) == 2
     # one result per cell in the summary on disk, as before
@@ -178,10 +178,10 @@ def test_crashed_population_is_retried_with_the_unfinished_members_only(tmp_path
     monkeypatch.setenv("FAKE_FAIL_ALWAYS", "mgan")
     summary = sw.run_sweep(cells, _opts(tmp_path))
     res = {r["key"]: r for r in summary["runs"]}
-    assert res["figureeight1-v1/svmix/seed0"]["status"] == "done"
-    assert res["figureeight1-v1/svmix/seed0"]["attempts"] == 2
+    assert res["figureeight1-v2/svmix/seed0"]["status"] == "done"
+    assert res["figureeight1-v2/svmix/seed0"]["attempts"] == 2
     for k in (0, 1):  # never a third attempt; the log tail says why
-        r = res[f"figureeight1-v1/mgan/seed{k}"]
+        r = res[f"figureeight1-v2/mgan/seed{k}"]
         assert r["status"] == "failed" and r["attempts"] == 2
         assert "population exit 1" in r["error"] and "failing on purpose" in r["log_tail"]
     pops = [c["population"] for c in _calls(fake_env) if "population" in c]
@@ -194,11 +194,11 @@ def test_diverged_member_is_reported_and_the_others_finish(tmp_path, fake_env, m
     summary = sw.run_sweep(cells, _opts(tmp_path))
     res = {r["key"]: r for r in summary["runs"]}
     assert (summary["done"], summary["failed"]) == (2, 1)
-    bad = res["figureeight1-v1/svmix/seed1"]
+    bad = res["figureeight1-v2/svmix/seed1"]
     assert bad["error"] == "member stopped: parameters are not finite"
     assert bad["attempts"] == 1  # it would diverge again: not retried
     assert len([c for c in _calls(fake_env) if "population" in c]) == 1
-    assert "failed: figureeight1-v1/svmix/seed1 after 1 attempt(s): member stopped" in \
+    assert "failed: figureeight1-v2/svmix/seed1 after 1 attempt(s): member stopped" in \
         sw.format_summary(summary)
 
 
@@ -221,7 +221,7 @@ def test_killed_population_sweep_resumes_only_unfinished_members(tmp_path, fake_
     env = {**os.environ, "FAKE_HANG_SEED": "2"}
     proc = subprocess.Popen([sys.executable, "-c", code, *argv], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    d = [runs / "figureeight1-v1" / "svmix" / f"seed{k}" for k in range(3)]
+    d = [runs / "figureeight1-v2" / "svmix" / f"seed{k}" for k in range(3)]
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (
             (d[1] / "checkpoints" / "final.pt").is_file()
@@ -308,7 +308,7 @@ def test_real_population_job_isolates_a_diverged_member_and_matches_solo(tmp_pat
     argv[argv.index("--runs-dir") + 1] = str(solo)
     assert cli.main(["train", *argv, "--no-progress", "--no-tensorboard"]) == 0
     _assert_same_metrics(Path(good["run_dir"]) / "metrics.csv",
-                         solo / "figureeight1-v1" / "svmix" / "seed0" / "metrics.csv")
+                         solo / "figureeight1-v2" / "svmix" / "seed0" / "metrics.csv")
 
 
 @pytest.mark.slow
@@ -327,19 +327,19 @@ def test_real_population_sweep_equals_one_process_per_cell_and_resumes(tmp_path)
     for c in cells:
         _assert_same_metrics(tmp_path / "p3" / c.key / "metrics.csv",
                              tmp_path / "p1" / c.key / "metrics.csv")
-    d = tmp_path / "p3" / "figureeight1-v1" / "qmix" / "seed1"
+    d = tmp_path / "p3" / "figureeight1-v2" / "qmix" / "seed1"
     (d / "checkpoints" / "final.pt").unlink()
     (d / "summary.json").unlink()
-    others = [tmp_path / "p3" / c.key for c in cells if c.key != "figureeight1-v1/qmix/seed1"]
+    others = [tmp_path / "p3" / c.key for c in cells if c.key != "figureeight1-v2/qmix/seed1"]
     mtimes = {p: p.stat().st_mtime_ns for o in others for p in o.rglob("*")}
     again = sw.run_sweep(cells, sw.SweepOptions(runs_dir=tmp_path / "p3", workers=2,
                                                 progress=False, run_name_flag=False))
     assert (again["skipped"], again["done"]) == (5, 1), again
     r = next(x for x in again["runs"] if x["status"] == "done")
-    assert r["key"] == "figureeight1-v1/qmix/seed1" and r["modes"] == ["resume"]
+    assert r["key"] == "figureeight1-v2/qmix/seed1" and r["modes"] == ["resume"]
     assert (d / "checkpoints" / "final.pt").is_file() and (d / "summary.json").is_file()
     assert {p: p.stat().st_mtime_ns for o in others for p in o.rglob("*")} == mtimes
-    _assert_same_metrics(d / "metrics.csv", tmp_path / "p1" / "figureeight1-v1" / "qmix" /
+    _assert_same_metrics(d / "metrics.csv", tmp_path / "p1" / "figureeight1-v2" / "qmix" /
                          "seed1" / "metrics.csv")
 
 

@@ -35,9 +35,9 @@ def test_reproduce_quick_sweeps_then_reports_reduced(tmp_path, monkeypatch, caps
     md = (runs / "report" / "report.md").read_text()
     assert "REDUCED RUN" in md and "2 seeds, 30 episodes" in md
     # the failed method is named, not dropped
-    assert "`figureeight1-v1/firl/seed0` | missing" in md
+    assert "`figureeight1-v2/firl/seed0` | missing" in md
     assert "failed after 2 attempt(s): exit 3 — fake trainer: failing on purpose" in md
-    assert (runs / "report" / "curves_figureeight1-v1.svg").is_file()
+    assert (runs / "report" / "curves_figureeight1-v2.svg").is_file()
 
 
 def test_reproduce_study_dry_run_lists_the_cells(tmp_path, capsys):
@@ -79,7 +79,7 @@ def test_reproduce_algos_runs_only_the_named_methods(tmp_path, capsys):
     assert reproduce_cmd.run(args) == 0
     plan = json.loads(capsys.readouterr().out)["sweep"]
     keys = sorted(r["key"] for r in plan["runs"])
-    assert keys == sorted(f"figureeight1-v1/{a}/seed{s}" for a in ("vdn", "mappo")
+    assert keys == sorted(f"figureeight1-v2/{a}/seed{s}" for a in ("vdn", "mappo")
                           for s in range(10))
     for r in plan["runs"]:
         argv = r["argv"]

@@ -50,7 +50,7 @@ def test_version_follows_its_golden_trajectory(golden, version, fused):
 
 def test_bare_names_are_the_latest_versions():
     assert registry.resolve("merge1") == "merge1-v2"
-    assert registry.resolve("figureeight1") == "figureeight1-v1"
+    assert registry.resolve("figureeight1") == "figureeight1-v2"
     assert svmix.make_vec_env("merge1").scenario == registry.VERSIONS["merge1-v2"][0]
     assert registry.VERSIONS["merge1-v1"][0].reward == "distance"
 

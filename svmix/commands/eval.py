@@ -22,6 +22,10 @@ def add_parser(subparsers) -> None:
                    help="seed of the test traffic (default: from the run's seed)")
     p.add_argument("--backend", choices=("native", "sumo"), default=None,
                    help="simulator (default: the run's own)")
+    p.add_argument("--scenario", default=None,
+                   help="another version of the run's benchmark to drive the policy on "
+                        "(e.g. figureeight1-v2 for a policy trained on figureeight1-v1; "
+                        "default: the run's own)")
     p.add_argument("--stochastic", action="store_true",
                    help="sample actions from the policy instead of taking its means")
     p.add_argument("--threads", type=positive_int, default=1,
@@ -44,10 +48,11 @@ def run(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     r = protocol.evaluate_checkpoint(args.run, episodes=args.episodes,
                                      checkpoint=args.checkpoint, seed=args.seed,
-                                     backend=args.backend, stochastic=args.stochastic)
+                                     backend=args.backend, stochastic=args.stochastic,
+                                     scenario=args.scenario)
     mode = "sampled actions" if args.stochastic else "mean actions"
     text = (f"{r['run_dir']} [{r['checkpoint']}, {r['episodes_trained']} training episodes, "
-            f"{r['backend']}, {mode}]: test U {r['utility_mean']:.4f} +- "
+            f"{r['scenario']}, {r['backend']}, {mode}]: test U {r['utility_mean']:.4f} +- "
             f"{r['utility_std']:.4f} over {args.episodes} episodes, collision rate "
             f"{r['collision_rate']:.2f}, mean speed {r['mean_speed']:.2f} m/s (Flow's "
             f"metric); U's terms: speed {r['speed_term']:.4f}, headway penalty "

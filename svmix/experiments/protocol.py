@@ -510,11 +510,25 @@ def _episode_on_disk(latest: Path, fallback: int) -> int:
         return fallback
 
 
+def _other_version(pc: ProtocolConfig, scenario: str, path: Path) -> ProtocolConfig:
+    """The run's config on another version of its benchmark (same vehicles and agents, so
+    the policy's inputs and outputs fit); a one-line ValueError for any other benchmark."""
+    vid = benchmarks.resolve(scenario)
+    family = {vid.rsplit("-v", 1)[0], pc.scenario.rsplit("-v", 1)[0]}
+    if len(family) != 1:
+        raise ValueError(f"--scenario {scenario}: run {path} was trained on {pc.scenario}; "
+                         f"a policy can only be driven on another version of "
+                         f"{pc.scenario.rsplit('-v', 1)[0]}")
+    return dataclasses.replace(pc, scenario=vid)
+
+
 def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
-             backend: str | None = None, **env_kw: Any):
+             backend: str | None = None, scenario: str | None = None, **env_kw: Any):
     """(pc, env, policy, checkpoint dict) of a run folder: its config, a fresh ``num_envs``
-    env (on ``backend`` if given, else the run's; ``env_kw`` to make_vec_env), the policy
-    with the checkpoint loaded."""
+    env (on ``backend`` if given, else the run's; on benchmark version ``scenario`` if
+    given, else the run's: another version of the same benchmark, e.g. a policy trained on
+    figureeight1-v1 driven on figureeight1-v2; ``env_kw`` to make_vec_env), the policy with
+    the checkpoint loaded."""
     path = Path(run)
     cfg_path = path / "config.yaml"
     if not cfg_path.is_file():
@@ -532,6 +546,8 @@ def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
         raise ValueError(f"--run {path}: {exc}") from None
     if backend is not None:
         pc = dataclasses.replace(pc, backend=backend)
+    if scenario is not None:
+        pc = _other_version(pc, scenario, path)
     env = build_env(pc, num_envs, seed=None, **env_kw)
     policy = build_policy(pc, lc, env)
     ck = _load_checkpoint(ck_path)
@@ -541,16 +557,18 @@ def load_run(run: str | Path, checkpoint: str = "final", num_envs: int = 1,
 
 def evaluate_checkpoint(run: str | Path, episodes: int = 5, checkpoint: str = "final",
                         seed_index: int = 10_000, seed: int | None = None,
-                        backend: str | None = None, stochastic: bool = False) -> dict:
+                        backend: str | None = None, stochastic: bool = False,
+                        scenario: str | None = None) -> dict:
     """Re-evaluate a run's checkpoint on ``episodes`` fresh test episodes.
 
     The test env is seeded from (run seed, ``seed_index``), an index no training-time
     evaluation uses, so the numbers are fresh traffic but reproducible; ``seed`` seeds it
     directly instead. Actions are the means mu_i unless ``stochastic`` (sampled, as in
-    training). ``backend`` evaluates on another simulator than the run's.
+    training). ``backend`` evaluates on another simulator than the run's, ``scenario`` on
+    another version of its benchmark.
     """
     path = Path(run)
-    pc, env, policy, ck = load_run(path, checkpoint, episodes, backend)
+    pc, env, policy, ck = load_run(path, checkpoint, episodes, backend, scenario)
     try:
         test_seed = eval_seed(pc.seed, seed_index) if seed is None else seed
         env.kernel.seed(test_seed)

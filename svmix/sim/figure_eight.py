@@ -96,6 +96,7 @@ class FigureEightKernel(Kernel):
         q = sc.junction_human
         P[rules.P_JA], P[rules.P_JS0], P[rules.P_JT] = q.accel_mps2, q.min_gap_m, q.time_headway_s
         P[rules.P_JSQ] = 2.0 * np.sqrt(q.accel_mps2 * q.decel_mps2)
+        P[rules.P_RL_STOP] = 1.0 if sc.rl_stops_dead_on_junction else 0.0
         return P
 
     # -- Kernel API ----------------------------------------------------------------------

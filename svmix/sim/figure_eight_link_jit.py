@@ -14,7 +14,7 @@ from .jit_cache import module_cache_depends_on
 from .formulas import idm_free, idm_inter
 from .figure_eight_rules import (P_DT, P_L, P_LEN, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0,
     P_DELTA, P_NOISE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MAX, P_ILEN, P_JA, P_JS0, P_JT,
-    P_JSQ, _commands, _failsafe_and_move, _ahead)
+    P_JSQ, P_RL_STOP, _commands, _failsafe_and_move, _ahead)
 
 
 #: SUMO's POSITION_EPS: a driver held before its junction stops this far before the stop line
@@ -50,6 +50,15 @@ def _idm_stop_speed(w, gap, P):
 # their fields, ~140 words) were copied onto the stack once per env and substep, and that copy
 # took up to a quarter of the step depending on the caller's frame layout (0e5f19a: +25 %)
 @njit(cache=True, inline="always")
+def _is_column(m, cols):
+    """Whether column m is one of cols (the RL vehicles: a handful)."""
+    for c in cols:
+        if c == m:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
 def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols, protect,
                       lane_j, lane_n, acc, lim):
     """One simulation step of env b: SUMO's junction model under Flow's speed mode 1
@@ -62,7 +71,9 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
     internal lane every such foe counts and ego may stop at the stop line without a
     deceleration limit; on its internal lane only a foe that entered earlier (the same step:
     the faster, the higher index on equal speeds) or whose front is past the crossing point
-    counts, and ego brakes at most at the emergency deceleration. Its speeds are its vType's
+    counts, and ego brakes at most at the emergency deceleration, unless ego is an RL car
+    under commands and P_RL_STOP is set: SUMO stops such a car (slowDown, speed mode 1)
+    within one step there too (figureeight*-v2). Its speeds are its vType's
     IDM ones, as SUMO's car-following model gives them: ego follows a foe at the IDM speed
     behind it (followSpeed), stops POSITION_EPS before its stop line and drives up at the IDM
     stop speed (stopSpeed). tin (B, M): time since the front entered an internal lane (0 off
@@ -100,6 +111,9 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
             ratio = idm_inter(w, v[b, lead[m]], gap - ln, is0, ith, isq)
         else:
             ratio = 0.0
+        # an RL car under commands may stop dead on its internal lane (v2); SUMO drives the
+        # others there itself, within its emergency deceleration
+        stop_dead = use_cmd and P[P_RL_STOP] > 0.0 and _is_column(m, rl_cols)
         cap = math.inf
         look = w * dt + (w + P[P_CMD_MAX] * dt) ** 2 / P[P_TWO_B] + half + 5.0
         d_edge = dc - hw  # to ego's crossing point
@@ -124,6 +138,8 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
                         w, v[b, f], g + gmin, gmin, P[P_JT], P[P_JSQ])))
                 elif not on_junction:  # wait just before the stop line
                     r = _idm_stop_speed(w, dc - half - POSITION_EPS, P)
+                elif stop_dead:
+                    r = 0.0
                 else:
                     r = max(w - P[P_BE_DT], 0.0)
                 dd = d_edge - gmin
@@ -135,7 +151,8 @@ def _env_substep_link(b, x, v, tin, cmd, use_cmd, z, use_noise, P, lead, rl_cols
                 cap = min(cap, r)
         lim[b, m] = math.inf
         if cap < math.inf and (protect[m] or not use_cmd):
-            lim[b, m] = max(cap, max(w - P[P_BE_DT], 0.0)) if on_junction else cap
+            lim[b, m] = max(cap, max(w - P[P_BE_DT], 0.0)) if on_junction and not stop_dead \
+                else cap
         a = ia * (idm_free(w, P[P_V0], P[P_DELTA]) - ratio)
         if use_noise and not internal:
             a += P[P_NOISE] * z[b, m]

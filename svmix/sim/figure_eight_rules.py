@@ -19,8 +19,8 @@ from .formulas import idm_free, idm_inter, safe_speed
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MIN, P_CMD_MAX, P_R, P_E1, P_E2, P_E3, P_KS,
- P_KR, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ) = range(30)
-NUM_PARAMS = 30
+ P_KR, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ, P_RL_STOP) = range(31)
+NUM_PARAMS = 31
 
 
 @njit(cache=True, inline="always")
