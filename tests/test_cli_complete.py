@@ -42,6 +42,13 @@ def test_eval_seed_stochastic_and_threads(run_dir, capsys):
     assert a["backend"] == "native"
 
 
+def test_eval_on_another_version_of_the_benchmark(run_dir, capsys):
+    own = _eval(capsys, run_dir)
+    other = _eval(capsys, run_dir, "--scenario", "figureeight1-v1")
+    assert own["scenario"] == "figureeight1-v2" and other["scenario"] == "figureeight1-v1"
+    assert len(other["episodes"]) == len(own["episodes"])
+
+
 def test_eval_on_sumo(run_dir, capsys):
     pytest.importorskip("libsumo", reason="SUMO is not installed: pip install 'svmix[sumo]'")
     r = _eval(capsys, run_dir, "--backend", "sumo")
