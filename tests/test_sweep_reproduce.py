@@ -120,3 +120,28 @@ def test_an_extended_report_is_not_called_reduced(tmp_path):
              {0: [(0.1, 5.0, 0)] * 2, 30: [(0.2, 5.0, 0)] * 2, 60: [(0.3, 5.0, 0)] * 2})
     md = Path(build_report(runs, tmp_path / "r", reduced=note, bootstrap_reps=20)["report"]).read_text()
     assert "OFF THE PAPER'S PROTOCOL — " + note in md and "REDUCED RUN" not in md
+
+
+def test_a_versioned_id_reruns_that_version_with_its_experiments_size(tmp_path, capsys):
+    """--scenario figureeight1-v1 plans the paper's figure-eight experiment (10 seeds) on v1,
+    the bare name on the latest version; another benchmark is a one-line error."""
+    import pytest
+    from svmix import registry
+
+    def keys(scenario):
+        args = _parse(["--scenario", scenario, "--algos", "svmix", "--dry-run", "--json",
+                       "--runs-dir", str(tmp_path)])
+        assert reproduce_cmd.run(args) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["reduced"] is None
+        return sorted(r["key"] for r in out["sweep"]["runs"])
+    assert keys("figureeight1-v1") == [f"figureeight1-v1/svmix/seed{s}" for s in range(10)]
+    latest = registry.LATEST["figureeight1"]
+    assert keys("figureeight1") == [f"{latest}/svmix/seed{s}" for s in range(10)]
+    assert keys("merge1-v1") == [f"merge1-v1/svmix/seed{s}" for s in range(5)]
+    for bad, says in (("merge1-queue", "run on figureeight1 and merge1"),
+                      ("ring0", "is unknown")):
+        with pytest.raises(ValueError, match=says) as e:
+            reproduce_cmd.run(_parse(["--scenario", bad, "--dry-run", "--runs-dir",
+                                      str(tmp_path)]))
+        assert "\n" not in str(e.value)

@@ -17,8 +17,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="SVMIX, QMIX, MGAN, FIRL and IDM (+ VDN, IPPO, MAPPO with --extended), "
                     "10 seeds on Figure Eight and 5 on Merge, 300 episodes, tests every 10; "
                     "then `svmix report`. Stopped and started again, it resumes.")
-    p.add_argument("--scenario", choices=["figureeight1", "merge1", "all"], default=None,
-                   help="which experiment (default: figureeight1; with --study: none)")
+    p.add_argument("--scenario", default=None,
+                   help="which experiment: figureeight1, merge1 (their latest versions), a "
+                        "versioned ID of either (figureeight1-v1 reruns the results made on "
+                        "it) or all (default: figureeight1; with --study: none)")
     p.add_argument("--quick", action="store_true",
                    help="reduced size: 3 seeds x 60 episodes (~8 min on 2 cores for figureeight1); the report says so everywhere")
     p.add_argument("--extended", action="store_true", help="add VDN, IPPO and MAPPO")
@@ -49,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
     from ..experiments.sweep import format_summary, run_sweep
 
     scen = args.scenario or (None if args.study else "figureeight1")
-    scenarios = list(rp.SCENARIOS) if scen == "all" else ([scen] if scen else [])
+    scenarios = list(rp.SCENARIOS) if scen == "all" else ([rp.check_scenario(scen)] if scen
+                                                         else [])
     size = rp.QUICK if args.quick else rp.FULL
     if args.seeds is not None:
         if args.seeds < 1:

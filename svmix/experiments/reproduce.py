@@ -15,6 +15,28 @@ EXTENDED_ALGOS = ("vdn", "ippo", "mappo")
 SCENARIOS = ("figureeight1", "merge1")
 
 
+def family(scenario: str) -> str:
+    """'figureeight1-v1' -> 'figureeight1' (sizes and notes are per experiment, not version)."""
+    base, sep, ver = scenario.rpartition("-v")
+    return base if sep and ver.isdigit() else scenario
+
+
+def check_scenario(text: str) -> str:
+    """An experiment's name or a versioned ID of one, as given; a one-line ValueError
+    naming the choices otherwise."""
+    if text in SCENARIOS:
+        return text
+    from .. import registry
+    try:
+        vid = registry.resolve(text)
+    except ValueError as exc:
+        raise ValueError(f"--scenario: {exc}") from None
+    if family(vid) not in SCENARIOS:
+        raise ValueError(f"--scenario {text}: the paper's experiments run on "
+                         f"{' and '.join(SCENARIOS)} (any of their versions) or all")
+    return vid
+
+
 @dataclass(frozen=True)
 class Size:
     """How big each experiment is. `horizon` None keeps the scenario's own horizon L."""
@@ -42,7 +64,7 @@ QUICK_NOTE = "reduced run (svmix reproduce --quick): {seeds} seeds, {episodes} e
 def departs_from_protocol(size: Size, scenarios: list[str], study: bool = False) -> bool:
     """Whether ``size`` differs from the paper's protocol for these experiments (asking for
     the protocol's own seed count or episodes is not a reduced run)."""
-    if any(size.seeds.get(s) != FULL.seeds.get(s) for s in scenarios):
+    if any(size.seeds.get(family(s)) != FULL.seeds.get(family(s)) for s in scenarios):
         return True
     if study and size.study_seeds != FULL.study_seeds:
         return True
@@ -56,7 +78,7 @@ def override_note(size: Size, scenarios: list[str], study: bool = False) -> str:
     every one is an increase (a larger budget), *off the paper's protocol* otherwise."""
     changes: list[tuple[str, int]] = []  # (text, sign: -1 smaller, +1 larger, 0 other)
     for s in scenarios:
-        mine, paper = size.seeds.get(s), FULL.seeds.get(s)
+        mine, paper = size.seeds.get(family(s)), FULL.seeds.get(family(s))
         if mine is not None and paper is not None and mine != paper:
             changes.append((f"{mine} seeds on {s} (protocol: {paper})", -1 if mine < paper else 1))
     if study and size.study_seeds != FULL.study_seeds:
@@ -79,7 +101,8 @@ def override_note(size: Size, scenarios: list[str], study: bool = False) -> str:
 
 
 def quick_note(size: Size, scenarios: list[str]) -> str:
-    seeds = "/".join(str(size.seeds.get(s, max(size.seeds.values()))) for s in scenarios)
+    seeds = "/".join(str(size.seeds.get(family(s), max(size.seeds.values())))
+                     for s in scenarios)
     return QUICK_NOTE.format(seeds=seeds, episodes=size.episodes, tests=size.test_episodes,
                              horizon=size.horizon or "as in the paper")
 
@@ -109,8 +132,8 @@ def paper_cells(scenarios: list[str], size: Size, extended: bool = False,
                 algos: list[str] | None = None) -> list[RunSpec]:
     """The paper's main experiment: every method on every scenario, that scenario's seeds."""
     algos = list(algos or (PAPER_ALGOS + (EXTENDED_ALGOS if extended else ())))
-    grids = [Grid([s], algos, list(range(size.seeds[s])), size.episodes, {}, _fixed(size))
-             for s in scenarios]
+    grids = [Grid([s], algos, list(range(size.seeds[family(s)])), size.episodes, {},
+                  _fixed(size)) for s in scenarios]
     return unite(grids)
 
 
