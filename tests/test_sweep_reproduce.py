@@ -140,7 +140,7 @@ def test_a_versioned_id_reruns_that_version_with_its_experiments_size(tmp_path, 
     assert keys("figureeight1") == [f"{latest}/svmix/seed{s}" for s in range(10)]
     assert keys("merge1-v1") == [f"merge1-v1/svmix/seed{s}" for s in range(5)]
     for bad, says in (("merge1-queue", "run on figureeight1 and merge1"),
-                      ("ring0", "is unknown")):
+                      ("nowhere0", "is unknown")):
         with pytest.raises(ValueError, match=says) as e:
             reproduce_cmd.run(_parse(["--scenario", bad, "--dry-run", "--runs-dir",
                                       str(tmp_path)]))
