@@ -92,6 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    if "idm" not in curves:  # no IDM runs here: the table's own human episodes give the line
+        human = float(np.median([float(r["human_mean_speed"]) for r in rows]))
+        ax.axhline(human, color="k", ls=":", lw=1, label="human (IDM), Flow table's episodes")
     print("| method | seeds | env steps at the last test | test speed, median (range) m/s |")
     print("|---|---:|---:|---|")
     for name, c in curves.items():
