@@ -514,11 +514,10 @@ def _other_version(pc: ProtocolConfig, scenario: str, path: Path) -> ProtocolCon
     """The run's config on another version of its benchmark (same vehicles and agents, so
     the policy's inputs and outputs fit); a one-line ValueError for any other benchmark."""
     vid = benchmarks.resolve(scenario)
-    family = {vid.rsplit("-v", 1)[0], pc.scenario.rsplit("-v", 1)[0]}
-    if len(family) != 1:
+    own = benchmarks.VERSIONS[pc.scenario][0].name
+    if benchmarks.VERSIONS[vid][0].name != own:
         raise ValueError(f"--scenario {scenario}: run {path} was trained on {pc.scenario}; "
-                         f"a policy can only be driven on another version of "
-                         f"{pc.scenario.rsplit('-v', 1)[0]}")
+                         f"a policy can only be driven on another version of {own}")
     return dataclasses.replace(pc, scenario=vid)
 
 

@@ -17,8 +17,8 @@ SCENARIOS = ("figureeight1", "merge1")
 
 def family(scenario: str) -> str:
     """'figureeight1-v1' -> 'figureeight1' (sizes and notes are per experiment, not version)."""
-    base, sep, ver = scenario.rpartition("-v")
-    return base if sep and ver.isdigit() else scenario
+    from .. import registry
+    return registry.VERSIONS[scenario][0].name if scenario in registry.VERSIONS else scenario
 
 
 def check_scenario(text: str) -> str:
