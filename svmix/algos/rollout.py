@@ -19,7 +19,8 @@ import torch
 from .segment import Segment
 from .vd_ppo import VDPPO
 
-__all__ = ["train_round", "evaluate", "episode_record", "TestTally", "current_mask", "successor"]
+__all__ = ["train_round", "evaluate", "episode_record", "TestTally", "current_mask", "successor",
+           "learner_rewards"]
 
 
 def current_mask(env) -> np.ndarray:
@@ -40,6 +41,15 @@ def successor(done: np.ndarray, obs: np.ndarray, state: np.ndarray, mask: np.nda
     d2 = done[:, None]
     return (np.where(done[:, None, None], info["final_obs"], obs),
             np.where(d2, info["final_state"], state), np.where(d2, info["final_mask"], mask))
+
+
+def learner_rewards(reward: np.ndarray, terminated: np.ndarray, config) -> np.ndarray:
+    """The rewards a learner's segment stores: the env's, less ``config.collision_penalty``
+    at a collision's step. A collision already ends the episode with reward 0, so the only
+    cost a learner sees is the return it loses; the penalty makes that loss explicit. It
+    is training-only: episode returns, tests and U stay Flow's."""
+    c = getattr(config, "collision_penalty", 0.0)
+    return reward - c * terminated if c else reward
 
 
 def episode_record(info: dict, b: int, terminated: np.ndarray) -> dict:
@@ -131,7 +141,8 @@ def train_round(learner: VDPPO, env) -> tuple[list[dict], list[dict], int]:
         steps += B
         done = term | trunc
         next_obs, next_state, next_mask = successor(done, nobs, nstate, nmask, info)
-        buf.add(obs=obs, state=state, mask=mask, actions=actions, logp=logp, rewards=reward,
+        buf.add(obs=obs, state=state, mask=mask, actions=actions, logp=logp,
+                rewards=learner_rewards(reward, term, learner.config),
                 terminated=term, truncated=trunc, next_obs=next_obs, next_state=next_state,
                 next_mask=next_mask, valid=active.copy())
         ep_return += np.where(active, reward, 0.0)

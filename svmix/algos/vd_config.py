@@ -5,6 +5,7 @@ which of the two update paths a config takes."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 __all__ = ["VD_ALGOS", "ADVANTAGES", "ACTION_DISTS", "VDPPOConfig", "uses_paper_update"]
@@ -46,6 +47,9 @@ class VDPPOConfig:
     normalize_advantages: bool = False  #: actor sees (A - mean) / std; not the paper's
     per_agent_ratio: bool = False  #: one ratio per agent instead of the joint ratio
     bootstrap_truncation: bool = False  #: horizon is not terminal: bootstrap V_tot(final obs)
+    #: training only: subtracted from the reward of a collision's step in the segments the
+    #: learner updates on (the env's reward there is 0, Flow's); what runs report is Flow's
+    collision_penalty: float = 0.0
     # SGNN (svmix only)
     num_filters: int = 32  #: F
     order: int = 3  #: K
@@ -97,6 +101,9 @@ class VDPPOConfig:
         if self.action_dist not in ACTION_DISTS:
             raise ValueError(f"action_dist={self.action_dist!r} is invalid: must be one of "
                              f"{ACTION_DISTS}")
+        if not (math.isfinite(self.collision_penalty) and self.collision_penalty >= 0):
+            raise ValueError(f"collision_penalty={self.collision_penalty!r} is invalid: must be "
+                             "a finite number >= 0")
         if not self.action_low < self.action_high:
             raise ValueError(f"action_low={self.action_low!r} must be below action_high="
                              f"{self.action_high!r}")

@@ -26,7 +26,7 @@ PAPER_LEARNER_DEFAULTS = {
     "order": 3, "keep_prob": 0.7, "gamma": 0.99, "clip_eps": 0.2, "max_grad_norm": 0.5,
     "embed_dim": 32, "entropy_coef": 0.0, "log_std_init": 0.0, "shift": "adjacency",
     "tau": 10, "minibatches": 1, "advantage": "nstep", "gae_lambda": 0.95,
-    "action_dist": "gaussian", "firl_graph": "v2v",
+    "action_dist": "gaussian", "firl_graph": "v2v", "collision_penalty": 0.0,
 }
 
 

@@ -24,7 +24,7 @@ _LEARNER_FLAGS = {
     "order": int, "keep_prob": float, "gamma": float, "clip_eps": float, "max_grad_norm": float,
     "embed_dim": int, "entropy_coef": float, "log_std_init": float, "shift": str,
     "tau": int, "minibatches": int, "advantage": str, "gae_lambda": float,
-    "action_dist": str, "firl_graph": str,
+    "action_dist": str, "firl_graph": str, "collision_penalty": float,
 }
 _FIELD = {"batch": "batch_size", "filters": "num_filters"}
 # On/off switches: a bare flag means on; "--flag off" switches a preset's value off.

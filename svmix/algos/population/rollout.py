@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from ..rollout import TestTally, _Buffer, current_mask, episode_record, successor
+from ..rollout import TestTally, _Buffer, current_mask, episode_record, learner_rewards, successor
 from .learner import PopulationLearner
 
 __all__ = ["population_round", "population_evaluate"]
@@ -54,7 +54,8 @@ def population_round(L: PopulationLearner, envs: dict[int, object], members: lis
             done = term | trunc
             next_obs, next_state, next_mask = successor(done, nobs, nstate, nmask, info)
             bufs[i].add(obs=obs[i], state=state[i], mask=mask[i], actions=samples[j],
-                        logp=logp[j], rewards=reward, terminated=term, truncated=trunc,
+                        logp=logp[j], rewards=learner_rewards(reward, term, L.config),
+                        terminated=term, truncated=trunc,
                         next_obs=next_obs, next_state=next_state, next_mask=next_mask,
                         valid=active[i].copy())
             ep_return[i] += np.where(active[i], reward, 0.0)
