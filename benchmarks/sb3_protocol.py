@@ -13,9 +13,13 @@ and ``summary.json``, read the way svmix's run folders are: ``svmix report`` and
 library (``learner.library``), so a run counts as finished once its summary.json, written
 last, is there.
 
-A finished run (its summary.json is there) is skipped, so a killed sweep resumes at run
-granularity; a run killed midway starts again from the beginning (SB3's rollout state is not
-checkpointed). The folder's writer lock is held while a run writes: a second process is
+A finished run (its summary.json is there) is skipped. A run killed midway resumes from its
+last test: after every test the model (parameters and Adam state) is saved in the run
+folder's ``sb3_checkpoint/`` with the counters, and the same command loads it and trains on
+for the episodes left. Its tests stay the protocol's own; what a resumed run cannot replay is
+the half-collected rollout (SB3's buffer is not saved) and its training traffic, which goes on
+from a stream seeded by (seed, episodes done). ``summary.json`` counts the starts and adds up
+their wall times. The folder's writer lock is held while a run writes: a second process is
 refused in one line.
 
     pip install -e ".[sb3]"
@@ -27,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import sys
 import time
 from pathlib import Path
@@ -73,6 +78,7 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.utils import set_random_seed
 
     from svmix.adapters.sb3 import SB3VecEnv
     from svmix.experiments import protocol, provenance, run_lock, runs
@@ -86,11 +92,30 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
         return {"run_dir": str(path), "skipped": True}
     torch.set_num_threads(1)
     with run_lock.acquire(path, argv):
-        for name in ("metrics.csv", "config.yaml", "curve.png"):  # a run killed midway
-            (path / name).unlink(missing_ok=True)
+        ck = _Checkpoint(path / "sb3_checkpoint")
+        resumed = ck.load_state()
+        if resumed is None:
+            for name in ("metrics.csv", "config.yaml", "curve.png"):  # a run that never tested
+                (path / name).unlink(missing_ok=True)
         env = SB3VecEnv(pc.scenario, num_envs=1, seed=seed, **pc.overrides())
         eval_env = protocol.build_env(pc, test_episodes, seed=None)
-        model = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+        if resumed is None:
+            model = PPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+            state = {"episodes": 0, "evals": 0, "env_steps": 0, "test_s": 0.0,
+                     "wall_s": 0.0, "starts": 0}
+            rows: list[dict] = []
+        else:
+            state = resumed
+            model = PPO.load(ck.model_path, env=env, device="cpu")
+            # a fresh traffic stream and sampling seed for the episodes left (see the doc)
+            later = seed * 1_000_003 + state["episodes"]
+            set_random_seed(later)
+            env.seed(later)
+            # tests after the checkpoint's last one (killed before its save) are dropped
+            rows = [{**r, "episode": int(r["episode"]), "test_index": int(r["test_index"])}
+                    for r in runs.read_csv(path / "metrics.csv")
+                    if int(r["episode"]) <= state["episodes"]]
+        state["starts"] += 1
         tested = _DeterministicSB3(model)
         hyper = {k: getattr(model, k) for k in ("learning_rate", "n_steps", "batch_size",
                                                 "n_epochs", "gamma", "gae_lambda", "ent_coef",
@@ -105,9 +130,9 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
                "env": {"num_agents": env.num_agents, "obs_dim": env.env.obs_dim,
                        "horizon": env.env.horizon},
                "provenance": provenance.collect(argv)}
-        runs.write_config(path / "config.yaml", cfg)
-        rows: list[dict] = []
-        state = {"episodes": 0, "evals": 0, "env_steps": 0, "test_s": 0.0}
+        if resumed is None:
+            runs.write_config(path / "config.yaml", cfg)
+        t0 = time.perf_counter()
 
         def evaluate() -> None:
             t = time.perf_counter()
@@ -117,6 +142,7 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
             state["evals"] += 1
             runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, rows)
             state["test_s"] += time.perf_counter() - t
+            ck.save(model, {**state, "wall_s": state["wall_s"] + time.perf_counter() - t0})
 
         class ProtocolTests(BaseCallback):
             """Counts training episodes (the sub-envs of the one svmix env end together) and
@@ -131,18 +157,21 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
                     evaluate()
                 return state["episodes"] < episodes
 
-        t0 = time.perf_counter()
-        evaluate()
-        if episodes > 0:
+        if resumed is None:
+            evaluate()
+        left = episodes - state["episodes"]
+        if left > 0:
             # enough timesteps for any episode length; the callback ends training
-            model.learn(total_timesteps=10 * episodes * env.env.horizon * env.num_agents,
-                        callback=ProtocolTests())
-        wall = time.perf_counter() - t0
+            model.learn(total_timesteps=10 * left * env.env.horizon * env.num_agents,
+                        callback=ProtocolTests(), reset_num_timesteps=resumed is None)
+        state["wall_s"] += time.perf_counter() - t0
         last = [r["utility"] for r in rows if r["episode"] == rows[-1]["episode"]]
         summary = {"scenario": pc.scenario, "algo": ALGO, "seed": seed,
                    "episodes": state["episodes"], "env_steps": state["env_steps"],
-                   "evaluations": state["evals"], "final_utility_mean": float(np.mean(last)),
-                   "wall_s": wall, "test_s": state["test_s"],
+                   "evaluations": state["evals"],
+                   "final_utility_mean": float(np.mean([float(u) for u in last])),
+                   "wall_s": state["wall_s"], "test_s": state["test_s"],
+                   "starts": state["starts"],
                    "idm_reference": protocol.idm_reference(pc, eval_env, state["evals"]),
                    "provenance": {**cfg["provenance"], "finished_utc": provenance.now()}}
         runs.plot_curve(rows, path / "curve.png", f"{ALGO} on {pc.scenario}, seed {seed}",
@@ -151,6 +180,30 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
         env.close()
         eval_env.close()
         return {**summary, "run_dir": str(path)}
+
+
+class _Checkpoint:
+    """The SB3 model and the run's counters after its last test, each file written whole."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.model_path = folder / "model.zip"
+        self.state_path = folder / "state.json"
+
+    def save(self, model, state: dict) -> None:
+        from svmix.experiments import runs
+        self.folder.mkdir(parents=True, exist_ok=True)
+        tmp = self.folder / f".model.{os.getpid()}.zip"
+        model.save(tmp)
+        os.replace(tmp, self.model_path)
+        runs.write_json(self.state_path, state)  # last: it names a model that is there
+
+    def load_state(self) -> dict | None:
+        """The counters of the last test, or None where there is no complete checkpoint."""
+        from svmix.experiments import runs
+        if not (self.state_path.is_file() and self.model_path.is_file()):
+            return None
+        return runs.read_json(self.state_path)
 
 
 def main(argv: list[str] | None = None) -> int:

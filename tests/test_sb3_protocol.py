@@ -97,3 +97,51 @@ def test_the_report_tables_it_as_a_finished_method_named_sb3_ppo(sb3_runs, tmp_p
     (half,) = discover(copy)
     assert not half.finished
     assert "unfinished: no summary.json" in half.problems()
+
+
+class _Killed(Exception):
+    pass
+
+
+def test_a_run_killed_midway_resumes_from_its_last_test(tmp_path, monkeypatch):
+    args = ["--scenario", "figureeight1", "--episodes", "4", "--eval-every", "1",
+            "--horizon", "30", "--seeds", "0", "--runs-dir", str(tmp_path)]
+    folder = tmp_path / "figureeight1-v2" / "sb3_ppo" / "seed0"
+    real_tests = protocol.run_tests
+
+    def dies_at_the_fourth_test(policy, env, seed, index):
+        if index == 3:  # episode 3 trained, its test not run: the last checkpoint is episode 2's
+            raise _Killed
+        return real_tests(policy, env, seed, index)
+
+    monkeypatch.setattr(protocol, "run_tests", dies_at_the_fourth_test)
+    with pytest.raises(_Killed):
+        sb3_protocol.main(args)
+    assert not (folder / "summary.json").exists()
+    kept = runs.read_csv(folder / "metrics.csv")
+    assert [int(r["episode"]) for r in kept] == [0] * 5 + [1] * 5 + [2] * 5
+    saved = runs.read_json(folder / "sb3_checkpoint" / "state.json")
+    assert saved["episodes"] == 2 and saved["evals"] == 3 and saved["env_steps"] == 60
+
+    # mark the checkpoint's parameters: a resume that started from a fresh model loses the mark
+    import torch
+    from stable_baselines3 import PPO
+    ckpt = folder / "sb3_checkpoint" / "model.zip"
+    marked = PPO.load(ckpt, device="cpu")
+    with torch.no_grad():
+        marked.policy.action_net.bias.add_(0.25)
+    mark = marked.policy.action_net.bias.clone()
+    marked.save(ckpt)
+
+    monkeypatch.setattr(protocol, "run_tests", real_tests)
+    assert sb3_protocol.main(args) == 0
+    rows = runs.read_csv(folder / "metrics.csv")
+    assert [int(r["episode"]) for r in rows] == [0] * 5 + [1] * 5 + [2] * 5 + [3] * 5 + [4] * 5
+    assert rows[:15] == kept  # what the first start tested stays as it was
+    summary = runs.read_json(folder / "summary.json")
+    assert summary["episodes"] == 4 and summary["evaluations"] == 5
+    assert summary["env_steps"] == 120 and summary["starts"] == 2
+    # 120 env steps x 7 sub-envs is under SB3's 2,048-step rollout: no update after the resume,
+    # so the last saved model is the loaded one, mark included
+    final = PPO.load(ckpt, device="cpu")
+    assert torch.equal(final.policy.action_net.bias, mark)
