@@ -27,7 +27,9 @@ VARIANT_FIELDS: dict[str, str] = {
     "start": "figure eight: 'flow' starts the vehicles where Flow's last commit placed them "
              "('clear': evenly spaced, clear of the crossing)",
     "obs_mode": "'relative' is Flow's observation (own speed, speed differences and gaps to "
-                "the leader and follower) instead of the paper's (v, x, y) of three vehicles",
+                "the leader and follower) instead of the paper's (v, x, y) of three vehicles; "
+                "figure eight: 'crossing' adds (v, x, y) of the agent's foe at its next "
+                "crossing to the paper's",
     "reward": "merge: 'distance' is the paper's distance penalty (eq. 2 with C2 = "
               "desired_gap_m) instead of Flow's time-headway reward",
     "desired_gap_m": "C2 of the distance penalty (front to front), with reward='distance'",

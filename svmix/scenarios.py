@@ -64,7 +64,9 @@ class Scenario:
     penalty_coef: float = 0.0  #: alpha in eq. (2)
     desired_gap_m: float = 10.0  #: C2 of the distance penalty (front to front)
     comm_range_m: float = 100.0  #: V2V range for the graph G_t
-    obs_mode: str = "paper"  #: "paper" (v, x, y of ahead/self/behind) or "relative" (Flow)
+    #: "paper" (v, x, y of ahead/self/behind), "relative" (Flow's) or, on the figure eight,
+    #: "crossing" (the paper's plus v, x, y of the agent's foe at its next crossing)
+    obs_mode: str = "paper"
     #: the version of the benchmark `name` these fields are (svmix.registry; 0: hand-built)
     version: int = 0
     #: "flow": Flow's reward of the benchmark. Figure eight (Flow's AccelEnv): the
@@ -99,8 +101,8 @@ class Scenario:
         _require(self.headway_time_s > 0, "headway_time_s", "> 0", self.headway_time_s)
         _require(isinstance(self.version, int) and self.version >= 0, "version",
                  "an integer >= 0", self.version)
-        _require(self.obs_mode in ("paper", "relative"), "obs_mode",
-                 "one of 'paper', 'relative'", self.obs_mode)
+        _require(self.obs_mode in ("paper", "relative", "crossing"), "obs_mode",
+                 "one of 'paper', 'relative', 'crossing'", self.obs_mode)
         if not isinstance(self.human, IDMParams):
             raise ValueError(f"human={self.human!r} is invalid: must be an IDMParams")
 
@@ -305,6 +307,8 @@ class Merge(Scenario):
         super().__post_init__()
         _require(isinstance(self.reward_counts_waiting, bool), "reward_counts_waiting",
                  "true or false", self.reward_counts_waiting)
+        _require(self.obs_mode != "crossing", "obs_mode",
+                 "'paper' or 'relative' on the merge (it has no crossing)", self.obs_mode)
         most = min(self.vehicle_slots,
                    int((self.main_length_m + self.ramp_length_m) // self.vehicle_length_m))
         _require(isinstance(self.initial_humans, int) and not isinstance(self.initial_humans, bool)

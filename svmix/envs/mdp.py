@@ -13,7 +13,7 @@ _EPS32 = float(np.finfo(np.float32).eps)  # C1 in eq. (2)
 
 
 def obs_dim(sc: Scenario) -> int:
-    return 9 if sc.obs_mode == "paper" else 5
+    return {"paper": 9, "crossing": 12}.get(sc.obs_mode, 5)
 
 
 def state_dim(sc: Scenario) -> int:
@@ -41,7 +41,9 @@ def observations(k, feats: np.ndarray | None = None) -> np.ndarray:
     """(B, N, d) float32. Paper mode: (v, x, y) of the vehicle ahead, the agent's own, and the
     vehicle behind, normalised (speeds by the speed limit, positions by the network's half
     extent) and zero-padded for missing neighbours or empty agent slots. Relative mode (Flow):
-    own speed, leader speed difference, leader gap, follower speed difference, follower gap."""
+    own speed, leader speed difference, leader gap, follower speed difference, follower gap.
+    Crossing mode (figure eight): the paper's, then (v, x, y) of the agent's crossing foe
+    (:func:`crossing_foe`)."""
     sc = k.scenario
     me = k.agent_vehicle
     present = me >= 0
@@ -49,10 +51,12 @@ def observations(k, feats: np.ndarray | None = None) -> np.ndarray:
     behind = np.where(present, _gather(k.follower, me).astype(np.int64), -1)
     ahead = np.where(present & (_gather(k.leader, me) >= 0), ahead, -1)
     behind = np.where(present & (_gather(k.follower, me) >= 0), behind, -1)
-    if sc.obs_mode == "paper":
+    if sc.obs_mode in ("paper", "crossing"):
         feats = vehicle_features(k) if feats is None else feats
-        obs = np.concatenate([_gather(feats, ahead), _gather(feats, me), _gather(feats, behind)],
-                             axis=-1)
+        parts = [_gather(feats, ahead), _gather(feats, me), _gather(feats, behind)]
+        if sc.obs_mode == "crossing":
+            parts.append(_gather(feats, crossing_foe(k)))
+        obs = np.concatenate(parts, axis=-1)
     else:
         vmax = sc.speed_limit_mps
         length = getattr(k.road, "length", 1.0)
@@ -65,6 +69,36 @@ def observations(k, feats: np.ndarray | None = None) -> np.ndarray:
                         gap_b / length], axis=-1)
         obs = np.where(present[..., None], obs, 0.0)
     return np.clip(obs, -1.0, 1.0).astype(np.float32)
+
+
+def crossing_foe(k) -> np.ndarray:
+    """(B, N) slot of each agent's foe at the crossing it reaches next, -1 for an empty agent
+    slot (figure eight).
+
+    The loop crosses itself once, from two approaches. A vehicle's distance to an approach
+    is what its front still travels until its rear clears that approach's conflict zone. The
+    agent's next approach is the nearer of the two; its foe is the vehicle whose distance to
+    the other approach is closest to the agent's own distance to its approach (itself
+    excluded): at like speeds, the one that reaches the crossing with it, which it must let
+    through or beat. Neither the ahead nor the behind slot of the paper's observation can
+    hold that vehicle, which comes from the other loop of the eight."""
+    zone, major_start, minor_start = k.road.crossing_zone(k.scenario)
+    length = k.road.length
+    to_major = np.mod(major_start + zone - k.x, length)  # (B, M)
+    to_minor = np.mod(minor_start + zone - k.x, length)
+    me = k.agent_vehicle
+    present = me >= 0
+    mine_major, mine_minor = _gather(to_major, me), _gather(to_minor, me)
+    next_major = mine_major <= mine_minor  # (B, N)
+    mine = np.where(next_major, mine_major, mine_minor)
+    other = np.abs(np.where(next_major[..., None], to_minor[:, None, :], to_major[:, None, :])
+                   - mine[..., None])
+    slots = np.arange(k.num_slots)
+    excluded = (slots[None, None, :] == me[..., None]) | ~k.alive[:, None, :]
+    other = np.where(excluded, np.inf, other)
+    foe = np.argmin(other, axis=-1)
+    ok = present & np.isfinite(np.min(other, axis=-1))
+    return np.where(ok, foe, -1)
 
 
 def global_state(k, obs: np.ndarray, feats: np.ndarray | None = None) -> np.ndarray:
