@@ -265,6 +265,22 @@ def test_non_protocol_runs_are_flagged(tmp_path):
                             for c in captions)
 
 
+def test_a_benchmark_variant_is_flagged_as_another_mdp(tmp_path):
+    s = "figureeight1-v2"
+    root = tmp_path / "runs"
+    make_run(root, f"{s}/qmix/seed0", s, "qmix", 0, {0: _u(0, 0), 300: _u(0.2, 0.2)},
+             episodes=300, eval_every=10, tests=5)
+    make_run(root, f"{s}/qmix/seed1", s, "qmix", 1, {0: _u(0, 0), 300: _u(0.2, 0.2)},
+             episodes=300, eval_every=10, tests=5,
+             extra_cfg="scenario:\n  id: figureeight1-v2\n  variants:\n    obs_mode: crossing\n")
+    md = Path(build_report(root, tmp_path / "r", bootstrap_reps=20)["report"]).read_text()
+    section = md.split("## Runs that depart from the paper's protocol")[1].split("##")[0]
+    assert "`figureeight1-v2/qmix/seed1`" in section
+    assert "variant obs_mode=crossing (protocol: figureeight1-v2 as registered)" in section
+    assert "`figureeight1-v2/qmix/seed0`" not in section
+    assert "NOT the paper's protocol: 1 of 2 runs" in md.splitlines()[2]
+
+
 def test_no_ci_below_three_runs_and_aliases_merged(runs_dir, tmp_path):
     s = "figureeight1"
     # a vmix run is a qmix run under its other registered name

@@ -104,6 +104,12 @@ class Run:
         for key, want in PROTOCOL.items():
             if key != "horizon" and key in proto and proto[key] != want:
                 out.append(f"{key} {proto[key]} (protocol: {want})")
+        # a benchmark variant (--set) is another MDP than the benchmark the run names
+        scen = self.config.get("scenario")
+        variants = scen.get("variants") if isinstance(scen, dict) else None
+        if isinstance(variants, dict):
+            out += [f"variant {k}={v} (protocol: {self.scenario} as registered)"
+                    for k, v in sorted(variants.items())]
         return out
 
     def param(self, short: str) -> Any:
