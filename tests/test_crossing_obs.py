@@ -74,3 +74,36 @@ def test_a_population_trains_on_it_from_the_cli(tmp_path, capsys):
     json.loads(capsys.readouterr().out)
     cfg = (tmp_path / "figureeight1-v2" / "qmix" / "seed0" / "config.yaml").read_text()
     assert "obs_mode: crossing" in cfg and "obs_dim: 12" in cfg
+
+
+@pytest.mark.parametrize("fused", [True, False], ids=["fused", "separate-calls"])
+def test_the_compiled_path_returns_what_the_generic_functions_return(fused):
+    """Random, partly clipped commands through an unprotected crossing (so that episodes end
+    by collisions, and by a short horizon, and auto-reset): the fast path, fused or not, and
+    the generic MDP functions of svmix.envs.mdp give the same outputs: bit for bit, but for
+    the reward's sum of squares, summed in another order (as for the paper's observation)."""
+    num_envs = 3
+    kw = dict(num_envs=num_envs, seed=5, obs_mode="crossing", rl_protected=False,
+              horizon_steps=120, auto_reset=True)
+    fast = svmix.make_vec_env("figureeight1", **kw)
+    assert fast._fast is not None and fast._fused is not None
+    if not fused:
+        fast._fused = None  # VecEnv.step's separate calls (large B, split over threads)
+    generic = svmix.make_vec_env("figureeight1", **kw)
+    generic._fast = generic._fused = None
+    got = [e.reset(seed=5) for e in (fast, generic)]
+    np.testing.assert_array_equal(got[0][0], got[1][0])
+    rng = np.random.default_rng(1)
+    ended = collided = 0
+    for _ in range(400):
+        act = rng.normal(0.0, 4.0, (num_envs, 7))
+        a, b = fast.step(act), generic.step(act)
+        for x, y in zip(a[:2] + a[3:5], b[:2] + b[3:5]):  # obs, state, term., trunc.
+            np.testing.assert_array_equal(x, y)
+        np.testing.assert_allclose(a[2], b[2], rtol=1e-12, atol=0)
+        assert a[0].dtype == np.float32 and a[0].shape == (num_envs, 7, 12)
+        if "final_obs" in a[5]:
+            np.testing.assert_array_equal(a[5]["final_obs"], b[5]["final_obs"])
+        ended += int((a[3] | a[4]).sum())
+        collided += int(a[3].sum())
+    assert ended > collided > 0  # both kinds of episode end were exercised

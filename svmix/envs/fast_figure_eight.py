@@ -18,6 +18,7 @@ from ..sim.figure_eight_jit import step_envs
 
 from . import fast_step
 from .fast_step import cache_depends_on, count_episode_ends
+from . import mdp
 from .mdp import _EPS32, agent_graph
 
 
@@ -179,3 +180,37 @@ class FigureEightFast:
 
     def graphs(self, k, mask):
         return self._graph, self._run(k, self._no_collision)[-1]
+
+
+class FigureEightCrossingFast:
+    """FigureEightFast for ``obs_mode="crossing"``: the same outputs, with each agent's
+    crossing foe (mdp.crossing_foe) appended to its observation, read from the state the
+    compiled pass wrote (the state holds every vehicle's clipped (v, x, y))."""
+
+    def __init__(self, k):
+        self._paper = FigureEightFast(k)
+        self.fused = self._paper.fused
+
+    @staticmethod
+    def _with_foe(k, obs, state):
+        feats = state.reshape(k.num_envs, k.num_slots, 3)
+        foe = mdp._gather(feats, mdp.crossing_foe(k)).astype(np.float32)
+        return np.concatenate([obs, foe], axis=-1)
+
+    def step(self, k, cmd, t, acc, horizon):
+        obs, state, *rest = self._paper.step(k, cmd, t, acc, horizon)
+        return (self._with_foe(k, obs, state), state, *rest)
+
+    def observe(self, k):
+        obs, state, mask = self._paper.observe(k)
+        return self._with_foe(k, obs, state), state, mask
+
+    def outputs(self, k, collided, waiting=None):
+        obs, state, *rest = self._paper.outputs(k, collided, waiting)
+        return (self._with_foe(k, obs, state), state, *rest)
+
+    def rewards(self, k, collided, waiting=None):
+        return self._paper.rewards(k, collided, waiting)
+
+    def graphs(self, k, mask):
+        return self._paper.graphs(k, mask)

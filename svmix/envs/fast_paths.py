@@ -17,9 +17,10 @@ def fast_path(k):
     from ..sim.figure_eight import FigureEightKernel
     from ..sim.merge import MergeKernel
     sc = k.scenario
-    if type(k) is FigureEightKernel and sc.obs_mode == "paper" and k.num_slots > 1:
-        from .fast_figure_eight import FigureEightFast
-        return FigureEightFast(k)
+    if type(k) is FigureEightKernel and sc.obs_mode in ("paper", "crossing") and \
+            k.num_slots > 1:
+        from .fast_figure_eight import FigureEightCrossingFast, FigureEightFast
+        return FigureEightFast(k) if sc.obs_mode == "paper" else FigureEightCrossingFast(k)
     if type(k) is MergeKernel and sc.obs_mode == "paper":
         from .fast_merge import MergeFast
         return MergeFast(k)
