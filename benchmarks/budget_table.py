@@ -27,9 +27,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from svmix.experiments.report_data import METRIC_FLOATS, Run, canonical, discover  # noqa: E402
-from svmix.experiments.report_tables import label, method_sort_key, seed_value  # noqa: E402
-from svmix.experiments.stats import mean_std, stratified_bootstrap_ci  # noqa: E402
+from svmix.experiments.report.data import METRIC_FLOATS, Run, canonical, discover  # noqa: E402
+from svmix.experiments.report.tables import label, method_sort_key, seed_value  # noqa: E402
+from svmix.experiments.report.stats import mean_std, stratified_bootstrap_ci  # noqa: E402
 
 
 def runs_from_results_csv(path: Path) -> list[Run]:

@@ -9,8 +9,8 @@ from typing import Any
 
 from .registry import PRESETS, VERSIONS, get_scenario
 from .scenarios import FigureEight, IDMParams, Merge, Scenario
+from .version import __version__
 
-__version__ = "0.1.0"
 __all__ = ["FigureEight", "Merge", "IDMParams", "Scenario", "PRESETS", "VERSIONS", "get_scenario",
            "make_vec_env", "parallel_env"]
 

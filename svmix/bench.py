@@ -48,8 +48,8 @@ def check_backend(backend: str, scenarios: Iterable[str]) -> None:
 def bench_one(scenario: str, batch: int, steps: int = 100, repeats: int = 3,
               warmup: int = 50, seed: int = 0, backend: str = "native") -> dict[str, Any]:
     """Time VecEnv.step(zeros) for one scenario and batch size; returns a result row."""
-    import svmix
-    env = svmix.make_vec_env(scenario, num_envs=batch, seed=seed, backend=backend)
+    from .envs.vec import make_vec_env
+    env = make_vec_env(scenario, num_envs=batch, seed=seed, backend=backend)
     try:
         env.reset(seed)
         a = np.zeros((batch, env.num_agents))

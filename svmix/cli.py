@@ -28,7 +28,7 @@ def _user_errors() -> tuple[type[BaseException], ...]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .version import __version__
     parser = OneLineParser(
         prog="svmix", description="SVMIX and baselines on Flow's Figure Eight and Merge.")
     parser.add_argument("--version", action="version", version=f"svmix {__version__}")
@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     import os
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["--version"]:  # without importing every subcommand (torch) first
-        from . import __version__
+        from .version import __version__
         print(f"svmix {__version__}")
         return 0
     parser = build_parser()

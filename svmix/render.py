@@ -185,20 +185,6 @@ class Renderer:
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
 
-def _policy(name: str, env: Any, rng: np.random.Generator):
-    """act(obs) -> actions for a named fixed policy."""
-    sc = env.scenario
-    shape = (env.num_envs, env.num_agents)
-    if name == "idm":
-        return lambda obs: None  # every vehicle drives by IDM
-    if name == "zero":
-        return lambda obs: np.zeros(shape)
-    if name == "random":
-        lo, hi = sc.rl_accel_min_mps2, sc.rl_accel_max_mps2
-        return lambda obs: rng.uniform(lo, hi, shape)
-    raise ValueError(f"policy={name!r} is unknown: must be one of idm, zero, random")
-
-
 def check_out(out: str | Path) -> Path:
     """The output file's checks, before any simulation: a known extension, a folder that
     exists and is one."""
@@ -216,76 +202,22 @@ def check_out(out: str | Path) -> Path:
     return out
 
 
-def render_episode(scenario: Any, out: str | Path, steps: int | None = None,
-                   seed: int | None = 0, policy: str = "idm", fps: int = 10,
-                   every: int | None = None, dpi: int = 80, backend: str = "native",
-                   env: Any = None, **overrides: Any) -> dict[str, Any]:
-    """Simulate one episode and write it to `out`: `.gif` animates every `every`-th step,
-    `.png` is a still of the state after `steps` steps. Returns a summary dict.
-
-    ``policy`` is idm, zero, random, or a callable act(obs) -> (1, N) actions (a trained
-    policy); ``env`` a ready one-env VecEnv to draw (then scenario, backend and overrides
-    are its own). steps defaults to the horizon L; every defaults to what keeps a GIF near
-    150 frames. The episode stops early at a collision (the collision frame is drawn).
-    """
+def write_frames(frames: list[np.ndarray], out: Path, fps: int) -> None:
+    """Write RGB frames to `out`: a PNG of the last frame, or a GIF of all of them."""
     from PIL import Image
 
-    from .envs.vec import make_vec_env
-
-    out = check_out(out)
-    suffix = out.suffix.lower()
-    if fps is not None and fps <= 0:
-        raise ValueError(f"fps={fps!r} is invalid: must be >= 1")
-    if steps is not None and steps < 0:
-        raise ValueError(f"steps={steps!r} is invalid: must be >= 0")
-    if every is not None and every <= 0:
-        raise ValueError(f"every={every!r} is invalid: must be >= 1")
-    if env is None:
-        env = make_vec_env(scenario, num_envs=1, seed=seed, auto_reset=False,
-                                 backend=backend, **overrides)
-    act = policy if callable(policy) else _policy(policy, env, np.random.default_rng(seed))
-    policy_name = getattr(policy, "__name__", "trained") if callable(policy) else policy
-    steps = env.horizon if steps is None else min(int(steps), env.horizon)
-    if every is None:
-        every = max(1, steps // 150)
-    obs, _, _ = env.reset(seed)
-    k = env.kernel
-    r = Renderer(k, dpi=dpi)
-    frames: list[np.ndarray] = []
-    n0 = k.alive[0].sum()
-    mean_speed = float(np.sum(np.where(k.alive[0], k.v[0], 0.0)) / max(n0, 1))
-    if suffix == ".gif":
-        frames.append(r.frame(k, float(k.time_s[0]), mean_speed, 0))
-    collided = False
-    t = 0
-    for t in range(1, steps + 1):
-        obs, _, _, term, trunc, info = env.step(act(obs))
-        mean_speed = float(info["mean_speed"][0])
-        end = bool(term[0] or trunc[0])
-        collided = bool(term[0])
-        if suffix == ".gif" and (t % every == 0 or end or t == steps):
-            frames.append(r.frame(k, float(k.time_s[0]), mean_speed, t))
-        if end:
-            break
-    if suffix == ".png":
-        frames.append(r.frame(k, float(k.time_s[0]), mean_speed, t))
+    if out.suffix.lower() == ".png":
         Image.fromarray(frames[-1]).save(out)
-    else:
-        # One shared palette keeps colours stable from frame to frame. It is built from the
-        # first frame plus a swatch of every class colour, since the first frame may not yet
-        # show every class (merge starts nearly empty).
-        swatch = np.repeat((COLORS[1:, :3] * 255).astype(np.uint8)[:, None, :],
-                           frames[0].shape[1], axis=1)
-        swatch = np.repeat(swatch, 8, axis=0)
-        pal = Image.fromarray(np.concatenate([frames[0], swatch])).quantize(
-            colors=64, method=Image.Quantize.MEDIANCUT)
-        imgs = [Image.fromarray(f).quantize(palette=pal, dither=Image.Dither.NONE)
-                for f in frames]
-        imgs[0].save(out, save_all=True, append_images=imgs[1:],
-                     duration=int(round(1000 / fps)), loop=0, optimize=False)
-    env.close()
-    return {"out": str(out), "format": suffix[1:], "frames": len(frames), "steps": t,
-            "every": every, "fps": fps, "policy": policy_name, "seed": seed,
-            "collided": collided, "final_mean_speed_mps": mean_speed,
-            "final_time_s": float(k.time_s[0]), "width": int(frames[-1].shape[1]),
-            "height": int(frames[-1].shape[0])}
+        return
+    # One shared palette keeps colours stable from frame to frame. It is built from the
+    # first frame plus a swatch of every class colour, since the first frame may not yet
+    # show every class (merge starts nearly empty).
+    swatch = np.repeat((COLORS[1:, :3] * 255).astype(np.uint8)[:, None, :],
+                       frames[0].shape[1], axis=1)
+    swatch = np.repeat(swatch, 8, axis=0)
+    pal = Image.fromarray(np.concatenate([frames[0], swatch])).quantize(
+        colors=64, method=Image.Quantize.MEDIANCUT)
+    imgs = [Image.fromarray(f).quantize(palette=pal, dither=Image.Dither.NONE)
+            for f in frames]
+    imgs[0].save(out, save_all=True, append_images=imgs[1:],
+                 duration=int(round(1000 / fps)), loop=0, optimize=False)

@@ -40,13 +40,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from svmix.experiments import claims as cl
-from svmix.experiments import report_compare as cmp
-from svmix.experiments import report_tables as tabs
-from svmix.experiments.report import build_report
-from svmix.experiments.report_multi import build_reports
-from svmix.experiments.report_data import discover
-from svmix.experiments.stats import (kruskal_wallis_h, kruskal_wallis_permutation,
+from svmix.experiments.report import claims as cl
+from svmix.experiments.report import compare as cmp
+from svmix.experiments.report import tables as tabs
+from svmix.experiments.report.build import build_report
+from svmix.experiments.report.multi import build_reports
+from svmix.experiments.report.data import discover
+from svmix.experiments.report.stats import (kruskal_wallis_h, kruskal_wallis_permutation,
                                      probability_of_improvement,
                                      probability_of_improvement_ci, std_difference_ci)
 from test_report import make_run

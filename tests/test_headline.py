@@ -1,12 +1,12 @@
-"""The headline table (svmix.experiments.headline) from fixture run folders, by hand."""
+"""The headline table (svmix.experiments.report.headline) from fixture run folders, by hand."""
 
 from __future__ import annotations
 
 
 import pytest
 
-from svmix.experiments.headline import headline_rows, main, markdown
-from svmix.experiments.stats import iqm
+from svmix.experiments.report.headline import headline_rows, main, markdown
+from svmix.experiments.report.stats import iqm
 
 from test_report import make_run
 

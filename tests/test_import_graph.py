@@ -1,6 +1,7 @@
-"""The package's import graph has no cycle: every `import` and `from ... import` in svmix,
-at module level and inside functions alike (a lazy import still makes the two modules
-depend on each other), plus importlib.import_module calls with a literal name."""
+"""The package's import graph has no cycle and no import from a lower layer to a higher one:
+every `import` and `from ... import` in svmix, at module level and inside functions alike (a
+lazy import still makes the two modules depend on each other), plus importlib.import_module
+calls with a literal name."""
 
 from __future__ import annotations
 
@@ -8,6 +9,28 @@ import ast
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "svmix"
+
+#: The layers, bottom first, listed once. A module may import its own layer and the layers
+#: below it, never one above. Each entry names a module or a package under svmix ("" is the
+#: package root, the public API that re-exports from below); the longest match places a module.
+LAYERS: list[tuple[str, ...]] = [
+    ("version", "scenarios"),
+    ("sim",),
+    ("sumo",),
+    ("backends", "registry"),
+    ("render",),
+    ("envs",),
+    ("nn",),
+    ("algos",),
+    ("adapters",),
+    ("experiments",),
+    ("experiments.sweep",),
+    ("experiments.report",),
+    ("bench",),
+    ("commands",),
+    ("cli",),
+    ("", "__main__"),
+]
 
 
 def _module_name(path: Path) -> str:
@@ -98,3 +121,40 @@ def test_the_graph_sees_imports():
 def test_no_import_cycle():
     cycle = find_cycle(import_graph())
     assert cycle is None, " -> ".join(cycle)
+
+
+def layer_of(module: str) -> int | None:
+    """The index in LAYERS of a module (svmix.a.b), by the longest listed prefix."""
+    rel = module.removeprefix("svmix").removeprefix(".")
+    best, best_len = None, -1
+    for i, names in enumerate(LAYERS):
+        for name in names:
+            if (name == "" and rel == "") or rel == name or (name and rel.startswith(name + ".")):
+                if len(name) > best_len:
+                    best, best_len = i, len(name)
+    return best
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """'a -> b' for every import from a lower layer to a higher one."""
+    return [f"{a} (layer {layer_of(a)}) -> {b} (layer {layer_of(b)})"
+            for a in sorted(graph) for b in sorted(graph[a])
+            if layer_of(a) is not None and layer_of(b) is not None and layer_of(b) > layer_of(a)]
+
+
+def test_the_layers_place_modules_and_see_an_upward_import():
+    assert layer_of("svmix") == len(LAYERS) - 1
+    assert layer_of("svmix.experiments.report.claims") > layer_of("svmix.experiments.protocol")
+    assert layer_of("svmix.sim.kernel") < layer_of("svmix.sumo.kernel")
+    graph = {"svmix.sim.kernel": {"svmix.envs.vec"}, "svmix.envs.vec": {"svmix.sim.kernel"}}
+    assert upward_imports(graph) == ["svmix.sim.kernel (layer 1) -> svmix.envs.vec (layer 5)"]
+
+
+def test_every_module_has_a_layer():
+    unplaced = sorted(m for m in import_graph() if layer_of(m) is None)
+    assert not unplaced, f"modules in no layer (add them to LAYERS): {unplaced}"
+
+
+def test_no_import_from_a_lower_layer_to_a_higher_one():
+    bad = upward_imports(import_graph())
+    assert not bad, "imports that run up the layers:\n" + "\n".join(bad)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from svmix.experiments.parity_targets import (MET, MISSED, MISSED_NOISE, NO_TARGET,
+from svmix.experiments.report.parity_targets import (MET, MISSED, MISSED_NOISE, NO_TARGET,
                                               compare_backends, compare_figure)
 
 

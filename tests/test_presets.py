@@ -404,7 +404,7 @@ def test_sweep_and_reproduce_pass_the_preset_to_every_run(tmp_path, capsys):
 
 
 def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
-    from svmix.experiments.ablation import collect, markdown, table_rows
+    from svmix.experiments.report.ablation import collect, markdown, table_rows
     for variant, seed, us in (("qmix-preset=paper", 0, [0.1, 0.2]),
                               ("qmix-preset=paper", 1, [0.3, 0.4]),
                               ("qmix-preset=tuned", 0, [0.5, 0.5])):
@@ -439,7 +439,7 @@ def test_ablation_table_pools_test_episodes_of_finished_runs(tmp_path):
 
 
 def test_ablation_collect_follows_symlinked_run_folders(tmp_path):
-    from svmix.experiments.ablation import collect
+    from svmix.experiments.report.ablation import collect
     real = tmp_path / "elsewhere" / "figureeight1-v2" / "qmix-preset=tuned" / "seed0"
     real.mkdir(parents=True)
     (real / "metrics.csv").write_text("episode,test_index,utility,mean_speed,collided,length\n")

@@ -9,6 +9,7 @@ import numpy as np
 from PIL import Image
 
 from svmix import render
+from svmix.envs import record
 from svmix.cli import main
 
 
@@ -89,6 +90,6 @@ def test_render_png_figure_eight_shows_colours(tmp_path, capsys):
 
 def test_render_policies(tmp_path):
     for pol in ("zero", "random"):
-        r = render.render_episode("figureeight1", tmp_path / f"{pol}.png", steps=5,
+        r = record.render_episode("figureeight1", tmp_path / f"{pol}.png", steps=5,
                                   policy=pol)
         assert r["steps"] == 5 and r["frames"] == 1

@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from svmix.experiments import report_tables as tabs
-from svmix.experiments.report import build_report
-from svmix.experiments.report_data import discover, expected_evaluations
-from svmix.experiments.stats import iqm, mean_std, stratified_bootstrap_ci
+from svmix.experiments.report import tables as tabs
+from svmix.experiments.report.build import build_report
+from svmix.experiments.report.data import discover, expected_evaluations
+from svmix.experiments.report.stats import iqm, mean_std, stratified_bootstrap_ci
 
 
 def make_run(root: Path, rel: str, scenario: str, algo: str, seed: int,
@@ -345,7 +345,7 @@ def test_report_records_out_as_given(runs_dir, tmp_path, monkeypatch, capsys):
 
 
 def test_a_pipe_in_a_table_cell_is_escaped():
-    from svmix.experiments.report_tables import _cell
+    from svmix.experiments.report.tables import _cell
     assert _cell("2|E_t|*N_para/tau") == "2\\|E_t\\|*N_para/tau"
     assert _cell(7168.0) == "7168.0"
 
@@ -354,7 +354,7 @@ def test_paths_outside_the_report_folder_are_made_relative_once(tmp_path):
     # A runs dir that shares only "/" with the report folder: its relative form ends with
     # its absolute form, which must not be rewritten a second time.
     from pathlib import Path
-    from svmix.experiments.report import _no_absolute_paths, _rel
+    from svmix.experiments.report.build import _no_absolute_paths, _rel
     root, out = Path("/svmix-no-such-dir/runs"), tmp_path / "report"
     out.mkdir()
     rel = _rel(root, out)
@@ -385,7 +385,7 @@ def test_seeds_short_of_the_protocol_are_named(runs_dir, tmp_path):
 
 
 def test_seed_ranges_are_compact():
-    from svmix.experiments.report import _seed_ranges
+    from svmix.experiments.report.build import _seed_ranges
     assert _seed_ranges([5, 6, 7, 9]) == "seeds 5–7, 9"
     assert _seed_ranges([3]) == "seed 3"
 
@@ -417,8 +417,8 @@ def test_terms_and_queue_table_on_the_merge(tmp_path):
 
 def test_reduced_label_names_the_methods_it_covers():
     """References added with fewer seeds must not label the full-protocol methods reduced."""
-    from svmix.experiments.report import reduced_note
-    from svmix.experiments.report_data import Run
+    from svmix.experiments.report.build import reduced_note
+    from svmix.experiments.report.data import Run
     note = "reduced run (svmix reproduce with overrides): 5 seeds"
     full = [Run(f"fe/svmix/seed{k}", "fe", "svmix", k, "svmix") for k in range(2)]
     refs = [Run(f"fe/vdn/seed{k}", "fe", "vdn", k, "vdn", note=note) for k in range(2)]

@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3", reason="pip install 'svmix[sb3]' to tes
 
 from svmix.algos.presets import resolve  # noqa: E402
 from svmix.experiments import protocol, run_lock, runs  # noqa: E402
-from svmix.experiments.report_data import discover  # noqa: E402
+from svmix.experiments.report.data import discover  # noqa: E402
 
 _SPEC = importlib.util.spec_from_file_location(
     "sb3_protocol", Path(__file__).resolve().parents[1] / "benchmarks" / "sb3_protocol.py")
@@ -84,7 +84,7 @@ def test_bad_seeds_are_named(capsys):
 
 
 def test_the_report_tables_it_as_a_finished_method_named_sb3_ppo(sb3_runs, tmp_path):
-    from svmix.experiments import report_tables
+    from svmix.experiments.report import tables as report_tables
     (run,) = discover(sb3_runs)
     assert run.finished and not any("unfinished" in p for p in run.problems())
     assert report_tables.is_plain(run.variant)

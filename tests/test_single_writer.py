@@ -285,8 +285,8 @@ def test_a_population_leaves_a_locked_member_out(tmp_path, capsys):
 
 
 def test_a_sweep_skips_a_cell_that_is_running_elsewhere(tmp_path):
-    from svmix.experiments.sweep import SweepOptions, run_sweep
-    from svmix.experiments.sweep_grid import Grid
+    from svmix.experiments.sweep.runner import SweepOptions, run_sweep
+    from svmix.experiments.sweep.grid import Grid
     fake = [sys.executable, str(ROOT / "tests" / "fixtures" / "fake_trainer.py")]
     cells = Grid(["figureeight1"], ["svmix"], [0, 1], 10, {}, {}).cells()
     busy = tmp_path / "figureeight1-v2" / "svmix" / "seed1"
@@ -350,7 +350,7 @@ def test_chaos_sweep_short(tmp_path):
 
 def test_readers_say_a_run_is_being_written(tmp_path, reference):
     import shutil
-    from svmix.experiments.report_data import discover
+    from svmix.experiments.report.data import discover
     run = tmp_path / "figureeight1-v2" / "svmix" / "seed0"
     shutil.copytree(reference, run)
     holder = _hold_lock(run)

@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 
 from svmix.commands import sweep as sweep_cmd
-from svmix.experiments import sweep as sw
-from svmix.experiments import sweep_grid as sg
-from svmix.experiments.reproduce import FULL, paper_cells, sgnn_study_cells
+from svmix.experiments.sweep import runner as sw
+from svmix.experiments.sweep import grid as sg
+from svmix.experiments.sweep.reproduce import FULL, paper_cells, sgnn_study_cells
 
 FAKE = Path(__file__).parent / "fixtures" / "fake_trainer.py"
 FAKE_CMD = [sys.executable, str(FAKE)]

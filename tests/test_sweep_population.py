@@ -15,10 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from svmix.experiments import sweep as sw
-from svmix.experiments import sweep_grid as sg
-from svmix.experiments import sweep_pack as sp
-from svmix.experiments.sweep_progress import Progress, RunWatcher, last_counters
+from svmix.experiments.sweep import runner as sw
+from svmix.experiments.sweep import grid as sg
+from svmix.experiments.sweep import pack as sp
+from svmix.experiments.sweep.progress import Progress, RunWatcher, last_counters
 
 FAKE = Path(__file__).parent / "fixtures" / "fake_trainer.py"
 FAKE_CMD = [sys.executable, str(FAKE)]

@@ -112,7 +112,7 @@ def test_a_larger_budget_is_labelled_extended_not_reduced(tmp_path, capsys):
 
 
 def test_an_extended_report_is_not_called_reduced(tmp_path):
-    from svmix.experiments.report import build_report
+    from svmix.experiments.report.build import build_report
     from tests.test_report import make_run
     note = "extended run (svmix reproduce with overrides): 1500 episodes (protocol: 300)"
     runs = tmp_path / "runs"

@@ -57,7 +57,7 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
     The episodes are the B envs of one VecEnv: they share the kernel's random stream, so
     each gets different driver noise, and together they cost about as much as one.
     """
-    import svmix
+    from ..envs.vec import make_vec_env
 
     if not isinstance(episodes, int) or episodes <= 0:
         raise ValueError(f"episodes={episodes!r} is invalid: must be an integer >= 1")
@@ -68,7 +68,7 @@ def run_baseline(scenario: str, episodes: int = 5, seed: int | None = 0,
         overrides["horizon_steps"] = int(horizon)
     # auto_reset off: an env that ends (collision) must not start a second episode that
     # would then be counted into the first one's inserted/exited totals.
-    env = svmix.make_vec_env(scenario, num_envs=episodes, seed=seed, auto_reset=False,
+    env = make_vec_env(scenario, num_envs=episodes, seed=seed, auto_reset=False,
                              backend=backend,
                              **overrides)
     try:

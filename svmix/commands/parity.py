@@ -15,7 +15,7 @@ range, seeded) one episode runs, and these figures are measured:
   collisions.
 
 Means and stds over seeds per backend and policy, the ratios native / SUMO with their 95 %
-bootstrap CIs and the verdict against the parity targets (experiments.parity_targets) are
+bootstrap CIs and the verdict against the parity targets (experiments.report.parity_targets) are
 printed (`--json`: one object with every per-episode figure too).
 """
 
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ..experiments.parity_targets import compare_backends
+from ..experiments.report.parity_targets import compare_backends
 from .argtypes import DefaultsFormatter, field_overrides, nonnegative_int, positive_int
 
 POLICIES = ("idm", "const", "random")
@@ -99,8 +99,8 @@ def _actions(policy: str, env, rng) -> np.ndarray | None:
 
 
 def _env(sc, backend: str, seed: int):
-    import svmix
-    env = svmix.make_vec_env(sc, backend=backend, seed=seed, auto_reset=False)
+    from ..envs.vec import make_vec_env
+    env = make_vec_env(sc, backend=backend, seed=seed, auto_reset=False)
     env.reset(seed)
     return env
 
@@ -302,7 +302,7 @@ def _table(res: dict[str, Any]) -> str:
 
 
 def run(args) -> int:
-    import svmix
+    from ..registry import get_scenario
     from .common import emit
 
     from ..backends import BACKENDS, SUMO_HINT, BackendUnavailable, check_backend
@@ -331,7 +331,7 @@ def run(args) -> int:
         overrides["horizon_steps"] = int(args.horizon)
     from ..registry import check_variants
     check_variants(args.scenario, overrides)
-    sc = svmix.get_scenario(args.scenario, **overrides)
+    sc = get_scenario(args.scenario, **overrides)
     res = parity(sc, seeds, policies, backends)
     emit(res, args.json, _table(res))
     return 0
@@ -340,7 +340,7 @@ def run(args) -> int:
 def run_episode(scenario: str, backend: str, policy: str = "idm", horizon: int | None = None,
                 seed: int = 0, **overrides: Any) -> dict[str, Any]:
     """One episode of a preset (scenario fields overridden) on one backend."""
-    import svmix
+    from ..registry import get_scenario
     if horizon is not None:
         overrides["horizon_steps"] = int(horizon)
-    return episode(svmix.get_scenario(scenario, **overrides), seed, policy, backend)
+    return episode(get_scenario(scenario, **overrides), seed, policy, backend)

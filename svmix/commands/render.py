@@ -45,7 +45,8 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     from ..backends import check_backend
     from .common import emit
-    from ..render import check_out, render_episode
+    from ..envs.record import render_episode
+    from ..render import check_out
     from ..registry import get_scenario
     check_out(args.out)  # every check before the progress line and the simulation
     env, policy, scenario, seed = None, args.policy, args.scenario, args.seed

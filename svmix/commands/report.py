@@ -39,8 +39,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from .common import emit
-    from ..experiments.report import build_report, format_result
-    from ..experiments.report_multi import build_reports, format_multi
+    from ..experiments.report.build import build_report, format_result
+    from ..experiments.report.multi import build_reports, format_multi
     from ..experiments.runs import check_writable_dir
     if args.bootstrap_reps < 1:
         raise ValueError(f"--bootstrap-reps must be >= 1, got {args.bootstrap_reps}")

@@ -46,9 +46,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from .common import emit
-    from ..experiments import reproduce as rp
-    from ..experiments.report import build_report, format_result
-    from ..experiments.sweep import format_summary, run_sweep
+    from ..experiments.sweep import reproduce as rp
+    from ..experiments.report.build import build_report, format_result
+    from ..experiments.sweep.runner import format_summary, run_sweep
 
     scen = args.scenario or (None if args.study else "figureeight1")
     scenarios = list(rp.SCENARIOS) if scen == "all" else ([rp.check_scenario(scen)] if scen

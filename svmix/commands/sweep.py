@@ -78,7 +78,7 @@ def add_runner_args(p: argparse.ArgumentParser) -> None:
 
 def cells_from_args(args: argparse.Namespace) -> tuple[list, str]:
     """(cells, runs_dir) from the grid flags and/or the grid file."""
-    from ..experiments import sweep_grid as sg
+    from ..experiments.sweep import grid as sg
     cli: dict[str, Any] = {}
     for k in ("scenarios", "algos", "seeds", "episodes"):
         if getattr(args, k) is not None:
@@ -134,7 +134,7 @@ def _check_scenarios(grids) -> None:
 
 def options_from_args(args: argparse.Namespace, runs_dir: str, note: str | None = None):
     from pathlib import Path
-    from ..experiments.sweep import DEFAULT_TRAINER, SweepOptions
+    from ..experiments.sweep.runner import DEFAULT_TRAINER, SweepOptions
     if args.workers < 0:
         raise ValueError(f"--workers must be >= 0, got {args.workers}")
     if args.retries < 0:
@@ -176,7 +176,7 @@ def sigterm_as_interrupt():
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..experiments.sweep import format_summary, run_sweep
+    from ..experiments.sweep.runner import format_summary, run_sweep
     cells, runs_dir = cells_from_args(args)
     opts = options_from_args(args, runs_dir)
     with sigterm_as_interrupt():

@@ -57,7 +57,7 @@ def git_state(where: Path | None = None) -> dict[str, Any]:
 
 def collect(argv: list[str] | None = None) -> dict[str, Any]:
     """The provenance block of a run started now by the command ``argv``."""
-    from .. import __version__
+    from ..version import __version__
     return {
         "svmix_version": __version__,
         **{f"git_{k}": v for k, v in git_state().items()},

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .sweep_grid import RunSpec
+from .grid import RunSpec
 
 #: the population's max members by default (beyond it a batch stops getting cheaper per member
 #: on a small CPU, and a crash loses more at once)
@@ -33,7 +33,7 @@ SOLO_ONLY = ("seeds", "population", "dry_run", "resume", "overwrite")
 def per_member_fields() -> tuple[str, ...]:
     # Imported here: the learner pulls in torch, which the sweep's own process never needs
     # unless it packs cells.
-    from ..algos.population.learner import PER_MEMBER_FIELDS
+    from ...algos.population.learner import PER_MEMBER_FIELDS
     return tuple(PER_MEMBER_FIELDS)
 
 

@@ -2,7 +2,7 @@
 final test U (IQM over runs, 95 % stratified-bootstrap CI), the collided share of the late
 tests, the mean speed of the last test, and the paper's value beside it.
 
-    python -m svmix.experiments.headline RUNS/paper RUNS/tuned --label paper --label tuned
+    python -m svmix.experiments.report.headline RUNS/paper RUNS/tuned --label paper --label tuned
 
 This makes the headline tables of the README and of docs/results. Only
 finished runs (checkpoints/final.pt) count; a method a runs dir has no finished run of is
@@ -18,10 +18,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..registry import same_benchmark
+from ...registry import same_benchmark
 from .paper_numbers import PAPER_TABLES, paper_family
-from .report_data import Run, discover
-from .report_tables import idm_reference, seed_value
+from .data import Run, discover
+from .tables import idm_reference, seed_value
 from .stats import iqm, stratified_bootstrap_ci
 
 __all__ = ["headline_rows", "markdown", "main"]

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .report_data import Run
-from .report_tables import idm_reference, label, seed_value
+from .data import Run
+from .tables import idm_reference, label, seed_value
 from .stats import iqm, stratified_bootstrap_ci
 
 # The SGNN study: each parameter varied with the other two held at these values.

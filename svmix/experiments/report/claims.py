@@ -46,11 +46,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..registry import same_benchmark
-from .report_compare import final_scores
-from .report_data import Run
-from .report_figures import BOX_EPISODES, MIN_RUNS_FOR_CI, study_groups
-from .report_tables import is_plain, label, overhead_row, preset_of, seed_value
+from ...registry import same_benchmark
+from .compare import final_scores
+from .data import Run
+from .figures import BOX_EPISODES, MIN_RUNS_FOR_CI, study_groups
+from .tables import is_plain, label, overhead_row, preset_of, seed_value
 from .stats import (iqm, kruskal_wallis_permutation, probability_of_improvement_ci,
                     std_difference_ci)
 

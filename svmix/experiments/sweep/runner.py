@@ -29,11 +29,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from .sweep_grid import RunSpec
-from .sweep_jobs import (_STOP, ELSEWHERE, cell_state, elsewhere, run_cell_job,
+from .grid import RunSpec
+from .jobs import (_STOP, ELSEWHERE, cell_state, elsewhere, run_cell_job,
                          run_population_job, stop_children)
-from .sweep_pack import Job, default_population, member_argv, pack
-from .sweep_progress import Progress, RunWatcher
+from .pack import Job, default_population, member_argv, pack
+from .progress import Progress, RunWatcher
 
 MANIFEST = "sweep-manifest.json"
 SWEEP_DIR = "_sweep"          # logs and the last summary, next to the run folders

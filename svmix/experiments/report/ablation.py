@@ -1,7 +1,7 @@
 """A table of training runs grouped by variant: IQM test U over a window of evaluations with a
 bootstrap CI, the collided share of those test episodes, wall time and learner diagnostics.
 
-    python -m svmix.experiments.ablation RUNS_DIR [RUNS_DIR ...] --from 50 --to 100
+    python -m svmix.experiments.report.ablation RUNS_DIR [RUNS_DIR ...] --from 50 --to 100
 
 Each run folder (``.../<variant>/seed<k>/`` with metrics.csv, train.csv, summary.json) is
 one seed of its variant (the folder name above ``seed<k>``; a sweep's variant folder such as

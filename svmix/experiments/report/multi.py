@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from . import claims as claims_mod
-from .report import _no_absolute_paths, _rel, build_report, format_result
-from .report_data import discover
+from .build import _no_absolute_paths, _rel, build_report, format_result
+from .data import discover
 
 LABEL_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .sweep_grid import Grid, RunSpec, unite
+from .grid import Grid, RunSpec, unite
 
 PAPER_ALGOS = ("svmix", "qmix", "mgan", "firl", "idm")
 EXTENDED_ALGOS = ("vdn", "ippo", "mappo")
@@ -17,7 +17,7 @@ SCENARIOS = ("figureeight1", "merge1")
 
 def family(scenario: str) -> str:
     """'figureeight1-v1' -> 'figureeight1' (sizes and notes are per experiment, not version)."""
-    from .. import registry
+    from ... import registry
     return registry.VERSIONS[scenario][0].name if scenario in registry.VERSIONS else scenario
 
 
@@ -26,7 +26,7 @@ def check_scenario(text: str) -> str:
     naming the choices otherwise."""
     if text in SCENARIOS:
         return text
-    from .. import registry
+    from ... import registry
     try:
         vid = registry.resolve(text)
     except ValueError as exc:

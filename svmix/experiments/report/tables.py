@@ -14,7 +14,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from .paper_numbers import PAPER_EPISODES, PAPER_OVERHEAD, PAPER_TABLES, paper_family
-from .report_data import Run
+from .data import Run
 from .stats import mean_std
 
 VALUE_DECOMPOSITION = ("svmix", "qmix", "mgan", "vdn")

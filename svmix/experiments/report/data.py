@@ -15,9 +15,9 @@ from typing import Any
 
 import yaml
 
-from .runs import external_library, is_finished
-from .sweep import MANIFEST, SWEEP_DIR, VARIANTS_DIR
-from .sweep_grid import parse_run_name
+from ..runs import external_library, is_finished
+from ..sweep.runner import MANIFEST, SWEEP_DIR, VARIANTS_DIR
+from ..sweep.grid import parse_run_name
 
 METRIC_FLOATS = ("utility", "mean_speed", "collided", "length", "speed_term", "headway_penalty",
                  "exited", "waiting_end", "conflict_collision", "rear_end_collision")
@@ -258,6 +258,6 @@ def _load_run(root: Path, rel: str, entry: dict[str, Any] | None) -> Run:
 
 
 def _writer(d: Path) -> str | None:
-    from . import run_lock
+    from .. import run_lock
     who = run_lock.holder(d)
     return run_lock.describe(who) if who is not None else None

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from . import run_lock
+from .. import run_lock
 
 #: a cell whose folder another live process is writing (its lock is held): not trained here
 ELSEWHERE = "running elsewhere"

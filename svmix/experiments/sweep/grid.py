@@ -40,7 +40,7 @@ class RunSpec:
     fixed: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
-        from ..registry import resolve  # run folders are named by the full versioned ID
+        from ...registry import resolve  # run folders are named by the full versioned ID
         object.__setattr__(self, "scenario", resolve(self.scenario))
 
     @property
@@ -159,7 +159,7 @@ class Grid:
     def __post_init__(self) -> None:
         if not self.scenarios:
             raise ValueError("scenarios: none given")
-        from ..registry import resolve  # run folders are named by the full versioned ID
+        from ...registry import resolve  # run folders are named by the full versioned ID
         self.scenarios = [resolve(s) for s in self.scenarios]  # a misspelt one fails here
         if not self.algos:
             raise ValueError("algos: none given")

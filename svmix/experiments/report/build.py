@@ -15,11 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from . import claims as claims_mod
-from . import report_compare as cmp
-from . import report_figures as figs
-from . import report_tables as tabs
+from . import compare as cmp
+from . import figures as figs
+from . import tables as tabs
 from .paper_numbers import PAPER_OVERHEAD, PAPER_SEEDS, paper_family
-from .report_data import Run, discover
+from .data import Run, discover
 from .stats import iqm, stratified_bootstrap_ci
 
 RESULT_COLUMNS = ["scenario", "algo", "seed", "episode", "test_index", "utility",

@@ -14,9 +14,9 @@ import math
 from itertools import combinations
 from typing import Any
 
-from .report_data import Run
-from .report_figures import MIN_RUNS_FOR_CI, run_score
-from .report_tables import fmt_ms, label, preset_of
+from .data import Run
+from .figures import MIN_RUNS_FOR_CI, run_score
+from .tables import fmt_ms, label, preset_of
 from .stats import mean_std, probability_of_improvement_ci
 
 # Methods that do not learn are a baseline line, not a contender.
