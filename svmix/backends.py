@@ -11,7 +11,7 @@ import importlib
 import importlib.util
 from typing import Callable
 
-from .scenarios import FigureEight, Merge, Scenario
+from .scenarios.base import Scenario, spec_of
 
 __all__ = ["BACKENDS", "BackendUnavailable", "make_kernel", "check_backend", "register_backend"]
 
@@ -34,13 +34,7 @@ def register_backend(name: str, factory: Callable, available: Callable[[], bool]
 
 
 def _native(scenario: Scenario, num_envs: int, seed: int | None):
-    if isinstance(scenario, FigureEight):
-        from .sim.figure_eight import FigureEightKernel
-        return FigureEightKernel(scenario, num_envs, seed)
-    if isinstance(scenario, Merge):
-        from .sim.merge import MergeKernel
-        return MergeKernel(scenario, num_envs, seed)
-    raise ValueError(f"no native kernel for scenario type {type(scenario).__name__}")
+    return spec_of(scenario).native_kernel(scenario, num_envs, seed)
 
 
 def _sumo_installed() -> bool:

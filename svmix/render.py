@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from .scenarios.base import spec_of
+
 # Vehicle classes, as returned by vehicle_classes().
 ABSENT, HUMAN, OBSERVED, RL, RL_UNCONTROLLED = 0, 1, 2, 3, 4
 CLASS_NAMES = {HUMAN: "human", OBSERVED: "human observed by RL", RL: "RL",
@@ -64,28 +66,19 @@ def vehicle_classes(kernel: Any) -> np.ndarray:
     return cls
 
 
-def _is_merge(kernel: Any) -> bool:
-    return hasattr(kernel, "on_ramp")
-
-
 def vehicle_poses(kernel: Any, env: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Centre (M, 2) and unit heading (M, 2) of each slot of one env, from the road geometry.
 
     The kernel stores front-bumper positions; the body centre sits half a length behind, which
-    on the figure-eight rings must be taken along the arc, not along a straight line.
+    on the figure-eight rings must be taken along the arc, not along a straight line. Where
+    a position lies is the family's (ScenarioSpec.render_track).
     """
-    road = kernel.road
     half = 0.5 * kernel.scenario.vehicle_length_m
+    track = spec_of(kernel.scenario).render_track(kernel, env)
     x = np.asarray(kernel.x[env], float)
     eps = 0.25
-    if _is_merge(kernel):
-        ramp = np.asarray(kernel.on_ramp[env], bool)
-        x = np.where(kernel.alive[env], x, road.ramp_start)  # park absent slots on the road
-        c = road.xy(x - half, ramp)
-        d = road.xy(x - half + eps, ramp) - road.xy(x - half - eps, ramp)
-    else:
-        c = road.xy(x - half)
-        d = road.xy(x - half + eps) - road.xy(x - half - eps)
+    c = track(x - half)
+    d = track(x - half + eps) - track(x - half - eps)
     d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-9)
     return c, d
 
@@ -111,60 +104,35 @@ class Renderer:
 
         self.env = env
         sc = kernel.scenario
-        self.merge = _is_merge(kernel)
+        geo = spec_of(sc).render_geometry(kernel)  # the family's picture of its road
         self.veh_len = sc.vehicle_length_m
-        lane = sc.lane_width_m
-        road = kernel.road
-        if self.merge:
-            ramp_start_xy = road.xy(np.array([road.ramp_start]), np.array([True]))[0]
-            xlim = (-10.0, road.length + 10.0)
-            ylim = (ramp_start_xy[1] - 15.0, 25.0)
-            # Real proportions would make 5 m cars specks on a 700 m road; widen the bodies
-            # (not their length, so queues still look like queues) to keep them visible.
-            self.veh_width = 6.0
-            size = (14.0, 14.0 * (ylim[1] - ylim[0]) / (xlim[1] - xlim[0]) + 0.9)
-        else:
-            e = 2 * road.r + 8.0
-            xlim = ylim = (-e, e)
-            self.veh_width = 0.75 * lane
-            size = (6.4, 7.0)
+        self.veh_width = geo.vehicle_width_m
+        xlim, ylim, size = geo.xlim, geo.ylim, geo.figsize
         fig = Figure(figsize=size, dpi=dpi)
         self.canvas = FigureCanvasAgg(fig)
         # Readout on top, legend at the bottom, road in between.
-        ax = fig.add_axes([0.02, 0.07, 0.96, 0.85] if not self.merge else
-                          [0.02, 0.12, 0.96, 0.76])
+        ax = fig.add_axes(list(geo.axes))
         ax.set_xlim(*xlim)
         ax.set_ylim(*ylim)
         ax.set_aspect("equal")
         ax.axis("off")
         # Lane width in points, so the road is drawn to scale.
         pts_per_m = ax.get_position().width * size[0] * 72.0 / (xlim[1] - xlim[0])
-        road_lw = max(lane * pts_per_m, 2.0)
-        if self.merge:
-            ramp = road.xy(np.array([road.ramp_start, road.merge_x]), np.array([True, True]))
-            ax.plot(ramp[:, 0], ramp[:, 1], color=ROAD_COLOR, lw=road_lw,
-                    solid_capstyle="butt", zorder=1)
-            ax.plot([0.0, road.length], [0.0, 0.0], color=ROAD_COLOR, lw=road_lw,
-                    solid_capstyle="butt", zorder=1)
-            ax.plot([road.merge_x] * 2, [-6, 6], color="k", lw=0.8, ls=":", zorder=2)
-            for xm in (sc.main_inflow_edge_m,):
-                ax.plot([xm] * 2, [-4, 4], color="w", lw=0.8, zorder=2)
-        else:
-            s = np.linspace(0.0, road.length, 1200)
-            p = road.xy(s)
-            ax.plot(p[:, 0], p[:, 1], color=ROAD_COLOR, lw=road_lw, solid_joinstyle="round",
-                    zorder=1)
-            # The crossing conflict zone, where two vehicles at once are a collision.
-            hw = 0.5 * lane
-            ax.add_patch(matplotlib.patches.Rectangle((-hw, -hw), 2 * hw, 2 * hw,
-                                                      facecolor="#f3d36b", edgecolor="none",
-                                                      zorder=2))
+        road_lw = max(sc.lane_width_m * pts_per_m, 2.0)
+        for pts in geo.roads:
+            ax.plot(pts[:, 0], pts[:, 1], color=ROAD_COLOR, lw=road_lw, solid_capstyle="butt",
+                    solid_joinstyle="round", zorder=1)
+        for pts, color, lw, ls in geo.marks:
+            ax.plot(pts[:, 0], pts[:, 1], color=color, lw=lw, ls=ls, zorder=2)
+        for (x0, y0, w, h), color in geo.zones:
+            ax.add_patch(matplotlib.patches.Rectangle((x0, y0), w, h, facecolor=color,
+                                                      edgecolor="none", zorder=2))
         self.cars = PolyCollection([], edgecolors=[EDGE], linewidths=0.7, zorder=3)
         ax.add_collection(self.cars)
         self.text = fig.text(0.02, 0.985, "", ha="left", va="top", family="monospace",
                              fontsize=9)
         handles = [Patch(facecolor=COLORS[c], edgecolor=EDGE, label=CLASS_NAMES[c])
-                   for c in (RL, OBSERVED, HUMAN) + ((RL_UNCONTROLLED,) if self.merge else ())]
+                   for c in (RL, OBSERVED, HUMAN) + ((RL_UNCONTROLLED,) if geo.uncontrolled_rl else ())]
         fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8,
                    frameon=False, handlelength=1.5, columnspacing=1.2)
         self.fig = fig

@@ -104,9 +104,9 @@ def test_rl_full_throttle_into_an_occupied_junction(protected):
 def test_human_only_alternates_at_flows_crossing_speed():
     """figureeight1 human-only: both approaches queue and cross one car at a time in strict
     alternation, at about 5 m/s, as on Flow's SUMO network."""
-    from svmix.commands.parity import figure_eight_episode
+    from svmix.commands.parity import episode
 
-    new = figure_eight_episode(svmix.get_scenario("figureeight1"), seed=0, policy="idm")
+    new = episode(svmix.get_scenario("figureeight1"), 0, "idm", "native")
     assert new["collided"] is False
     assert new["alternation"] > 0.95
     assert 3.5 < new["crossing_speed_major"] < 7.0 and 3.5 < new["crossing_speed_minor"] < 7.0

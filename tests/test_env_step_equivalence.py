@@ -62,17 +62,19 @@ def test_fused_steps_are_taken_and_their_cache_follows_the_kernels():
     """The scenarios above run through the fused step at small B, and its numba cache goes
     stale with the kernel files compiled into it (not only with its own file)."""
     import svmix
-    from svmix.envs import fast_figure_eight, fast_merge
+    from svmix.scenarios.figure_eight import fast as fast_figure_eight
+    from svmix.scenarios.merge import fast as fast_merge
     for preset in ("figureeight1", "figureeight2", "merge1", "merge2"):
         assert svmix.make_vec_env(preset, num_envs=1)._fused is not None
-    from svmix.sim import figure_eight_jit, merge_jit
-    for fn, dep in ((fast_figure_eight._step, "figure_eight_jit.py"),
-                    (fast_figure_eight._step, "figure_eight_link_jit.py"),
-                    (fast_merge._step, "merge_jit.py"),
+    from svmix.scenarios.figure_eight import kernel_jit as figure_eight_jit
+    from svmix.scenarios.merge import kernel_jit as merge_jit
+    for fn, dep in ((fast_figure_eight._step, "figure_eight/kernel_jit.py"),
+                    (fast_figure_eight._step, "figure_eight/link_jit.py"),
+                    (fast_merge._step, "merge/kernel_jit.py"),
                     # the unfused kernel steps, compiled from several files, too
-                    (figure_eight_jit.step_envs, "figure_eight_rules.py"),
-                    (figure_eight_jit.step_envs, "formulas.py"),
-                    (merge_jit.step_envs, "formulas.py")):
+                    (figure_eight_jit.step_envs, "figure_eight/rules.py"),
+                    (figure_eight_jit.step_envs, "sim/formulas.py"),
+                    (merge_jit.step_envs, "sim/formulas.py")):
         stamp = getattr(getattr(fn, "_cache", None), "_cache_file", None)
         if stamp is None:
             pytest.skip("numba's cache internals changed")

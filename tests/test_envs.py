@@ -354,7 +354,7 @@ def test_relative_obs_mode(name, s):
 # -- import hygiene ---------------------------------------------------------------------------
 def test_import_svmix_does_no_heavy_work():
     code = ("import sys, svmix; heavy = [m for m in ('torch', 'matplotlib', 'pettingzoo', "
-            "'gymnasium', 'libsumo', 'traci', 'svmix.sim.figure_eight', 'svmix.sim.merge', "
+            "'gymnasium', 'libsumo', 'traci', 'svmix.scenarios.figure_eight.kernel', 'svmix.scenarios.merge.kernel', "
             "'svmix.envs.vec') if m in sys.modules]; assert not heavy, heavy; "
             "svmix.get_scenario('merge1'); assert 'torch' not in sys.modules")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

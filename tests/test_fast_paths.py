@@ -126,7 +126,7 @@ def test_actions_array_not_modified_and_outputs_fresh():
 
 
 def test_kernel_rejects_wrong_command_shape():
-    from svmix.sim.figure_eight import FigureEightKernel
+    from svmix.scenarios.figure_eight.kernel import FigureEightKernel
     k = FigureEightKernel(svmix.get_scenario("figureeight1"), 2, seed=0)
     with pytest.raises(ValueError, match=r"expected \(num_envs, num_agents\) = \(2, 7\)"):
         k.step(np.zeros((2, 6)))

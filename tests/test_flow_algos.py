@@ -176,7 +176,7 @@ def test_central_env_shapes_and_relative_observation(name, S, A):
         obs, _, r2, *_ = ref.step(a)
         assert np.allclose(r, r2, rtol=1e-12, atol=1e-12)  # the env's own reward
     assert o.shape == (4, S) and np.all(np.abs(o) <= 1)
-    if c.is_merge:  # Flow's relative observation: the env's own obs_mode="relative"
+    if c.relative:  # Flow's relative observation: the env's own obs_mode="relative"
         assert np.allclose(o, obs.reshape(4, -1), atol=1e-6) and np.any(o != 0)
     else:  # speeds / limit, then positions / loop length
         k = c.env.kernel

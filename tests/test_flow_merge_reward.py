@@ -12,8 +12,8 @@ import pytest
 
 import svmix
 from svmix.envs import mdp
-from svmix.sim import merge_mdp
-from svmix.sim.merge_jit import ALIVE, GAP, LEAD, V
+from svmix.scenarios.merge import mdp_jit as merge_mdp
+from svmix.scenarios.merge.kernel_jit import ALIVE, GAP, LEAD, V
 
 EPS32 = float(np.finfo(np.float32).eps)
 

@@ -12,9 +12,10 @@ import pytest
 
 from svmix.registry import PRESETS
 import svmix
-from svmix.sim.flow_start import flow_even_start, flow_merge_start
-from svmix.sim.merge import MergeKernel
-from svmix.sim.road import FigureEightRoad
+from svmix.scenarios.figure_eight.start import flow_even_start
+from svmix.scenarios.merge.start import flow_merge_start
+from svmix.scenarios.merge.kernel import MergeKernel
+from svmix.scenarios.figure_eight.road import FigureEightRoad
 
 
 def test_flow_even_start_figureeight1_by_hand():

@@ -14,9 +14,11 @@ PKG = Path(__file__).resolve().parents[1] / "svmix"
 #: below it, never one above. Each entry names a module or a package under svmix ("" is the
 #: package root, the public API that re-exports from below); the longest match places a module.
 LAYERS: list[tuple[str, ...]] = [
-    ("version", "scenarios"),
+    ("version", "scenarios.base"),
     ("sim",),
     ("sumo",),
+    ("envs.mdp", "envs.fast_step"),
+    ("scenarios",),
     ("backends", "registry"),
     ("render",),
     ("envs",),
@@ -110,8 +112,9 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_the_graph_sees_imports():
     g = import_graph()
-    assert "svmix.sim.kernel" in g["svmix.sim.figure_eight"]  # module level
-    assert "svmix.sim.figure_eight" in g["svmix.backends"]  # inside a function
+    assert "svmix.sim.kernel" in g["svmix.scenarios.figure_eight.kernel"]  # module level
+    # inside a function
+    assert "svmix.scenarios.figure_eight.kernel" in g["svmix.scenarios.figure_eight.spec"]
     assert "svmix.sumo" in g["svmix.backends"]  # importlib.import_module("svmix.sumo")
     assert "svmix.commands.train" in g["svmix.cli"]  # import_module(f"svmix.commands.{name}")
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
@@ -147,7 +150,7 @@ def test_the_layers_place_modules_and_see_an_upward_import():
     assert layer_of("svmix.experiments.report.claims") > layer_of("svmix.experiments.protocol")
     assert layer_of("svmix.sim.kernel") < layer_of("svmix.sumo.kernel")
     graph = {"svmix.sim.kernel": {"svmix.envs.vec"}, "svmix.envs.vec": {"svmix.sim.kernel"}}
-    assert upward_imports(graph) == ["svmix.sim.kernel (layer 1) -> svmix.envs.vec (layer 5)"]
+    assert upward_imports(graph) == ["svmix.sim.kernel (layer 1) -> svmix.envs.vec (layer 7)"]
 
 
 def test_every_module_has_a_layer():
@@ -158,3 +161,46 @@ def test_every_module_has_a_layer():
 def test_no_import_from_a_lower_layer_to_a_higher_one():
     bad = upward_imports(import_graph())
     assert not bad, "imports that run up the layers:\n" + "\n".join(bad)
+
+
+def _scenario_type_checks(root: Path) -> list[str]:
+    """'file:line' of every isinstance / type(...) is check naming a scenario family class
+    (a Scenario subclass, or a family's kernel class) outside svmix/scenarios/."""
+    import inspect
+
+    import svmix.scenarios as scenarios
+    names = {n for n, obj in vars(scenarios).items()
+             if inspect.isclass(obj) and issubclass(obj, scenarios.Scenario)
+             and obj is not scenarios.Scenario}
+    names |= {"FigureEightKernel", "MergeKernel"}
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        if (root / "scenarios") in path.parents:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            named = set()
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance" \
+                    and len(node.args) == 2:
+                named = {n.id if isinstance(n, ast.Name) else getattr(n, "attr", None)
+                         for n in ast.walk(node.args[1])}
+            elif isinstance(node, ast.Compare) and any(isinstance(o, (ast.Is, ast.IsNot))
+                                                       for o in node.ops):
+                named = {n.id if isinstance(n, ast.Name) else getattr(n, "attr", None)
+                         for c in node.comparators for n in ast.walk(c)}
+            if named & names:
+                found.append(f"{path.relative_to(root.parent)}:{node.lineno}")
+    return found
+
+
+def test_the_scenario_check_finds_a_type_check(tmp_path):
+    pkg = tmp_path / "svmix"
+    (pkg / "scenarios").mkdir(parents=True)
+    (pkg / "envs.py").write_text("def f(sc):\n    return isinstance(sc, FigureEight)\n")
+    (pkg / "scenarios" / "x.py").write_text("def f(sc):\n    return isinstance(sc, Merge)\n")
+    (pkg / "sim.py").write_text("def g(k):\n    return type(k) is MergeKernel\n")
+    assert _scenario_type_checks(pkg) == ["svmix/envs.py:2", "svmix/sim.py:2"]
+
+
+def test_nothing_outside_the_scenario_packages_asks_which_scenario_it_holds():
+    found = _scenario_type_checks(PKG)
+    assert not found, f"scenario type checks outside svmix/scenarios/ (ask the ScenarioSpec): {found}"

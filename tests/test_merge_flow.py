@@ -82,9 +82,9 @@ def test_human_only_merge_makes_waves_and_a_queue():
     """Human-only merge1: each ramp vehicle stops the main road and sends a stop-and-go
     band upstream; the queue reaches the entry, which then blocks insertions (counted as
     waiting)."""
-    from svmix.commands.parity import merge_episode
+    from svmix.commands.parity import episode
 
-    new = merge_episode(svmix.get_scenario("merge1"), seed=0)
+    new = episode(svmix.get_scenario("merge1"), 0, "idm", "native")
     assert new["point_speed_std_100m"] > WAVE_STD_MPS
     assert new["pre_merge_speed"] < 12.0  # a 5-8 m/s queue from ~200 s
     assert new["waiting"] > 20 and new["inserted_main"] < 400
@@ -131,9 +131,9 @@ def test_constant_commands_congest_the_merge_as_on_sumo():
     """merge1 under constant +1 m/s^2 commands: the Flow-faithful SUMO 1.28 replica gives
     U = -0.013 +- 0.037 (docs/parity/merge1.json, seeds 0-9): the commanded cars queue at the
     merge like the humans (seed 0: U -0.06)."""
-    from svmix.commands.parity import merge_episode
+    from svmix.commands.parity import episode
 
-    u = merge_episode(svmix.get_scenario("merge1-v1"), seed=0, policy="const")["utility"]
+    u = episode(svmix.get_scenario("merge1-v1"), 0, "const", "native")["utility"]
     assert u < 0.05
 
 

@@ -13,8 +13,10 @@ libsumo = pytest.importorskip(
 from svmix.registry import PRESETS  # noqa: E402
 from svmix.scenarios import FigureEight  # noqa: E402
 from svmix.backends import make_kernel  # noqa: E402
-from svmix.sim.road import FigureEightRoad  # noqa: E402
+from svmix.scenarios.figure_eight.road import FigureEightRoad  # noqa: E402
 from svmix.sumo import network  # noqa: E402
+from svmix.scenarios.figure_eight import sumo as fe_sumo  # noqa: E402
+from svmix.scenarios.merge import sumo as merge_sumo  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -28,7 +30,7 @@ def test_figure_eight_geometry_matches_native():
     sc = PRESETS["figureeight1"]
     road = FigureEightRoad(sc)
     d = network.network_dir(sc)
-    chain = network.lane_chain(d / "net.net.xml", network.FIGURE_EIGHT_EDGES + ("bottom",))[:-1]
+    chain = network.lane_chain(d / "net.net.xml", fe_sumo.FIGURE_EIGHT_EDGES + ("bottom",))[:-1]
     total = sum(length for _, length in chain)
     assert total == pytest.approx(road.length, abs=0.5)
     # The crossing: middle of the junction-internal lanes of each approach.
@@ -66,7 +68,7 @@ def test_merge_point_is_past_the_junction_and_the_ramp_stays_below_it():
     junction's lane too) is below the main road, and observations are normalised by the
     road's length with Flow's junction, as natively."""
     sc = PRESETS["merge1"]
-    mx = network.merge_point(network.network_dir(sc) / "net.net.xml")
+    mx = merge_sumo.merge_point(network.network_dir(sc) / "net.net.xml")
     assert 20.0 < mx - sc.merge_x_m < 30.0
     k = make_kernel(sc, 1, 0, "sumo")
     try:

@@ -10,7 +10,9 @@ import pytest
 pytest.importorskip("libsumo", reason="SUMO is not installed: pip install 'svmix[sumo]'")
 
 import svmix  # noqa: E402
-from svmix.commands.parity import FIGURE_EIGHT_KEYS, MERGE_KEYS, parity  # noqa: E402
+from svmix.commands.parity import parity  # noqa: E402
+from svmix.scenarios.figure_eight.parity import KEYS as FIGURE_EIGHT_KEYS  # noqa: E402
+from svmix.scenarios.merge.parity import KEYS as MERGE_KEYS  # noqa: E402
 
 SEEDS = [0, 1]
 

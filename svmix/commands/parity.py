@@ -26,18 +26,12 @@ from typing import Any
 
 import numpy as np
 
+from ..scenarios.base import spec_of
+
 from ..experiments.report.parity_targets import compare_backends
 from .argtypes import DefaultsFormatter, field_overrides, nonnegative_int, positive_int
 
 POLICIES = ("idm", "const", "random")
-#: figures of each scenario kind, in table order
-FIGURE_EIGHT_KEYS = ("mean_speed_50_150s", "mean_speed", "utility", "alternation",
-                     "crossing_speed_major", "crossing_speed_minor", "collided")
-MERGE_KEYS = ("utility", "utility_speed_term", "utility_headway_penalty", "mean_speed",
-              "pre_merge_speed",
-              "post_merge_speed",
-              "point_speed_std_100m", "inserted_main", "inserted_ramp", "exited", "waiting",
-              "collided")
 
 
 def add_parser(subparsers) -> None:
@@ -105,117 +99,15 @@ def _env(sc, backend: str, seed: int):
     return env
 
 
-def figure_eight_episode(sc, seed: int = 0, policy: str = "idm",
-                         backend: str = "native") -> dict[str, Any]:
-    """One Figure Eight episode; the figures of FIGURE_EIGHT_KEYS and more."""
-    env = _env(sc, backend, seed)
-    try:
-        k = env.kernel
-        L = k.road.length
-        conflicts = (k.road.major_conflict, k.road.minor_conflict)
-        rng = np.random.default_rng(10_000 + seed)
-        speeds, crossings = [], []  # crossings: (step, approach, speed)
-        utility, collided_at = float("nan"), None
-        t0 = time.perf_counter()
-        for t in range(sc.horizon_steps):
-            x0 = k.x[0].copy()
-            _, _, _, term, trunc, info = env.step(_actions(policy, env, rng))
-            speeds.append(float(info["mean_speed"][0]))
-            for ap, c in enumerate(conflicts):
-                before = np.mod(c - x0, L)
-                after = np.mod(c - k.x[0], L)
-                for m in np.flatnonzero(after > before + 1e-9):  # the distance wrapped
-                    crossings.append((t, ap, float(k.v[0, m])))
-            if term[0] or trunc[0]:
-                utility = float(info["episode_utility"][0])
-                collided_at = t + 1 if term[0] else None
-                break
-        wall = time.perf_counter() - t0
-    finally:
-        env.close()
-    sp = np.array(speeds)
-    lo, hi = int(round(50.0 / sc.dt_s)), int(round(150.0 / sc.dt_s))
-    window = sp[lo:hi]
-    order = [c[1] for c in crossings]
-    per = [[c[2] for c in crossings if c[1] == ap] for ap in (0, 1)]
-    return {"mean_speed_50_150s": float(window.mean()) if len(window) else None,
-            "mean_speed": float(sp.mean()), "utility": utility,
-            "alternation": float(np.mean([a != b for a, b in zip(order, order[1:])]))
-            if len(order) > 1 else None,
-            "crossing_speed_major": float(np.mean(per[0])) if per[0] else None,
-            "crossing_speed_minor": float(np.mean(per[1])) if per[1] else None,
-            "crossings": len(crossings), "collided": collided_at is not None,
-            "collision_step": collided_at, "steps": len(sp),
-            "env_steps_per_s": len(sp) / wall if wall > 0 else None}
-
-
-def merge_episode(sc, seed: int = 0, policy: str = "idm",
-                  backend: str = "native") -> dict[str, Any]:
-    """One Merge episode; the figures of MERGE_KEYS and more."""
-    env = _env(sc, backend, seed)
-    try:
-        k = env.kernel
-        # The backend's own merge point, where the ramp has joined: on SUMO the main road
-        # runs through the junction's internal lane (24.5 m on merge1) before it, and the
-        # cars on it have not merged yet.
-        mx = k.road.merge_x
-        point = mx - 100.0
-        rng = np.random.default_rng(10_000 + seed)
-        pre, post, at_point = [], [], []
-        on_ramp_prev = k.alive[0] & k.on_ramp[0]
-        ins_main = int((k.alive[0] & ~on_ramp_prev).sum())
-        ins_ramp = int(on_ramp_prev.sum())
-        exited = 0
-        utility, collided_at, waiting = float("nan"), None, 0
-        speeds, speed_term, penalty = [], 0.0, 0.0
-        t0 = time.perf_counter()
-        for t in range(sc.horizon_steps):
-            x0, alive0 = k.x[0].copy(), k.alive[0].copy()
-            _, _, _, term, trunc, info = env.step(_actions(policy, env, rng))
-            x, v, alive = k.x[0], k.v[0], k.alive[0]
-            ramp = k.on_ramp[0]
-            new = alive & (~alive0 | (x < x0 - 1e-9))  # a fresh slot, or one reused
-            ins_main += int((new & ~ramp).sum())
-            ins_ramp += int((new & ramp).sum())
-            exited += int(info["exited"][0])
-            waiting = int(info["waiting"][0])
-            speeds.append(float(info["mean_speed"][0]))
-            if not term[0]:
-                speed_term += float(info["reward_terms"]["speed"][0])
-                penalty += float(info["reward_terms"]["headway_penalty"][0])
-            main = alive & ~ramp
-            sec = main & (x >= sc.main_inflow_edge_m) & (x < mx)
-            if sec.any():
-                pre.append(float(v[sec].mean()))
-            sec = main & (x >= mx)
-            if sec.any():
-                post.append(float(v[sec].mean()))
-            passed = main & alive0 & ~new & (x0 < point) & (x >= point)
-            at_point.extend(v[passed].tolist())
-            if term[0] or trunc[0]:
-                utility = float(info["episode_utility"][0])
-                collided_at = t + 1 if term[0] else None
-                break
-        wall = time.perf_counter() - t0
-    finally:
-        env.close()
-    return {"utility": utility, "utility_speed_term": speed_term / sc.horizon_steps,
-            "utility_headway_penalty": penalty / sc.horizon_steps,
-            "mean_speed": float(np.mean(speeds)),
-            "pre_merge_speed": float(np.mean(pre)) if pre else None,
-            "post_merge_speed": float(np.mean(post)) if post else None,
-            "point_speed_std_100m": float(np.std(at_point)) if len(at_point) > 1 else None,
-            "point_passes": len(at_point),
-            "inserted_main": ins_main, "inserted_ramp": ins_ramp, "exited": exited,
-            "waiting": waiting, "collided": collided_at is not None,
-            "collision_step": collided_at, "steps": len(speeds),
-            "env_steps_per_s": len(speeds) / wall if wall > 0 else None}
-
-
 def episode(sc, seed: int, policy: str, backend: str) -> dict[str, Any]:
-    from ..scenarios import FigureEight
-    fn = figure_eight_episode if isinstance(sc, FigureEight) else merge_episode
-    return fn(sc, seed, policy, backend)
+    """One episode of sc under a fixed policy; the family's parity figures
+    (ScenarioSpec.parity_episode: its parity_keys, and more)."""
+    env = _env(sc, backend, seed)
+    rng = np.random.default_rng(10_000 + seed)
+    try:
+        return spec_of(sc).parity_episode(env, sc, seed, lambda: _actions(policy, env, rng))
+    finally:
+        env.close()
 
 
 def summarise(rows: list[dict[str, Any]], keys) -> dict[str, Any]:
@@ -231,8 +123,7 @@ def summarise(rows: list[dict[str, Any]], keys) -> dict[str, Any]:
 
 def parity(sc, seeds: list[int], policies: list[str], backends: list[str]) -> dict[str, Any]:
     """Every episode, the summaries per backend and policy, and the ratios native / other."""
-    from ..scenarios import FigureEight
-    keys = FIGURE_EIGHT_KEYS if isinstance(sc, FigureEight) else MERGE_KEYS
+    keys = spec_of(sc).parity_keys
     from ..registry import label
     out: dict[str, Any] = {"scenario": label(sc), "seeds": seeds, "policies": policies,
                            "backends": backends, "scenario_config": sc.to_dict(),

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from ..scenarios import FigureEight
+from ..scenarios.base import spec_of
 
 
 @njit(cache=True)
@@ -79,17 +79,23 @@ class CentralVecEnv:
         self.horizon = self.env.horizon
         self.act_dim = self.env.num_agents
         sc = self.scenario
-        self.is_merge = not isinstance(sc, FigureEight)
+        # Flow's centralised env of the family: every vehicle's speed and position, or five
+        # relative features of each RL slot (ScenarioSpec.central_observation)
+        view = spec_of(sc).central_observation
+        if view not in ("all_vehicles", "agents_relative"):
+            raise ValueError(f"{sc.name} has no centralised view of Flow's (its spec's "
+                             f"central_observation is {view!r})")
+        self.relative = view == "agents_relative"
         k = self.env.kernel
         self._vmax = float(sc.speed_limit_mps)
         self._length = float(getattr(k.road, "length", 1.0))
-        self.obs_dim = 5 * self.act_dim if self.is_merge else 2 * k.num_slots
+        self.obs_dim = 5 * self.act_dim if self.relative else 2 * k.num_slots
         self.act_low = float(sc.rl_accel_min_mps2)
         self.act_high = float(sc.rl_accel_max_mps2)
 
     def observe(self) -> np.ndarray:
         k = self.env.kernel
-        if self.is_merge:
+        if self.relative:
             out = np.empty((self.num_envs, self.obs_dim))
             _relative(np.ascontiguousarray(k.v), np.ascontiguousarray(k.gap),
                       np.ascontiguousarray(k.leader), np.ascontiguousarray(k.follower),

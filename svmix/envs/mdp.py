@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scenarios import FigureEight, Scenario
+from ..scenarios.base import Scenario, spec_of
 
 _EPS32 = float(np.finfo(np.float32).eps)  # C1 in eq. (2)
 
@@ -17,9 +17,8 @@ def obs_dim(sc: Scenario) -> int:
 
 
 def state_dim(sc: Scenario) -> int:
-    if isinstance(sc, FigureEight):
-        return 3 * sc.num_vehicles
-    return sc.num_agents * obs_dim(sc)
+    """S, the length of the global state (the family's: ScenarioSpec.state_dim)."""
+    return spec_of(sc).state_dim(sc)
 
 
 def _gather(arr: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -102,12 +101,16 @@ def crossing_foe(k) -> np.ndarray:
 
 
 def global_state(k, obs: np.ndarray, feats: np.ndarray | None = None) -> np.ndarray:
-    """(B, S) float32. Figure Eight: (v, x, y) of all M vehicles. Merge: the N observations
-    concatenated (zeros for empty slots), as in the paper."""
-    if isinstance(k.scenario, FigureEight):
-        feats = vehicle_features(k) if feats is None else feats
-        return np.clip(feats.reshape(k.num_envs, -1), -1.0, 1.0).astype(np.float32)
-    return obs.reshape(k.num_envs, -1)
+    """(B, S) float32, the family's (ScenarioSpec.global_state). Figure Eight: (v, x, y) of
+    all M vehicles (:func:`vehicles_state`). Merge: the N observations concatenated (zeros
+    for empty slots), as in the paper."""
+    return spec_of(k.scenario).global_state(k, obs, feats)
+
+
+def vehicles_state(k, feats: np.ndarray | None = None) -> np.ndarray:
+    """(B, 3 M) float32: (v, x, y) of every vehicle slot, normalised and clipped to [-1, 1]."""
+    feats = vehicle_features(k) if feats is None else feats
+    return np.clip(feats.reshape(k.num_envs, -1), -1.0, 1.0).astype(np.float32)
 
 
 def reward_terms(k, collided: np.ndarray,

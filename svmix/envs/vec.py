@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ..scenarios import FigureEight, Scenario
+from ..scenarios.base import Scenario, spec_of
 
 from ..registry import get_scenario
 from ..backends import make_kernel
@@ -71,7 +71,7 @@ class VecEnv:
         for a in (self._nan, self._zeros):
             a.setflags(write=False)
         self._num_vehicles = None
-        if backend == "native" and isinstance(self.scenario, FigureEight):  # all slots full
+        if backend == "native" and spec_of(self.scenario).closed:  # all slots full
             self._num_vehicles = np.full(B, self.kernel.num_slots)
             self._num_vehicles.setflags(write=False)
         self._build_spaces()

@@ -188,7 +188,7 @@ def evaluate(benchmark: str, act: Callable | None, episodes: int = EVAL_EPISODES
             "mean_speed_episodes": r["mean_speed"].tolist(),
             "return_mean": float(r["ret"].mean()),
             "collision_rate": float(r["collided"].mean())}
-        if env.is_merge:
+        if env.relative:
             dur_h = r["steps"] * sc.dt_s / 3600.0
             out.update(exited=float(r["exited"].mean()),
                        waiting_end=float(r["waiting_end"].mean()),

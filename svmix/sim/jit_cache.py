@@ -13,11 +13,17 @@ from types import ModuleType
 from numba.core.registry import CPUDispatcher
 
 
+def _label(path: str) -> str:
+    """'figure_eight/kernel_jit.py': the file and its folder (two families may both have a
+    kernel_jit.py)."""
+    return os.path.join(os.path.basename(os.path.dirname(path)), os.path.basename(path))
+
+
 def cache_depends_on(dispatcher, *modules: ModuleType) -> None:
     """Make numba's on-disk cache of `dispatcher` also go stale when `modules` change.
     Call before the first call. (numba's private cache attributes; if they change, the
     cache keeps numba's own key, as before.)"""
-    stamps = tuple((os.path.basename(m.__file__), os.stat(m.__file__).st_mtime,
+    stamps = tuple((_label(m.__file__), os.stat(m.__file__).st_mtime,
                     os.stat(m.__file__).st_size) for m in modules)
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     if cache_file is not None and hasattr(cache_file, "_source_stamp"):

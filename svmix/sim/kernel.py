@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenarios import Scenario
+from ..scenarios.base import Scenario
 
 
 @dataclass

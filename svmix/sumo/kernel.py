@@ -12,9 +12,8 @@ import multiprocessing as mp
 
 import numpy as np
 
-from ..scenarios import FigureEight, Scenario
+from ..scenarios.base import Scenario, spec_of
 from ..sim.kernel import Kernel, StepEvents
-from ..sim.road import FigureEightRoad, MergeRoad
 
 _FIELDS = ("x", "v", "alive", "is_rl", "leader", "follower", "gap", "xy", "agent_vehicle")
 
@@ -89,13 +88,8 @@ class SumoKernel(Kernel):
         self.num_envs = B = int(num_envs)
         self.num_slots = M = sc.max_vehicles
         self.num_agents = N = sc.num_agents
-        if isinstance(sc, FigureEight):
-            self.road = FigureEightRoad(sc)
-        else:  # SUMO's lengths: the main road passes the junction before the ramp joins
-            from .network import merge_point, network_dir, ramp_length
-            net = network_dir(sc) / "net.net.xml"
-            self.road = MergeRoad(sc, junction_m=merge_point(net) - sc.merge_x_m,
-                                  ramp_junction_m=ramp_length(net) - sc.ramp_length_m)
+        spec = spec_of(sc)
+        self.road = spec.sumo_road(sc)  # the family's geometry, on SUMO's built network
         self.half_extent = self.road.half_extent
         self.seed(seed)
         if B == 1:
@@ -122,8 +116,8 @@ class SumoKernel(Kernel):
         self.agent_vehicle = np.full((B, N), -1)
         self.time_s = np.zeros(B)
         self._fields = _FIELDS
-        if not isinstance(sc, FigureEight):
-            self.on_ramp = np.zeros((B, M), bool)  # Merge only, as in the native kernel
+        if not spec.closed:  # an open network's on_ramp, as in the native kernel
+            self.on_ramp = np.zeros((B, M), bool)
             self._fields = _FIELDS + ("on_ramp",)
         self.reset()
 

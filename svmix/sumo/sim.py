@@ -14,8 +14,7 @@ import sys
 
 import numpy as np
 
-from ..scenarios import FigureEight, Merge, Scenario
-from ..sim.road import FigureEightRoad, MergeRoad
+from ..scenarios.base import Scenario, spec_of
 from ..sim.traffic import assign_agents
 from . import network
 
@@ -25,10 +24,8 @@ from . import network
 _SPEED, _LANE, _POS = 0x40, 0x51, 0x56  # TraCI variable ids: speed, lane id, lane position
 _SUBSCRIBED = (_SPEED, _LANE, _POS)
 
-# Flow's speed modes, set on every vehicle as it departs: "obey_safe_speed" on the figure
-# eight (humans and RL), safe speed + right of way on the merge
-SPEED_MODE_FLOW_FIGURE_EIGHT = 1
-SPEED_MODE_FLOW_MERGE = 1 | 8
+# Flow's speed modes (set on every vehicle as it departs) are the family's: its
+# ScenarioSpec.sumo_speed_mode
 _FLOW_COMMAND_S = 1e-3  # Flow applies every acceleration as slowDown(id, v + a dt, 1 ms)
 
 
@@ -56,94 +53,15 @@ class SumoSim:
         self.M = sc.max_vehicles
         self.N = sc.num_agents
         self._started = False
-        self.fig = isinstance(sc, FigureEight)
-        self.speed_mode = SPEED_MODE_FLOW_FIGURE_EIGHT if self.fig else SPEED_MODE_FLOW_MERGE
+        spec = spec_of(sc)
+        # a closed loop keeps its vehicles (fixed ids, an RL mask, a fixed leader order);
+        # an open network's vehicles depart from flows and arrive at its end
+        self.closed = spec.closed
+        self.speed_mode = spec.sumo_speed_mode
         self.noise_rng = np.random.default_rng(0)
-        if self.fig:
-            self._setup_figure_eight(sc)
-        elif isinstance(sc, Merge):
-            self._setup_merge(sc)
-        else:  # pragma: no cover
-            raise ValueError(f"no SUMO kernel for scenario type {type(sc).__name__}")
+        spec.sumo_setup(self)  # the family's road, network files, starts and bookkeeping
 
     # -- setup ----------------------------------------------------------------------------
-    def _setup_figure_eight(self, sc: FigureEight) -> None:
-        self.road = FigureEightRoad(sc)
-        d = network.network_dir(sc)
-        self.net = str(d / "net.net.xml")
-        chain = network.lane_chain(d / "net.net.xml", network.FIGURE_EIGHT_EDGES + ("bottom",))
-        chain = chain[:-1]
-        self.sumo_length = sum(length for _, length in chain)
-        self.scale = self.road.length / self.sumo_length  # SUMO loop -> native loop coordinate
-        self.offset = {}
-        acc = 0.0
-        for lane, length in chain:
-            self.offset[lane] = acc
-            acc += length
-        # start="flow": Flow's "uniform" start, computed as Flow computes it (its own edge
-        # bookkeeping); start="clear": the native kernel's (evenly spaced, clear of the
-        # crossing; a start inside a junction moves to the next edge's start).
-        if sc.start == "flow":
-            starts = network.flow_even_start(sc)
-        else:
-            starts = []
-            for s in self.road.start_positions(sc):
-                s_sumo = s / self.scale
-                lane = max((ln for ln, _ in chain if self.offset[ln] <= s_sumo + 1e-9),
-                           key=lambda ln: self.offset[ln])
-                if lane.startswith(":"):
-                    k = [ln for ln, _ in chain].index(lane)
-                    lane = next(ln for ln, _ in chain[k:] if not ln.startswith(":"))
-                    pos = 0.0
-                else:
-                    pos = s_sumo - self.offset[lane]
-                starts.append((lane[:-2], max(pos, sc.vehicle_length_m)))
-        rl = np.zeros(self.M, bool)
-        rl[sc.rl_indices()] = True
-        self.rl_mask = rl
-        self.rl_cols = np.flatnonzero(rl)
-        key = "-".join(f"{int(b)}" for b in rl)
-        import hashlib
-        tag = hashlib.sha256((key + repr(starts) + str(sc.horizon_steps * sc.dt_s)).encode()
-                             ).hexdigest()[:10]
-        routes = d / f"routes-{tag}.rou.xml"
-        if not routes.exists():
-            tmp = d / f"routes-{tag}.{os.getpid()}.tmp"
-            network.figure_eight_routes(sc, tmp, starts, list(rl))
-            tmp.replace(routes)
-        self.routes = str(routes)
-        self.ids = [f"veh{i:02d}" for i in range(self.M)]
-        order = np.arange(self.M)
-        self.leader = (order + 1) % self.M if self.M > 1 else np.full(self.M, -1)
-        self.follower = (order - 1) % self.M if self.M > 1 else np.full(self.M, -1)
-
-    def _setup_merge(self, sc: Merge) -> None:
-        d = network.network_dir(sc)
-        self.net = str(d / "net.net.xml")
-        self.routes = str(d / "routes.rou.xml")
-        main = network.lane_chain(d / "net.net.xml", network.MERGE_MAIN_EDGES)
-        ramp = network.lane_chain(d / "net.net.xml", network.MERGE_RAMP_EDGES)
-        self.offset, self.ramp_lanes = {}, set()
-        acc = 0.0
-        for lane, length in main:
-            self.offset[lane] = acc
-            acc += length
-        self.main_length = acc
-        # The ramp's end (where it meets the main road's last edge) sits at the merge point
-        # of the main-road axis, as in the native kernel.
-        end = self.offset[main[-1][0]]
-        back = end
-        for lane, length in reversed(ramp[:-1]):
-            back -= length
-            self.offset[lane] = back
-            self.ramp_lanes.add(lane)
-        self.merge_x = end
-        # positions (and the xy the observations see) on SUMO's own lengths: the main road
-        # passes the junction's internal lane before the ramp joins it
-        self.road = MergeRoad(sc, junction_m=end - sc.merge_x_m,
-                              ramp_junction_m=end - back - sc.ramp_length_m)
-        self.zone_start = end - sc.lane_width_m / math.sin(math.radians(sc.merge_angle_deg))
-
     # -- episode --------------------------------------------------------------------------
     def reset(self, seed: int) -> dict:
         from .client import client
@@ -175,7 +93,7 @@ class SumoSim:
         ls.simulationStep()
         self.t0 = ls.simulation.getTime()
         self._bookkeep(ls.simulation.getDepartedIDList(), ls.simulation.getArrivedIDList())
-        if not self.fig:
+        if not self.closed:
             self._assign()
         self._read()
         return self.state()
@@ -198,7 +116,7 @@ class SumoSim:
         for vid in departed:
             n_in += 1
             self.flow_departed += not vid.startswith("init_")
-            if self.fig:
+            if self.closed:
                 m = int(vid[3:])
             else:
                 free = np.flatnonzero(~self.alive)
@@ -209,13 +127,13 @@ class SumoSim:
             self.slot_of[vid] = m
             self.id_of[m] = vid
             self.alive[m] = True
-            self.is_rl[m] = self.rl_mask[m] if self.fig else vid.startswith("main_rl")
+            self.is_rl[m] = self.rl_mask[m] if self.closed else vid.startswith("main_rl")
             self.agent_of[m] = -1
             self.entry[m] = self.entered
             self.entered += 1
             ls.vehicle.setSpeedMode(vid, self.speed_mode)
             ls.vehicle.subscribe(vid, _SUBSCRIBED)
-        if self.fig and departed:
+        if self.closed and departed:
             self.agent_vehicle[:] = self.rl_cols
             self.agent_of[self.rl_cols] = np.arange(self.N)
         return n_in, n_out
@@ -238,10 +156,10 @@ class SumoSim:
             lane = r[_LANE]
             v[m] = r[_SPEED]
             x[m] = self.offset.get(lane, 0.0) + r[_POS]
-            if not self.fig:
+            if not self.closed:
                 ramp[m] = lane in self.ramp_lanes
         L = self.sc.vehicle_length_m
-        if self.fig:
+        if self.closed:
             x = np.mod(x * self.scale, self.road.length)
             self.x, self.v = x, v
             self.gap = np.mod(x[self.leader] - x, self.road.length) - L if M > 1 \
@@ -277,7 +195,7 @@ class SumoSim:
     def state(self) -> dict:
         from .client import client
         ls = client()
-        extra = {} if self.fig else {"on_ramp": self.on_ramp & self.alive}
+        extra = {} if self.closed else {"on_ramp": self.on_ramp & self.alive}
         return {**extra, "x": self.x, "v": self.v, "alive": self.alive.copy(), "is_rl": self.is_rl.copy(),
                 "leader": np.where(self.alive, self.lead, -1),
                 "follower": np.where(self.alive, self.follow, -1),
@@ -320,7 +238,7 @@ class SumoSim:
             j = self.agent_of[m]
             if accel is not None and j >= 0 and np.isfinite(accel[j]):
                 a = float(accel[j])
-            elif self.fig and not res[vid][_LANE].startswith(":"):
+            elif self.closed and not res[vid][_LANE].startswith(":"):
                 a = self._flow_idm(vid, v, dt)
             else:
                 continue
@@ -358,10 +276,10 @@ class SumoSim:
                                   ls.simulation.getArrivedIDList())
             n_in += i
             n_out += o
-        if not self.fig:
+        if not self.closed:
             self._assign()
         self._read()
-        if self.fig:
+        if self.closed:
             waiting = 0
         elif hasattr(ls.simulation, "getPendingVehicles"):
             waiting = len(ls.simulation.getPendingVehicles())

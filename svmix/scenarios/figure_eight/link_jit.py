@@ -9,12 +9,13 @@ import math
 
 from numba import njit
 
-from . import figure_eight_rules, formulas
-from .jit_cache import module_cache_depends_on
-from .formulas import idm_free, idm_inter
-from .figure_eight_rules import (P_DT, P_L, P_LEN, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0,
-    P_DELTA, P_NOISE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MAX, P_ILEN, P_JA, P_JS0, P_JT,
-    P_JSQ, P_RL_STOP, _commands, _failsafe_and_move, _ahead)
+from . import rules as figure_eight_rules
+from ...sim import formulas
+from ...sim.jit_cache import module_cache_depends_on
+from ...sim.formulas import idm_free, idm_inter
+from .rules import (P_DT, P_L, P_LEN, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
+                    P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MAX, P_ILEN, P_JA, P_JS0, P_JT, P_JSQ,
+                    P_RL_STOP, _commands, _failsafe_and_move, _ahead)
 
 
 #: SUMO's POSITION_EPS: a driver held before its junction stops this far before the stop line

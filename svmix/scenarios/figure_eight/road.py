@@ -1,8 +1,5 @@
-"""Road geometry: a longitudinal coordinate along each route -> (x, y), and conflict points.
-
-Vehicles live on one longitudinal coordinate per scenario (the loop position in Figure Eight,
-the main-road position in Merge, where the ramp is mapped onto the same axis so that its end
-meets the main road at the merge point). Positions are those of the front bumper, as in SUMO.
+"""The figure eight's road geometry: the loop coordinate s in [0, length) -> (x, y), its
+conflict points and its start positions. Positions are those of the front bumper, as in SUMO.
 """
 
 from __future__ import annotations
@@ -11,7 +8,8 @@ import math
 
 import numpy as np
 
-from ..scenarios import FigureEight, Merge
+from .params import FigureEight
+
 
 #: start="clear" keeps every front this far before a conflict point (Flow's internal-lane
 #: length) or the rear past the conflict zone, so that no pair starts in the junction
@@ -98,7 +96,7 @@ class FigureEightRoad:
         stretch from CLEAR_START_M before each conflict point until the rear has left its
         zone. start="flow": where Flow places them."""
         if sc.start == "flow":
-            from .flow_start import flow_even_start
+            from .start import flow_even_start
             return np.array([self.edge_start(edge, sc) + pos
                              for edge, pos in flow_even_start(sc)])
         L, M = self.length, sc.num_vehicles
@@ -120,50 +118,3 @@ class FigureEightRoad:
             if clear > best_clear + 1e-9:
                 best, best_clear = offset, clear
         return np.mod(best + spacing * np.arange(M), L)
-
-
-class MergeRoad:
-    """Main road along y = 0 from x = 0 to its end; the ramp comes up from below at the merge
-    angle and ends at the merge point. A ramp vehicle's coordinate is its main-road-aligned
-    position: ramp start = merge_x - ramp_length, ramp end = merge_x.
-
-    `junction_m`, `ramp_junction_m`: road the main road and the ramp run through inside the
-    merge junction, on top of the scenario's edge lengths (its internal lanes; natively the
-    scenario's `main_junction_m` and `ramp_junction_m`, on SUMO read from the net file)."""
-
-    def __init__(self, sc: Merge, junction_m: float | None = None,
-                 ramp_junction_m: float | None = None):
-        junction_m = sc.main_junction_m if junction_m is None else junction_m
-        ramp_junction_m = sc.ramp_junction_m if ramp_junction_m is None else ramp_junction_m
-        self.junction_m = junction_m
-        self.merge_x = sc.merge_x_m + junction_m
-        self.length = sc.main_length_m + junction_m
-        self.ramp_length = sc.ramp_length_m + ramp_junction_m
-        self.ramp_start = self.merge_x - self.ramp_length
-        ang = math.radians(sc.merge_angle_deg)
-        self.cos, self.sin = math.cos(ang), math.sin(ang)
-        # positions are normalised by the road's length as the scenario gives it (Flow's
-        # junction included), the same on every backend
-        self.half_extent = sc.main_length_m + sc.main_junction_m
-        self.sections = (("main_inflow", 0.0, sc.main_inflow_edge_m),
-                         ("pre_merge", sc.main_inflow_edge_m, self.merge_x),
-                         ("post_merge", self.merge_x, self.length),
-                         ("ramp_inflow", self.ramp_start, self.ramp_start + sc.ramp_inflow_edge_m),
-                         ("ramp", self.ramp_start + sc.ramp_inflow_edge_m, self.merge_x))
-
-    def edge_position(self, edge: str, pos: float) -> tuple[float, bool]:
-        """(coordinate, on the ramp) of a front `pos` metres along one of Flow's merge edges."""
-        starts = {"inflow_highway": (0.0, False), "left": (self.sections[1][1], False),
-                  "center": (self.merge_x, False), "inflow_merge": (self.ramp_start, True),
-                  "bottom": (self.sections[4][1], True)}
-        if edge not in starts:
-            raise ValueError(f"edge {edge!r} is not one of the merge's: {', '.join(starts)}")
-        x0, ramp = starts[edge]
-        return x0 + pos, ramp
-
-    def xy(self, x: np.ndarray, on_ramp: np.ndarray) -> np.ndarray:
-        """(...,) coordinate and ramp flag -> (..., 2) position."""
-        to_merge = self.merge_x - x
-        px = np.where(on_ramp, self.merge_x - to_merge * self.cos, x)
-        py = np.where(on_ramp, -to_merge * self.sin, 0.0)
-        return np.stack([px, py], axis=-1)

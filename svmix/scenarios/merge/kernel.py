@@ -30,14 +30,14 @@ import math
 
 import numpy as np
 
-from ..scenarios import Merge
-from . import merge_jit as J
-from . import threads
-from .kernel import Kernel, StepEvents
-from .flow_start import flow_merge_start
-from .merge_params import params
+from .params import Merge
+from . import kernel_jit as J
+from ...sim import threads
+from ...sim.kernel import Kernel, StepEvents
+from .start import flow_merge_start
+from .kernel_params import params
 from .road import MergeRoad
-from .traffic import InflowSchedule
+from ...sim.traffic import InflowSchedule
 
 def _view(arr: str, row: int) -> property:
     """A writable (B, M) view of one field of an env-major (B, fields, M + 1) array."""

@@ -13,9 +13,9 @@ import math
 
 from numba import njit
 
-from . import formulas
-from .jit_cache import module_cache_depends_on
-from .formulas import idm_free, idm_inter, safe_speed
+from ...sim import formulas
+from ...sim.jit_cache import module_cache_depends_on
+from ...sim.formulas import idm_free, idm_inter, safe_speed
 
 (P_DT, P_L, P_LEN, P_VMAX, P_S0, P_T, P_A, P_TWO_B, P_SQRT_AB2, P_V0, P_DELTA, P_NOISE,
  P_BE, P_BE_DT, P_ZONE, P_MAJ, P_MIN, P_CMD_MIN, P_CMD_MAX, P_R, P_E1, P_E2, P_E3, P_KS,

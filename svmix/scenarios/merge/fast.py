@@ -1,5 +1,5 @@
 """Fast path of the MDP for the native merge kernel (see svmix.envs.mdp): compiled gathers
-and sums over the kernel's env-major arrays (svmix.sim.merge_mdp), with the values of the
+and sums over the kernel's env-major arrays (svmix.scenarios.merge.mdp_jit), with the values of the
 generic functions (bit for bit, except the summation order of the reward's sums)."""
 
 from __future__ import annotations
@@ -7,11 +7,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..sim import formulas, merge_jit, merge_mdp, merge_params
-from ..sim.merge_jit import ALIVE, step_envs
-from . import fast_step, mdp
-from .fast_step import cache_depends_on, count_episode_ends
-from .mdp import _EPS32
+from ...sim import formulas
+from . import kernel_jit as merge_jit, mdp_jit as merge_mdp, kernel_params as merge_params
+from .kernel_jit import ALIVE, step_envs
+from ...envs import fast_step, mdp
+from ...envs.fast_step import cache_depends_on, count_episode_ends
+from ...envs.mdp import _EPS32
 
 
 @njit(cache=True, error_model="numpy")

@@ -1,6 +1,6 @@
 """Compiled MDP terms of the merge kernel (numba): observations, reward terms, graphs, read
 straight from the kernel's env-major arrays (merge_jit.py) — the fast path behind
-svmix.envs.fast_merge.MergeFast.
+svmix.scenarios.merge.fast.MergeFast.
 
 Why compiled: these are per-agent gathers and per-env sums over a few dozen vehicles; as
 NumPy calls they cost more in dispatch than in work at small B. Each function computes what
@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .merge_jit import ALIVE, FOL, GAP, LEAD, V
+from .kernel_jit import ALIVE, FOL, GAP, LEAD, V
 
 # error_model='numpy': a division by zero gives inf / nan as in NumPy (the kernel this
 # replaces) instead of raising, and costs no test per division; IEEE arithmetic otherwise.

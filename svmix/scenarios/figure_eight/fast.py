@@ -13,13 +13,15 @@ import math
 import numpy as np
 from numba import njit
 
-from ..sim import figure_eight_jit, figure_eight_link_jit, figure_eight_rules, formulas, threads
-from ..sim.figure_eight_jit import step_envs
+from . import (kernel_jit as figure_eight_jit, link_jit as figure_eight_link_jit,
+               rules as figure_eight_rules)
+from ...sim import formulas, threads
+from .kernel_jit import step_envs
 
-from . import fast_step
-from .fast_step import cache_depends_on, count_episode_ends
-from . import mdp
-from .mdp import _EPS32, agent_graph
+from ...envs import fast_step
+from ...envs.fast_step import cache_depends_on, count_episode_ends
+from ...envs import mdp
+from ...envs.mdp import _EPS32, agent_graph
 
 
 @njit(cache=True)

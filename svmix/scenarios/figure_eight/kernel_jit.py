@@ -19,10 +19,11 @@ from __future__ import annotations
 
 from numba import njit
 
-from . import figure_eight_link_jit, figure_eight_rules, formulas
-from .figure_eight_link_jit import _env_substep_link
-from .figure_eight_rules import _env_geometry
-from .jit_cache import module_cache_depends_on
+from . import link_jit as figure_eight_link_jit, rules as figure_eight_rules
+from ...sim import formulas
+from .link_jit import _env_substep_link
+from .rules import _env_geometry
+from ...sim.jit_cache import module_cache_depends_on
 
 
 @njit(cache=True)

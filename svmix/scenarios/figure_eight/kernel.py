@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..scenarios import FigureEight
-from . import figure_eight_jit as jit
-from . import figure_eight_rules as rules
-from . import threads
-from .kernel import Kernel, StepEvents
+from .params import FigureEight
+from . import kernel_jit as jit
+from . import rules
+from ...sim import threads
+from ...sim.kernel import Kernel, StepEvents
 from .road import FigureEightRoad
 
 class FigureEightKernel(Kernel):

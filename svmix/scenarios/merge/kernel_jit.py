@@ -1,4 +1,4 @@
-"""Compiled per-env step of the merge kernel (numba), on the state of svmix.sim.merge.
+"""Compiled per-env step of the merge kernel (numba), on the state of svmix.scenarios.merge.kernel.
 
 Why compiled: the NumPy kernel paid for dozens of array calls per simulation step whatever
 the batch size (B = 1 ran at ~1k steps/s), and its gathers over (slot, env) flat indices
@@ -27,13 +27,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import formulas, merge_params
-from .formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, idm_inter, jit,
-                       safe_speed, time_to_cover)
-from .jit_cache import module_cache_depends_on
-from .merge_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
-                           IV0, LBFAC, LV, MJ, MX, NOISE, RAMP0, RJL, RJV, SIN, SUBSTEPS, VMAX,
-                           ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
+from ...sim import formulas
+from . import kernel_params as merge_params
+from ...sim.formulas import (_max, _min, brake_lookahead, failsafe_slack, idm_free, idm_inter, jit,
+                             safe_speed, time_to_cover)
+from ...sim.jit_cache import module_cache_depends_on
+from .kernel_params import (AMAX, AMIN, BE, COS, DT, END, GAP_ACC, IA, IB, IDELTA, IS0, ISQ, IT,
+                            IV0, LBFAC, LV, MJ, MX, NOISE, RAMP0, RJL, RJV, SIN, SUBSTEPS, VMAX,
+                            ZS, S_DEP, S_PERIOD, S_RAMP, S_RL)
 
 X, V, WAIT, GAP = 0, 1, 2, 3
 MLEAD, MFOL, RLEAD, RFOL, LEAD, FOL, ENTRY, AGENT = 0, 1, 2, 3, 4, 5, 6, 7
