@@ -74,5 +74,10 @@ def check_backend(backend: str) -> None:
 def make_kernel(scenario: Scenario, num_envs: int, seed: int | None = None,
                 backend: str = "native"):
     """The kernel of ``backend`` for a scenario (see svmix.sim.kernel.Kernel)."""
+    spec = spec_of(scenario)
+    if backend == "sumo" and not spec.on_sumo:  # before asking whether SUMO is installed
+        name = getattr(scenario, "name", type(scenario).__name__)
+        raise ValueError(f"--backend sumo: {name} runs on the native backend only (the "
+                         f"{spec.family} benchmarks have no SUMO network)")
     check_backend(backend)
     return _REGISTRY[backend][1](scenario, num_envs, seed)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from .scenarios import FigureEight, Merge, Scenario
+from .scenarios import FigureEight, Merge, Ring, Scenario
 
 #: field -> what it changes, for the docs and the CLI's error messages
 VARIANT_FIELDS: dict[str, str] = {
@@ -89,6 +89,9 @@ VERSIONS: dict[str, tuple[Scenario, str]] = {
                               agents=17, reward="flow", reward_counts_waiting=True),
                         "merge2-v2 with the waiting vehicles in the speed term, as "
                         "merge0-queue-v1"),
+    "ring0-v1": (Ring(name="ring0", version=1),
+                 "Flow's ring (Wu et al.; Sugiyama's 22 vehicles on 230 m): 21 noisy IDM "
+                 "humans, 1 RL car bounded to +-1 m/s2, 750 warm-up steps; native only"),
 }
 
 #: versions that were registered once and are gone: ID -> (what it was, the last svmix

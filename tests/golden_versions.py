@@ -35,6 +35,7 @@ GOLDEN = {
     "merge0-queue-v1": 3,
     "merge1-queue-v1": 3,
     "merge2-queue-v1": 3,
+    "ring0-v1": 3,
 }
 STEPS = 300
 

@@ -57,7 +57,7 @@ def test_bare_names_are_the_latest_versions():
 
 @pytest.mark.parametrize("bad,says,lists", [
     ("merge1-v7", "merge1 has merge1-v1, merge1-v2", "merge1-v2"),
-    ("ring0", "is unknown: must be one of figureeight0", "merge2-v2"),
+    ("bottleneck0", "is unknown: must be one of figureeight0", "merge2-v2"),
     ("figureeight1-v0", "has no such version", "figureeight1-v1"),
 ])
 def test_unknown_id_or_version_is_one_line(bad, says, lists):

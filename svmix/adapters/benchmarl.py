@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Any, Callable
 
-from ..registry import get_scenario
+from ..registry import benchmark_names, get_scenario
 from ._extras import require
 
 # BenchMARL first: without it the error names the benchmarl extra (which brings TorchRL too)
@@ -103,16 +103,9 @@ def _only(spec, key: str):
     return spec
 
 
-class SvmixTask(_common.Task):
-    """svmix's presets as BenchMARL tasks. `get_task(config)` takes scenario overrides;
+class _SvmixTasks(_common.Task):
+    """svmix's benchmarks as BenchMARL tasks. `get_task(config)` takes scenario overrides;
     `get_task()` uses none (BenchMARL ships no yaml for svmix)."""
-
-    FIGUREEIGHT0 = None
-    FIGUREEIGHT1 = None
-    FIGUREEIGHT2 = None
-    MERGE0 = None
-    MERGE1 = None
-    MERGE2 = None
 
     @staticmethod
     def associated_class():
@@ -122,4 +115,11 @@ class SvmixTask(_common.Task):
         config = dict(config or {})
         get_scenario(self.name.lower(), **config)  # a bad override fails here, in one line
         return SvmixTaskClass(name=self.name, config=config)
+
+
+#: one task per benchmark name of the registry (its latest version), read from the registry
+#: so that a new benchmark is a task without an edit here
+SvmixTask = _SvmixTasks("SvmixTask", {name.upper(): None for name in benchmark_names()
+                                      if "-" not in name})
+SvmixTask.__doc__ = _SvmixTasks.__doc__
 

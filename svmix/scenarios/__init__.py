@@ -13,6 +13,7 @@ from .base import (FLOW_IDM, FLOW_JUNCTION_IDM, SUMO_IDM, IDMParams, Scenario, S
                    spec_of)
 from .figure_eight import FigureEight
 from .merge import MERGE_JUNCTION, Merge
+from .ring import Ring
 
 __all__ = ["FLOW_IDM", "FLOW_JUNCTION_IDM", "SUMO_IDM", "IDMParams", "Scenario", "ScenarioSpec",
-           "spec_of", "FigureEight", "Merge", "MERGE_JUNCTION"]
+           "spec_of", "FigureEight", "Merge", "MERGE_JUNCTION", "Ring"]

@@ -162,6 +162,8 @@ class ScenarioSpec:
     #: "all_vehicles" (every vehicle's speed and position along the loop) or
     #: "agents_relative" (five relative features of each RL slot); None: it has none
     central_observation: str | None = None
+    #: whether the family runs on the SUMO backend (its sumo_* hooks are there)
+    on_sumo: bool = False
     #: the SUMO speed mode Flow sets on the family's vehicles as they depart
     sumo_speed_mode: int = 1
 
@@ -221,6 +223,11 @@ class ScenarioSpec:
         raise self._missing("picture")
 
     # -- measures --------------------------------------------------------------------------
+    @property
+    def parity_keys(self) -> tuple[str, ...]:
+        """The parity figures compared across backends, in table order."""
+        raise self._missing("parity measures")
+
     def parity_episode(self, env, sc: Scenario, seed: int, act) -> dict[str, Any]:
         """Drive one reset episode of a one-env VecEnv with ``act(env) -> actions`` and
         return the family's parity figures (svmix parity)."""

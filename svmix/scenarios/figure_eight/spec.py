@@ -8,6 +8,7 @@ from ..base import ScenarioSpec
 
 class FigureEightSpec(ScenarioSpec):
     family = "figure_eight"
+    on_sumo = True
     closed = True
     #: Flow's centralised env on the figure eight (AccelEnv) observes every vehicle's speed
     #: and position along the loop

@@ -13,6 +13,7 @@ _NETWORK_FIELDS = ("main_inflow_edge_m", "pre_merge_m", "post_merge_m", "ramp_in
 
 class MergeSpec(ScenarioSpec):
     family = "merge"
+    on_sumo = True
     closed = False
     #: Flow's centralised merge env (WaveAttenuationMergePOEnv) observes five relative
     #: features of each RL slot
