@@ -234,3 +234,19 @@ def test_pair_formula_equals_dense_formula(shift, monotone, normalise, absent):
     for new, ref in zip(*results):
         scale = ref.abs().max().clamp(min=1e-12)
         assert float((new - ref).abs().max() / scale) < 1e-5
+
+
+@pytest.mark.parametrize("shift", ["adjacency", "laplacian"])
+def test_a_lone_agent_has_no_edges_and_still_trains(shift):
+    """figureeight0 has one RL car: no pair to draw, so every shift is the identity (A + I)
+    or zero (L); the sampled filter is then sum_k h_k v (or h_0 v), with gradients."""
+    torch.manual_seed(0)
+    net = SGNN(1, num_filters=4, order=3, keep_prob=0.7, shift=shift).double()
+    v = torch.randn(5, 1, dtype=torch.float64, requires_grad=True)
+    u = net.filter(v, torch.ones(5, 1, dtype=torch.bool))  # (5, F, 1)
+    h = net.filter_taps()
+    want = (h.sum(1) if shift == "adjacency" else h[:, 0])[None, :, None] * v[:, None, :]
+    torch.testing.assert_close(u, want)
+    net(v).sum().backward()
+    assert v.grad is not None and torch.isfinite(v.grad).all()
+    assert net.taps.grad is not None and torch.isfinite(net.taps.grad).all()

@@ -140,7 +140,7 @@ class _ResFilter(torch.autograd.Function):
     def forward(ctx, v0, kept, kind, scale, *taps):
         n, cols = v0.shape[0], v0.shape[1:]
         order = kept.shape[0]
-        kept = kept.reshape(order, kept.shape[1], -1)
+        kept = kept.flatten(2)  # (K, pairs, cols); a lone agent has 0 pairs
         signals = [v0]
         u = v0 * taps[0]
         for k in range(order):
