@@ -184,8 +184,9 @@ def _central(p: dict, mixer, state, mask) -> torch.Tensor:
 
 
 def mixer_forward(p: dict, mixer, values, state, mask, obs, noise=None, keep_prob=None):
-    """mixer(values, state, mask, obs) of every member (P, R) for the registered mixers
-    svmix, vmix/qmix, vdn, mgan and central; ``p`` holds the mixer's own parameter names."""
+    """mixer(values, state, mask, obs) of every member (P, R); ``p`` holds the mixer's own
+    parameter names. The built-in mixers (svmix, vmix/qmix, vdn, mgan, central) run as
+    batched products; any other through :func:`vmapped_mixer`."""
     from ...nn.mixers import CentralCritic, MGANMixer, SVMIXMixer, VDNMixer, VMIXMixer
 
     if isinstance(mixer, SVMIXMixer):
@@ -199,5 +200,18 @@ def mixer_forward(p: dict, mixer, values, state, mask, obs, noise=None, keep_pro
         return _mgan(p, mixer, values, state, mask, obs)
     if isinstance(mixer, CentralCritic):
         return _central(p, mixer, state, mask)
-    raise ValueError(f"population training has no batched form of mixer "
-                     f"{type(mixer).__name__}; train it solo (svmix train --seed k)")
+    return vmapped_mixer(p, mixer, values, state, mask, obs)
+
+
+def vmapped_mixer(p: dict, mixer, values, state, mask, obs) -> torch.Tensor:
+    """Any other registered mixer (one defined outside svmix, say): its own forward over the
+    member axis, torch.func.vmap of functional_call with each member's parameters. A mixer
+    that draws random numbers inside its forward cannot be batched this way (its members
+    would not see their solo streams); the built-in SVMIX takes its draws as inputs."""
+    from torch.func import functional_call, vmap
+
+    def one(params, v, st, m, o):
+        return functional_call(mixer, params, (v, st, m, o))
+
+    return vmap(one, in_dims=(0, 0, 0, 0, None if obs is None else 0))(
+        p, values, state, mask, obs)
