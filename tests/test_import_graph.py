@@ -14,7 +14,7 @@ PKG = Path(__file__).resolve().parents[1] / "svmix"
 #: below it, never one above. Each entry names a module or a package under svmix ("" is the
 #: package root, the public API that re-exports from below); the longest match places a module.
 LAYERS: list[tuple[str, ...]] = [
-    ("version", "scenarios.base"),
+    ("version", "paper", "scenarios.base"),
     ("sim",),
     ("sumo",),
     ("envs.mdp", "envs.fast_step"),

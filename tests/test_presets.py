@@ -51,7 +51,7 @@ def test_paper_preset_is_the_learner_defaults_for_every_algo():
         assert (lc.gamma, lc.clip_eps, lc.batch_size, lc.epochs, lc.num_filters, lc.order,
                 lc.keep_prob, lc.embed_dim, lc.tau) == (0.99, 0.2, 256, 4, 32, 3, 0.7, 32, 10)
         assert not lc.share_parameters and lc.minibatches == 1 and lc.advantage == "nstep"
-        assert not lc.value_norm and not lc.normalize_advantages and not lc.normalise_shift
+        assert not lc.value_norm and not lc.normalise_advantages and not lc.normalise_shift
         assert lc.action_dist == "gaussian" and lc.firl_graph == "v2v"
         assert lc.per_agent_ratio == (algo == "mappo")  # MAPPO's own clip in both presets
         assert uses_paper_update(lc)
@@ -59,7 +59,7 @@ def test_paper_preset_is_the_learner_defaults_for_every_algo():
 
 def test_tuned_preset_resolves_to_the_documented_table():
     documented = {"share_parameters": True, "minibatches": 4, "advantage": "gae",
-                  "gae_lambda": 0.95, "value_norm": True, "normalize_advantages": True,
+                  "gae_lambda": 0.95, "value_norm": True, "normalise_advantages": True,
                   "per_agent_ratio": True, "normalise_shift": True, "action_dist": "tanh",
                   "bootstrap_truncation": True}
     for algo in ALGOS:

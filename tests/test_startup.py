@@ -84,11 +84,19 @@ def test_static_names_are_the_registrys():
     real = json.loads(r.stdout)
     assert list(names.BUILTIN_ALGOS) == real["algos"]
     assert list(names.PRESET_NAMES) == real["presets"]
-    for field, value in names.PAPER_LEARNER_DEFAULTS.items():
-        assert real["defaults"][field] == value, field
-    from svmix.commands import train
-    fields = {train._FIELD.get(f, f) for f in train._LEARNER_FLAGS}
-    assert fields == set(names.PAPER_LEARNER_DEFAULTS)
+    # the learner flags: one per field, named as the field, showing the learner's default
+    from svmix.cli import build_parser
+    train = next(a for a in build_parser()._subparsers._group_actions[0].choices.items()
+                 if a[0] == "train")[1]
+    learner = {a.dest: a for g in train._action_groups if g.title.startswith("learner")
+               for a in g._group_actions}
+    assert learner, "no learner flags"
+    for dest, action in learner.items():
+        assert dest in real["defaults"], dest
+        assert "--" + dest.replace("_", "-") in action.option_strings, dest
+        shown = action.help.rsplit("paper preset: ", 1)[1].rstrip(")")
+        want = real["defaults"][dest]
+        assert shown == (("on" if want else "off") if isinstance(want, bool) else str(want)), dest
 
 
 def test_algo_choices_see_a_late_registered_mixer():

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import torch
 
+from .vd_config import FIRL_GRAPHS
+
 __all__ = ["GRAPHS", "metropolis_hastings_weights", "ring_graph", "complete_graph", "mix"]
 
 #: --firl-graph choices: G_t of the V2V range graph, a fixed ring, the complete graph
-GRAPHS = ("v2v", "ring", "complete")
+GRAPHS = FIRL_GRAPHS
 
 
 def ring_graph(n: int) -> torch.Tensor:

@@ -132,7 +132,7 @@ class IndependentPPO(PPOLearnerBase):
             if epoch == 0:
                 ev = explained_variance(g - adv.detach(), g, present)
             a = adv.detach()
-            if c.normalize_advantages:
+            if c.normalise_advantages:
                 mu = per_agent_mean(a, present)
                 sd = per_agent_mean((a - mu).pow(2), present).sqrt()
                 a = (a - mu) / (sd + 1e-8)
@@ -211,7 +211,7 @@ class IndependentPPO(PPOLearnerBase):
             else:
                 target = ret
             a = adv
-            if c.normalize_advantages:
+            if c.normalise_advantages:
                 mu = per_agent_mean(a, present)
                 sd = per_agent_mean((a - mu).pow(2), present).sqrt()
                 a = (a - mu) / (sd + 1e-8)

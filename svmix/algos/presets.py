@@ -19,7 +19,7 @@ sharing           share_parameters            False       True (not firl)
 minibatches       minibatches                 1           4 (of ~64 rows)
 gae               advantage (gae_lambda)      nstep       gae (lambda 0.95)
 value_norm        value_norm                  False       True (ValueNorm)
-adv_norm          normalize_advantages        False       True
+adv_norm          normalise_advantages        False       True
 per_agent_ratio   per_agent_ratio             False       True
 sgnn_norm         normalise_shift             False       True (svmix only acts on it)
 squash            action_dist                 gaussian    tanh (in [low, high])
@@ -53,7 +53,7 @@ INGREDIENTS: dict[str, tuple[str, Any, Any]] = {
     "minibatches": ("minibatches", 1, 4),
     "gae": ("advantage", "nstep", "gae"),
     "value_norm": ("value_norm", False, True),
-    "adv_norm": ("normalize_advantages", False, True),
+    "adv_norm": ("normalise_advantages", False, True),
     "per_agent_ratio": ("per_agent_ratio", False, True),
     "sgnn_norm": ("normalise_shift", False, True),
     "squash": ("action_dist", "gaussian", "tanh"),

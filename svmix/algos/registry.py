@@ -14,11 +14,10 @@ import inspect
 from dataclasses import dataclass
 
 from ..nn.mixers import MIXERS
-from .consensus import GRAPHS
 from .firl import FIRL
 from .ippo import IndependentPPO
 from .mappo import MAPPO
-from .vd_config import VD_ALGOS, VDPPOConfig
+from .vd_config import FIRL_GRAPHS, VD_ALGOS, LearnerFields, VDPPOConfig
 from .vd_ppo import VDPPO
 
 __all__ = ["OTHER_ALGOS", "algo_names", "LearnerConfig", "as_learner_config", "build_learner",
@@ -42,18 +41,12 @@ _NOT_KWARGS = ("self", "num_agents", "state_dim", "obs_dim")
 
 
 @dataclass(frozen=True)
-class LearnerConfig(VDPPOConfig):
-    """VDPPOConfig extended to every learner algo (the VD fields keep their meaning).
+class LearnerConfig(LearnerFields):
+    """LearnerFields, checked: every learner algo (the VD fields keep their meaning).
 
     ``algo`` may be any name of :func:`algo_names` except idm. ``mappo`` implies
     ``per_agent_ratio=True`` (MAPPO's per-agent clip) and is stored that way.
     """
-
-    tau: int = 10  #: FIRL: updates between consensus rounds (paper: 10)
-    firl_graph: str = "v2v"  #: FIRL: consensus graph, v2v (G_t) | ring | complete (FedAvg)
-    #: the named preset these values were resolved from (svmix/algos/presets.py); a flag
-    #: that overrides a value leaves the name and the override shows in the config
-    preset: str = "paper"
 
     def __post_init__(self) -> None:
         learner_algos = tuple(a for a in algo_names() if a != "idm")
@@ -61,8 +54,9 @@ class LearnerConfig(VDPPOConfig):
             raise ValueError(f"algo={self.algo!r} is invalid: must be one of {learner_algos}")
         if not isinstance(self.tau, int) or self.tau < 1:
             raise ValueError(f"tau={self.tau!r} is invalid: must be an integer >= 1")
-        if self.firl_graph not in GRAPHS:
-            raise ValueError(f"firl_graph={self.firl_graph!r} is invalid: must be one of {GRAPHS}")
+        if self.firl_graph not in FIRL_GRAPHS:
+            raise ValueError(f"firl_graph={self.firl_graph!r} is invalid: must be one of "
+                             f"{FIRL_GRAPHS}")
         # Reuse the base class's field checks as they are (and as they evolve): validate a
         # copy whose algo the base accepts, then keep its normalised values (e.g. hidden).
         base = {f.name: getattr(self, f.name) for f in dataclasses.fields(VDPPOConfig)}

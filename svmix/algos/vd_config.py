@@ -8,6 +8,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from .. import paper
+
 __all__ = ["VD_ALGOS", "ADVANTAGES", "ACTION_DISTS", "VDPPOConfig", "uses_paper_update"]
 
 #: --algo choices served by this learner (all are mixer registry names).
@@ -32,10 +34,10 @@ class VDPPOConfig:
     """
 
     algo: str = "svmix"  #: mixer name: svmix | qmix | vdn | mgan
-    gamma: float = 0.99
-    clip_eps: float = 0.2
-    batch_size: int = 256  #: N_batch, time steps per segment (of all B envs)
-    epochs: int = 4  #: N_epoch, full-batch epochs per segment
+    gamma: float = paper.GAMMA
+    clip_eps: float = paper.CLIP_EPS
+    batch_size: int = paper.BATCH_SIZE  #: N_batch, time steps per segment (of all B envs)
+    epochs: int = paper.EPOCHS  #: N_epoch, full-batch epochs per segment
     lr_actor: float = 3e-4
     lr_value: float = 1e-3  #: critics + SGNN + VMIX (one optimiser)
     max_grad_norm: float = 0.5  #: per optimiser, global L2 norm
@@ -44,27 +46,27 @@ class VDPPOConfig:
     log_std_init: float = 0.0
     state_dependent_std: bool = True  #: sigma_i(o_i) from the actor MLP, as in the paper
     entropy_coef: float = 0.0
-    normalize_advantages: bool = False  #: actor sees (A - mean) / std; not the paper's
+    normalise_advantages: bool = False  #: actor sees (A - mean) / std; not the paper's
     per_agent_ratio: bool = False  #: one ratio per agent instead of the joint ratio
     bootstrap_truncation: bool = False  #: horizon is not terminal: bootstrap V_tot(final obs)
     #: training only: subtracted from the reward of a collision's step in the segments the
     #: learner updates on (the env's reward there is 0, Flow's); what runs report is Flow's
     collision_penalty: float = 0.0
     # SGNN (svmix only)
-    num_filters: int = 32  #: F
-    order: int = 3  #: K
-    keep_prob: float = 0.7  #: p, RES edge keep probability
+    num_filters: int = paper.NUM_FILTERS  #: F
+    order: int = paper.ORDER  #: K
+    keep_prob: float = paper.KEEP_PROB  #: p, RES edge keep probability
     shift: str = "adjacency"  #: S_k = A_k + I ("adjacency") or L_k ("laplacian")
     normalise_shift: bool = False
     readout_hidden: int = 64
     # VMIX (svmix, qmix)
-    embed_dim: int = 32  #: C
+    embed_dim: int = paper.EMBED_DIM  #: C
     hypernet_hidden: int = 64
     # MGAN
     mgan_heads: int = 4
     mgan_width: int = 32
     # Ingredients of the `tuned` preset (svmix/algos/presets.py), each switchable on its own;
-    # every default is the paper's learner. share_parameters, normalize_advantages,
+    # every default is the paper's learner. share_parameters, normalise_advantages,
     # per_agent_ratio and normalise_shift above are ingredients too.
     agent_id_input: bool = False  #: append the slot one-hot to actor and critic inputs
     minibatches: int = 1  #: minibatches per epoch over the segment (1: full-batch steps)
@@ -112,8 +114,11 @@ class VDPPOConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "VDPPOConfig":
-        """Build from a dict, ignoring unknown keys (so a run's config.yaml can be fed back)."""
+        """Build from a dict, ignoring unknown keys (so a run's config.yaml can be fed back);
+        a field's earlier name (RENAMED_FIELDS) is read as the field, so that an old run's
+        setting is not dropped on resume."""
         names = {f.name for f in dataclasses.fields(cls)}
+        d = {RENAMED_FIELDS.get(k, k): v for k, v in d.items()}
         return cls(**{k: v for k, v in d.items() if k in names})
 
     def mixer_kwargs(self) -> dict:
@@ -135,3 +140,23 @@ def uses_paper_update(c: VDPPOConfig) -> bool:
     as the targets) serves every config without minibatches, GAE or value normalisation;
     the others take the minibatch update."""
     return c.minibatches == 1 and c.advantage == "nstep" and not c.value_norm
+
+
+#: earlier field name -> its name now (config.yaml files written before the rename)
+RENAMED_FIELDS = {"normalize_advantages": "normalise_advantages"}
+
+#: FIRL's consensus graphs: v2v (G_t), ring, complete (FedAvg)
+FIRL_GRAPHS = ("v2v", "ring", "complete")
+
+
+@dataclass(frozen=True)
+class LearnerFields(VDPPOConfig):
+    """Every learner's config fields (the VD ones keep their meaning), without the checks
+    that need the algorithm registry: svmix.algos.registry.LearnerConfig adds those. Torch-free,
+    so that the command line's flags and their defaults are read from here."""
+
+    tau: int = paper.TAU  #: FIRL: updates between consensus rounds
+    firl_graph: str = "v2v"  #: FIRL: consensus graph, one of FIRL_GRAPHS
+    #: the named preset these values were resolved from (svmix/algos/presets.py); a flag
+    #: that overrides a value leaves the name and the override shows in the config
+    preset: str = "paper"

@@ -203,7 +203,7 @@ class VDPPO(PPOLearnerBase):
             if epoch == 0:
                 ev = explained_variance(g - adv.detach(), g, valid)
             actor_adv = adv.detach()
-            if c.normalize_advantages:
+            if c.normalise_advantages:
                 sel = actor_adv[valid]
                 actor_adv = (actor_adv - sel.mean()) / (sel.std(unbiased=False) + 1e-8)
             mean, std = self.actor(seg.obs)
@@ -265,7 +265,7 @@ class VDPPO(PPOLearnerBase):
                 else:
                     target = ret
                 actor_adv = adv
-                if c.normalize_advantages:
+                if c.normalise_advantages:
                     sel = adv[valid]
                     actor_adv = (adv - sel.mean()) / (sel.std(unbiased=False) + 1e-8)
                 target_r, adv_r = target.reshape(-1), actor_adv.reshape(-1)

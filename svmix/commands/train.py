@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from .common import CLIError, emit
 from .argtypes import (DefaultsFormatter, explicit_flags, field_overrides, nonnegative_int,
                        positive_int, seed_list)
-from .names import PAPER_LEARNER_DEFAULTS, PRESET_NAMES, AlgoChoices
+from .names import PRESET_NAMES, AlgoChoices
 
 if TYPE_CHECKING:  # torch-heavy: imported where a run needs them (the parser must not)
     from ..algos.registry import LearnerConfig
@@ -18,18 +18,28 @@ if TYPE_CHECKING:  # torch-heavy: imported where a run needs them (the parser mu
 
 _DEFAULT_EPISODES = 300  # the paper's N_episode
 
-# CLI flag -> LearnerConfig field, for the hyperparameters exposed on the command line.
-_LEARNER_FLAGS = {
-    "lr_actor": float, "lr_value": float, "batch": int, "epochs": int, "filters": int,
-    "order": int, "keep_prob": float, "gamma": float, "clip_eps": float, "max_grad_norm": float,
-    "embed_dim": int, "entropy_coef": float, "log_std_init": float, "shift": str,
-    "tau": int, "minibatches": int, "advantage": str, "gae_lambda": float,
-    "action_dist": str, "firl_graph": str, "collision_penalty": float,
-}
-_FIELD = {"batch": "batch_size", "filters": "num_filters"}
+# The learner fields that have a flag, each named as its field (--batch-size sets
+# batch_size); type and default come from the field (svmix.algos.vd_config.LearnerFields,
+# torch-free), so each default is written once.
+_LEARNER_FIELDS = ("lr_actor", "lr_value", "batch_size", "epochs", "num_filters", "order",
+                   "keep_prob", "gamma", "clip_eps", "max_grad_norm", "embed_dim",
+                   "entropy_coef", "log_std_init", "shift", "tau", "minibatches", "advantage",
+                   "gae_lambda", "action_dist", "firl_graph", "collision_penalty")
 # On/off switches: a bare flag means on; "--flag off" switches a preset's value off.
-_SWITCHES = ("per_agent_ratio", "bootstrap_truncation", "normalize_advantages",
+_SWITCHES = ("per_agent_ratio", "bootstrap_truncation", "normalise_advantages",
              "share_parameters", "value_norm", "normalise_shift", "agent_id_input")
+# Earlier spellings, still accepted.
+_ALIASES = {"batch_size": ("--batch",), "num_filters": ("--filters",),
+            "normalise_advantages": ("--normalize-advantages",)}
+
+
+def _field_types() -> dict[str, type]:
+    import dataclasses as dc
+
+    from ..algos.vd_config import LearnerFields
+    kinds = {"int": int, "float": float, "str": str, "bool": bool}
+    return {f.name: kinds[str(f.type)] for f in dc.fields(LearnerFields)
+            if str(f.type) in kinds}
 
 
 def _on_off(text: str) -> bool:
@@ -109,20 +119,23 @@ def add_parser(subparsers) -> None:
                         "paper as written, tuned = standard PPO practice; the flags below "
                         "override single values")
     g = p.add_argument_group("learner hyperparameters (defaults: the preset's values)")
-    for flag, typ in _LEARNER_FLAGS.items():
-        field = _FIELD.get(flag, flag)
-        g.add_argument("--" + flag.replace("_", "-"), type=typ, default=None,
-                       help=f"{field} (paper preset: {PAPER_LEARNER_DEFAULTS[field]})")
+    from ..algos.vd_config import LearnerFields
+    paper, types = LearnerFields(), _field_types()
+    for field in _LEARNER_FIELDS:
+        g.add_argument("--" + field.replace("_", "-"), *_ALIASES.get(field, ()), dest=field,
+                       type=types[field], default=None,
+                       help=f"{field} (paper preset: {getattr(paper, field)})")
     helps = {"per_agent_ratio": "per-agent PPO ratios (paper: the joint ratio)",
              "bootstrap_truncation": "bootstrap V_tot at the horizon (paper: done at t=T)",
-             "normalize_advantages": "normalise advantages per batch",
+             "normalise_advantages": "normalise advantages per batch",
              "share_parameters": "one actor/critic for all agents (paper: per agent)",
              "value_norm": "ValueNorm-normalised value targets",
              "normalise_shift": "SGNN shift divided by the number of present agents",
              "agent_id_input": "append the slot one-hot to actor/critic inputs"}
     for name in _SWITCHES:
-        g.add_argument("--" + name.replace("_", "-"), type=_on_off, nargs="?", const=True,
-                       default=None, metavar="on|off", help=helps[name])
+        g.add_argument("--" + name.replace("_", "-"), *_ALIASES.get(name, ()), dest=name,
+                       type=_on_off, nargs="?", const=True, default=None, metavar="on|off",
+                       help=f"{helps[name]} (paper preset: {'on' if getattr(paper, name) else 'off'})")
     p.set_defaults(func=run, _parser=p)
 
 
@@ -163,7 +176,7 @@ def _configs(args) -> tuple[protocol.ProtocolConfig, LearnerConfig]:
 
 def _learner_flags(args) -> dict:
     """The learner values given as flags (LearnerConfig field -> value)."""
-    kw = {_FIELD.get(f, f): getattr(args, f) for f in _LEARNER_FLAGS if getattr(args, f) is not None}
+    kw = {f: getattr(args, f) for f in _LEARNER_FIELDS if getattr(args, f) is not None}
     kw.update({f: getattr(args, f) for f in _SWITCHES if getattr(args, f) is not None})
     return kw
 

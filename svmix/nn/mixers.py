@@ -28,6 +28,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from .. import paper
 from .sgnn import SGNN
 
 __all__ = [
@@ -114,7 +115,7 @@ class VMIXMixer(Mixer):
         num_agents: int,
         state_dim: int,
         obs_dim: int | None = None,
-        embed_dim: int = 32,
+        embed_dim: int = paper.EMBED_DIM,
         hypernet_hidden: int = 64,
     ) -> None:
         super().__init__(num_agents, state_dim, obs_dim)
@@ -156,15 +157,15 @@ class SVMIXMixer(Mixer):
         num_agents: int,
         state_dim: int,
         obs_dim: int | None = None,
-        num_filters: int = 32,
-        order: int = 3,
-        keep_prob: float = 0.7,
+        num_filters: int = paper.NUM_FILTERS,
+        order: int = paper.ORDER,
+        keep_prob: float = paper.KEEP_PROB,
         shift: str = "adjacency",
         normalise: bool = False,
         readout_hidden: int = 64,
         sample_in_eval: bool = True,
         monotone: bool = False,
-        embed_dim: int = 32,
+        embed_dim: int = paper.EMBED_DIM,
         hypernet_hidden: int = 64,
     ) -> None:
         super().__init__(num_agents, state_dim, obs_dim)

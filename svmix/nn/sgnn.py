@@ -19,6 +19,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from .. import paper
+
 __all__ = ["complete_adjacency", "sample_res_adjacency", "expected_shift", "res_filter", "SGNN"]
 
 _SHIFTS = ("adjacency", "laplacian")
@@ -238,9 +240,9 @@ class SGNN(nn.Module):
     def __init__(
         self,
         num_agents: int,
-        num_filters: int = 32,
-        order: int = 3,
-        keep_prob: float = 0.7,
+        num_filters: int = paper.NUM_FILTERS,
+        order: int = paper.ORDER,
+        keep_prob: float = paper.KEEP_PROB,
         shift: str = "adjacency",
         normalise: bool = False,
         readout_hidden: int = 64,

@@ -246,7 +246,7 @@ def _vd_paper(L, ids, b: _Batch):
         if epoch == 0:
             ev = member_ev(g - adv.detach(), g, valid)
         actor_adv = adv.detach()
-        if c.normalize_advantages:
+        if c.normalise_advantages:
             actor_adv = _normalise_per_member(actor_adv, valid)
         mean, std = L.policy(theta_a, b.rows("obs"))
         mean, std = mean.reshape(b.mask.shape), std.reshape(b.mask.shape)
@@ -318,7 +318,7 @@ def _vd_minibatch(L, ids, b: _Batch):
                 target = vn.normalize(ids, ret)
             else:
                 target = ret
-            actor_adv = _normalise_per_member(adv, valid) if c.normalize_advantages else adv
+            actor_adv = _normalise_per_member(adv, valid) if c.normalise_advantages else adv
             target_r, adv_r = target.reshape(b.P, b.TB), actor_adv.reshape(b.P, b.TB)
         for mpos, mok in _minibatches(L, ids, valid.reshape(b.P, b.TB), c.minibatches):
             stepping = mok.any(1)
@@ -388,7 +388,7 @@ def _ind_paper(L, ids, b: _Batch):
         if epoch == 0:
             ev = member_ev(g - adv.detach(), g, present)
         a = adv.detach()
-        if c.normalize_advantages:
+        if c.normalise_advantages:
             a = _normalise_per_agent(a, present)
         mean, std = L.policy(theta_a, b.rows("obs"))
         mean, std = mean.reshape(b.mask.shape), std.reshape(b.mask.shape)
@@ -437,7 +437,7 @@ def _ind_minibatch(L, ids, b: _Batch):
                 target = vn.normalize(ids, ret)
             else:
                 target = ret
-            a = _normalise_per_agent(adv, present) if c.normalize_advantages else adv
+            a = _normalise_per_agent(adv, present) if c.normalise_advantages else adv
             target_r, adv_r = target.reshape(b.P, b.TB, b.N), a.reshape(b.P, b.TB, b.N)
         for mpos, mok in _minibatches(L, ids, b.valid.reshape(b.P, b.TB), c.minibatches):
             stepping = mok.any(1)

@@ -20,9 +20,10 @@ import numpy as np
 from .data import Run
 from .tables import idm_reference, label, seed_value
 from .stats import iqm, stratified_bootstrap_ci
+from ... import paper
 
 # The SGNN study: each parameter varied with the other two held at these values.
-STUDY_DEFAULTS = {"p": 0.7, "K": 3, "F": 32}
+STUDY_DEFAULTS = {"p": paper.KEEP_PROB, "K": paper.ORDER, "F": paper.NUM_FILTERS}
 STUDY_NAMES = {"p": "RES keep probability p", "K": "filter order K", "F": "filters F"}
 BOX_EPISODES = tuple(range(100, 201, 10))
 MIN_RUNS_FOR_CI = 3
