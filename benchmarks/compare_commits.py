@@ -13,11 +13,13 @@ first round's warm-up would otherwise include compiling).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +41,20 @@ _PROBE_CPU = ("import json, sys, time, numpy as np, svmix\n"
               "    for _ in range(steps): env.step(a)\n"
               "    rates.append(B * steps / (time.process_time() - t0))\n"
               "print(json.dumps(float(np.median(rates))))")
+
+
+@contextlib.contextmanager
+def old_tree(commit: str) -> Iterator[Path]:
+    """``commit`` checked out in a temporary worktree, removed afterwards."""
+    with tempfile.TemporaryDirectory() as tmp:
+        old = Path(tmp) / "old"
+        subprocess.run(["git", "worktree", "add", "--detach", str(old), commit], cwd=ROOT,
+                       check=True, capture_output=True)
+        try:
+            yield old
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=ROOT,
+                           check=False, capture_output=True)
 
 
 def _rate(tree: Path, scenario: str, batch: int, steps: int, repeats: int,
@@ -65,21 +81,14 @@ def main() -> None:
                     help="per CPU second on one thread instead of per wall second")
     a = ap.parse_args()
     cases = [(s, int(b)) for s in a.scenarios.split(",") for b in a.batch.split(",")]
-    with tempfile.TemporaryDirectory() as tmp:
-        old = Path(tmp) / "old"
-        subprocess.run(["git", "worktree", "add", "--detach", str(old), a.commit], cwd=ROOT,
-                       check=True, capture_output=True)
-        try:
-            rates = {c: ([], []) for c in cases}
-            for r in range(a.rounds):
-                for c in cases:
-                    for tree, bucket in ((old, rates[c][0]), (ROOT, rates[c][1])):
-                        bucket.append(_rate(tree, *c, a.steps, a.repeats, a.cpu_time))
-                    print(f"round {r + 1}/{a.rounds} {c}: old {rates[c][0][-1]:,.0f}, "
-                          f"new {rates[c][1][-1]:,.0f}", file=sys.stderr)
-        finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(old)], cwd=ROOT,
-                           check=False, capture_output=True)
+    rates = {c: ([], []) for c in cases}
+    with old_tree(a.commit) as old:
+        for r in range(a.rounds):
+            for c in cases:
+                for tree, bucket in ((old, rates[c][0]), (ROOT, rates[c][1])):
+                    bucket.append(_rate(tree, *c, a.steps, a.repeats, a.cpu_time))
+                print(f"round {r + 1}/{a.rounds} {c}: old {rates[c][0][-1]:,.0f}, "
+                      f"new {rates[c][1][-1]:,.0f}", file=sys.stderr)
     print(f"| scenario | B | {a.commit} | working tree | ratio |")
     print("|---|---:|---:|---:|---:|")
     for (s, b), (o, n) in rates.items():
