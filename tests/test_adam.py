@@ -64,3 +64,24 @@ def test_bad_state_and_params_are_named():
         FusedAdam([p[0], p[0]], lr=1e-3)
     with pytest.raises(ValueError, match="does not match"):
         FusedAdam(p[:2], lr=1e-3).load_state_dict(FusedAdam(p, lr=1e-3).state_dict())
+
+
+@pytest.mark.parametrize("size", [1, 3])
+def test_stacked_adam_steps_each_member_as_torch_adam_does(size):
+    # A population's Adam (its own learning rate per member; a population of one takes the
+    # fused path) against torch's Adam run member by member on the same gradients.
+    from svmix.algos.population.flat import Stacked, StackedAdam
+
+    members = [_params(seed=s) for s in range(size)]
+    lrs = [1e-3 * (k + 1) for k in range(size)]
+    stacked = Stacked([str(i) for i in range(len(SHAPES))], members)
+    opt = StackedAdam(stacked, torch.tensor(lrs))
+    grads = _grads(5)
+    for gs in grads:
+        opt.step([torch.stack([g * (k + 1) for k in range(size)]) for g in gs],
+                 torch.arange(size))
+    for k, params in enumerate(members):
+        ref = torch.optim.Adam(params, lr=lrs[k])
+        _run(ref, params, [[g * (k + 1) for g in gs] for gs in grads])
+        for p, t in zip(params, stacked.tensors):
+            torch.testing.assert_close(t[k], p.detach(), rtol=1e-5, atol=1e-7)

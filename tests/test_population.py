@@ -61,6 +61,18 @@ def _record_solo(policy):
 @pytest.mark.parametrize("preset", ["paper", "tuned"])
 @pytest.mark.parametrize("algo", ALGOS)
 def test_member_equals_its_solo_run(algo, preset, monkeypatch):
+    _check_members_equal_solo_runs(algo, preset, SEEDS, monkeypatch)
+
+
+@pytest.mark.parametrize("preset", ["paper", "tuned"])
+@pytest.mark.parametrize("algo", ["svmix", "qmix", "firl"])
+def test_a_population_of_one_equals_its_solo_run(algo, preset, monkeypatch):
+    # a population of one takes the plain products, fused Adam and fused clip
+    _check_members_equal_solo_runs(algo, preset, (2,), monkeypatch)
+
+
+def _check_members_equal_solo_runs(algo, preset, seeds, monkeypatch):
+    SEEDS = seeds
     solo = {}
     for s in SEEDS:
         env, policy, _ = _build(algo, preset, s)

@@ -84,6 +84,11 @@ def clip_members_(grads: list[torch.Tensor], max_norm: torch.Tensor) -> torch.Te
     """Clip each member's gradient (all its parameters together) to L2 norm ``max_norm``
     (P,) in place, as ``nn.utils.clip_grad_norm_`` clips one learner; returns the norms
     before clipping (P,)."""
+    if grads and grads[0].shape[0] == 1:  # a population of one: fused per-tensor norms
+        norms = torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads))).reshape(1)
+        scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+        torch._foreach_mul_(grads, scale.reshape(()))
+        return norms
     sq = sum(g.reshape(g.shape[0], -1).pow(2).sum(1) for g in grads)
     norms = sq.sqrt()
     scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
@@ -129,6 +134,9 @@ class StackedAdam:
         if ids.numel() == 0:
             return
         everyone = self.params.is_all(ids)
+        if everyone and self.params.size == 1:
+            self._step_one(grads)
+            return
         self.steps[ids] += 1
         t = self.steps[ids]
         step_size = (self.lr[ids] / (1 - self.beta1 ** t)).float()
@@ -146,6 +154,23 @@ class StackedAdam:
                 p.index_copy_(0, ids, p.index_select(0, ids) - update)
                 m_all.index_copy_(0, ids, m)
                 v_all.index_copy_(0, ids, v)
+
+    def _step_one(self, grads: list[torch.Tensor]) -> None:
+        """A population of one (a solo run): the same rule with plain scalars, as fused
+        foreach calls over all parameters (per-tensor calls cost more than the arithmetic
+        on these small networks)."""
+        self.steps += 1
+        t = float(self.steps[0])
+        step_size = float(self.lr[0]) / (1 - self.beta1 ** t)
+        bc2_sqrt = (1 - self.beta2 ** t) ** 0.5
+        params = self.params.tensors
+        torch._foreach_lerp_(self.exp_avg, grads, 1 - self.beta1)
+        torch._foreach_mul_(self.exp_avg_sq, self.beta2)
+        torch._foreach_addcmul_(self.exp_avg_sq, grads, grads, value=1 - self.beta2)
+        denom = torch._foreach_sqrt(self.exp_avg_sq)
+        torch._foreach_div_(denom, bc2_sqrt)
+        torch._foreach_add_(denom, self.eps)
+        torch._foreach_addcdiv_(params, self.exp_avg, denom, value=-step_size)
 
     # -- one member's torch.optim.Adam state (checkpoints in the solo format) -----------
     def member_state(self, k: int) -> dict[int, dict]:

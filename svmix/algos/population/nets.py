@@ -27,9 +27,11 @@ __all__ = ["linear", "agent_mlp", "actor_forward", "critic_forward", "draw_res_n
 def linear(p: dict, name: str, x: torch.Tensor) -> torch.Tensor:
     """nn.Linear ``name`` of every member: x (P, ..., in) -> (P, ..., out)."""
     w = p[f"{name}.weight"]  # (P, out, in)
+    b = p.get(f"{name}.bias")
+    if w.shape[0] == 1:  # a population of one (a solo run): the plain product is cheaper
+        return F.linear(x[0], w[0], None if b is None else b[0]).unsqueeze(0)
     lead = x.shape[1:-1]
     x2 = x.reshape(x.shape[0], -1, x.shape[-1])
-    b = p.get(f"{name}.bias")
     y = torch.bmm(x2, w.transpose(1, 2)) if b is None else \
         torch.baddbmm(b.unsqueeze(1), x2, w.transpose(1, 2))
     return y.reshape(x.shape[0], *lead, w.shape[1])
@@ -53,7 +55,9 @@ def agent_mlp(p: dict, prefix: str, x: torch.Tensor, n_layers: int) -> torch.Ten
         h = x.transpose(1, 2).reshape(P * N, R, x.shape[-1])
     for i in range(n_layers):
         w, b = p[f"{prefix}.net.{2 * i}.weight"], p[f"{prefix}.net.{2 * i}.bias"]
-        if shared:
+        if shared and P == 1:  # a population of one: one plain product
+            h = torch.addmm(b[0, 0], h[0], w[0, 0]).unsqueeze(0)
+        elif shared:
             h = torch.baddbmm(b[:, 0].unsqueeze(1), h, w[:, 0])
         else:
             h = torch.baddbmm(b.reshape(P * N, 1, -1), h, w.reshape(P * N, *w.shape[2:]))
