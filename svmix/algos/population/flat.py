@@ -47,8 +47,11 @@ class Stacked:
             return list(self.tensors)
         return [t.index_select(0, ids) for t in self.tensors]
 
-    def is_all(self, ids: torch.Tensor) -> bool:
-        return ids.numel() == self.size and bool((ids == torch.arange(self.size)).all())
+    def is_all(self, ids: torch.Tensor | list[int]) -> bool:
+        # compared as Python ints: acting asks once per env step, and two tensor ops and a
+        # sync cost more than the step's own small forward pass
+        ids = ids.tolist() if isinstance(ids, torch.Tensor) else list(ids)
+        return len(ids) == self.size and ids == list(range(self.size))
 
     def write(self, ids: torch.Tensor, values: list[torch.Tensor]) -> None:
         with torch.no_grad():

@@ -128,16 +128,19 @@ class PopulationLearner:
         subset, and not to be used)."""
         with torch.inference_mode():
             o = torch.as_tensor(obs, dtype=torch.float32)
-            idx = torch.as_tensor(ids)
-            mean, std = self.policy(self.actor.select(idx), o)
+            mean, std = self.policy(self.actor.select(torch.as_tensor(ids)), o)
             if deterministic:
                 mean = self.actor_t.to_env(mean)
                 return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
-            eps = torch.zeros(mean.shape)
-            for j, k in enumerate(ids):
-                if draw is None or draw[j]:
-                    eps[j] = torch.randn(mean.shape[1:], generator=self.generators[k],
-                                         dtype=mean.dtype)
+            if len(ids) == 1 and (draw is None or draw[0]):
+                eps = torch.randn(mean.shape[1:], generator=self.generators[ids[0]],
+                                  dtype=mean.dtype).unsqueeze(0)
+            else:
+                eps = torch.zeros(mean.shape)
+                for j, k in enumerate(ids):
+                    if draw is None or draw[j]:
+                        eps[j] = torch.randn(mean.shape[1:], generator=self.generators[k],
+                                             dtype=mean.dtype)
             a, logp = self.actor_t.sample_with(mean, std, eps)
             return a.numpy().astype(np.float64), logp.numpy()
 

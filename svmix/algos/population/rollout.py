@@ -42,7 +42,8 @@ def population_round(L: PopulationLearner, envs: dict[int, object], members: lis
     running = np.ones(S, dtype=bool)
     while running.any():
         run = np.flatnonzero(running)
-        samples, logp = L.act(np.stack(obs), members, draw=running)
+        stacked = obs[0][None] if S == 1 else np.stack(obs)  # a view, for one member
+        samples, logp = L.act(stacked, members, draw=running)
         env_a = L.env_actions(samples)
         ready = []
         for i in run:
