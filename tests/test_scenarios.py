@@ -14,7 +14,7 @@ from svmix import FigureEight, IDMParams, Merge, get_scenario
 def test_preset_names():
     assert set(svmix.PRESETS) == {"figureeight0", "figureeight1", "figureeight2",
                                   "merge0", "merge1", "merge2",
-                                  "merge0-queue", "merge1-queue", "merge2-queue"}
+                                  "merge0-queue", "merge1-queue", "merge2-queue", "ring0"}
     for name, sc in svmix.PRESETS.items():
         assert sc.name == name
         assert get_scenario(name) is sc
