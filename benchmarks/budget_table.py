@@ -105,10 +105,13 @@ def markdown(scenario: str, rows: list[dict], at: list[int], late: int, merge: b
     lines = [f"**{scenario}**", "", "| " + " | ".join(head) + " |",
              "|" + "---|" * 2 + "---:|" * (len(head) - 2)]
     for r in rows:
-        cells = [f"{m:.3f} ± {s:.3f}" for m, s, _ in r["cells"]]
+        # one seed has no spread to show (its std is undefined, not zero)
+        cells = [f"{m:.3f}" if n < 2 else f"{m:.3f} ± {s:.3f}" for m, s, n in r["cells"]]
         p, lo, hi = r["iqm"]
         c_all, n_all, c_late, n_late = r["collided"]
-        who = f" (seeds {', '.join(map(str, r['collided_seeds']))})" if r["collided_seeds"] else ""
+        hit = r["collided_seeds"]
+        who = (f" (seed{'s' if len(hit) > 1 else ''} {', '.join(map(str, hit))})" if hit
+               else "")
         line = [r["label"], str(r["n"])] + cells + [
             f"{p:.3f} [{lo:.3f}, {hi:.3f}]", f"{c_all} of {n_all:,}{who} / {c_late} of {n_late}"]
         if merge:

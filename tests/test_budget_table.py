@@ -50,7 +50,7 @@ def test_a_results_csv_and_run_folders_make_one_table(tmp_path, capsys):
            "2 of 4 (seeds 0, 1) / 0 of 2 | 310.0 / 70.0 |" in out
     # SB3: seed 0's two tests at 10 average to 0.3; the late window holds the tests at 20
     assert "| SB3 PPO | 2 | 0.300 ± 0.000 | 0.400 ± 0.283 | 0.400 [0.200, 0.600] | " \
-           "1 of 5 (seeds 0) / 1 of 2 | 300.5 / 79.5 |" in out
+           "1 of 5 (seed 0) / 1 of 2 | 300.5 / 79.5 |" in out
 
 
 def test_a_run_short_of_the_last_column_is_refused_by_name(tmp_path):
