@@ -26,9 +26,9 @@ from ..algos import registry
 from ..algos.population import PopulationLearner, population_evaluate, population_round
 from ..algos.population.learner import shape_key
 from . import checkpoints, provenance, run_lock, runs
-from .protocol import (Interrupted, ProtocolConfig, _load_resumable, _summary, _take_lock,
-                       build_env, build_policy, configs_from_dict, eval_seed, idm_reference,
-                       resolved_config)
+from .protocol import (Interrupted, ProtocolConfig, _summary, _take_lock, build_env,
+                       build_policy, eval_seed, idm_reference, read_resume_point,
+                       record_provenance, resolved_config)
 
 __all__ = ["MemberSpec", "build_member", "group_members", "train_population", "MemberFailed",
            "LOCKED_ELSEWHERE"]
@@ -121,21 +121,9 @@ class _Member:
         self.finished_summary = None
         self.resume = resume
         if resume:
-            try:
-                self.old_cfg = runs.read_config(self.path / "config.yaml")
-                saved_pc, lc = configs_from_dict(self.old_cfg)
-            except (OSError, KeyError, TypeError, AttributeError) as exc:
-                raise ValueError(f"cannot resume: {self.path / 'config.yaml'} is missing or "
-                                 f"not a run config ({exc})") from None
-            except ValueError as exc:  # made on a benchmark version svmix no longer has
-                raise ValueError(f"cannot resume {self.path}: {exc}") from None
-            pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes
-                                     if resume_episodes is None else resume_episodes)
-            self.ck = _load_resumable(self.path)
-            done = int(self.ck["counters"]["episodes"])
-            if self.state == "finished" and done >= pc.episodes:
-                self.finished_summary = {**runs.read_json(self.path / "summary.json"),
-                                         "run_dir": str(self.path), "already_finished": True}
+            point = read_resume_point(self.path, self.state, resume_episodes)
+            pc, lc, self.old_cfg, self.ck = point.pc, point.lc, point.old_cfg, point.ck
+            self.finished_summary = point.finished_summary
         lc = registry.as_learner_config(lc)
         if lc.algo != pc.algo:
             lc = dataclasses.replace(lc, algo=pc.algo)
@@ -152,13 +140,7 @@ class _Member:
     def open(self, policy, population: dict) -> None:
         """Write config.yaml and take over the folder (nothing is touched before)."""
         cfg = resolved_config(self.pc, self.lc, self.env, policy)
-        if self.resume and self.old_cfg.get("provenance"):
-            cfg["provenance"] = self.old_cfg["provenance"]
-            cfg["resumed"] = list(self.old_cfg.get("resumed") or []) + [
-                {"command": provenance.command_line(self.argv), "at_utc": provenance.now(),
-                 "from_episode": int(self.ck["counters"]["episodes"]), **provenance.git_state()}]
-        else:
-            cfg["provenance"] = provenance.collect(self.argv)
+        record_provenance(cfg, self.resume, self.old_cfg, self.ck, self.argv)
         cfg["population"] = population
         self.cfg = cfg
         self.folder = runs.RunFolder(self.path, created=self.lock.created_folder)

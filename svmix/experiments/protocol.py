@@ -251,6 +251,54 @@ def _take_lock(path: Path, overwrite: bool, resume: bool, argv) -> tuple:
     return lock, state
 
 
+@dataclass
+class ResumePoint:
+    """What a resumed run starts from: its own configs (the episode target replaced when
+    extending), its config.yaml, its newest checkpoint that reads back whole, and its
+    summary when it is finished with nothing left to do (else None)."""
+
+    pc: ProtocolConfig
+    lc: Any
+    old_cfg: dict
+    ck: dict
+    finished_summary: dict | None
+
+
+def read_resume_point(path: Path, state: str, resume_episodes: int | None) -> ResumePoint:
+    """The resume point of run folder ``path`` (``state`` as runs.check_start returned it);
+    a one-line ValueError naming the folder when its config cannot be read."""
+    try:
+        old_cfg = runs.read_config(path / "config.yaml")
+        saved_pc, lc = configs_from_dict(old_cfg)
+    except (OSError, KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(f"cannot resume: {path / 'config.yaml'} is missing or not a run "
+                         f"config ({exc})") from None
+    except ValueError as exc:  # made on a benchmark version svmix no longer has
+        raise ValueError(f"cannot resume {path}: {exc}") from None
+    pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes if resume_episodes is None
+                             else resume_episodes)
+    ck = _load_resumable(path)
+    finished = None
+    if state == "finished" and int(ck["counters"]["episodes"]) >= pc.episodes:
+        finished = {**runs.read_json(path / "summary.json"), "run_dir": str(path),
+                    "already_finished": True}
+    return ResumePoint(pc, lc, old_cfg, ck, finished)
+
+
+def record_provenance(cfg: dict, resume: bool, old_cfg: dict, ck: dict | None, argv) -> None:
+    """Put the run's provenance into its config ``cfg``: a fresh start records how it was
+    started; a resume keeps the start's record and appends itself to ``resumed``."""
+    if resume and old_cfg.get("provenance"):
+        cfg["provenance"] = old_cfg["provenance"]
+        cfg["resumed"] = list(old_cfg.get("resumed") or []) + [
+            {"command": provenance.command_line(argv), "at_utc": provenance.now(),
+             "from_episode": int(ck["counters"]["episodes"]), **provenance.git_state()}]
+    else:
+        cfg["provenance"] = provenance.collect(argv)
+        if resume:  # a run started by a version that recorded none
+            cfg["provenance"]["note"] = "recorded when resumed; the start was not recorded"
+
+
 def train(
     pc: ProtocolConfig,
     lc: VDPPOConfig,
@@ -301,23 +349,13 @@ def _train_locked(pc, lc, runs_dir, resume, overwrite, progress, tensorboard,
     ck = None
     old_cfg: dict = {}
     if resume:
-        try:
-            old_cfg = runs.read_config(path / "config.yaml")
-            saved_pc, lc = configs_from_dict(old_cfg)
-        except (OSError, KeyError, TypeError, AttributeError) as exc:
-            raise ValueError(f"cannot resume: {path / 'config.yaml'} is missing or not a run "
-                             f"config ({exc})") from None
-        except ValueError as exc:  # made on a benchmark version svmix no longer has
-            raise ValueError(f"cannot resume {path}: {exc}") from None
-        pc = dataclasses.replace(saved_pc, episodes=saved_pc.episodes if resume_episodes is None
-                                 else resume_episodes)
-        ck = _load_resumable(path)
-        done = int(ck["counters"]["episodes"])
-        if state == "finished" and done >= pc.episodes:
+        point = read_resume_point(path, state, resume_episodes)
+        pc, lc, old_cfg, ck = point.pc, point.lc, point.old_cfg, point.ck
+        if point.finished_summary is not None:
+            done = int(ck["counters"]["episodes"])
             _say(f"run {path} is already finished ({done} training episodes); nothing was "
                  f"changed (pass --episodes N with N > {done} to extend it)")
-            summary = runs.read_json(path / "summary.json")
-            return {**summary, "run_dir": str(path), "already_finished": True}
+            return point.finished_summary
     lc = registry.as_learner_config(lc)
     if pc.algo != "idm" and lc.algo != pc.algo:
         lc = dataclasses.replace(lc, algo=pc.algo)
@@ -351,15 +389,7 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
         _say(f"resuming {path} after {ck['counters']['episodes']} training episodes, to "
              f"{pc.episodes} (the run's own config.yaml is used; only --episodes is taken "
              "from the command line)")
-    if resume and old_cfg.get("provenance"):
-        cfg["provenance"] = old_cfg["provenance"]
-        cfg["resumed"] = list(old_cfg.get("resumed") or []) + [
-            {"command": provenance.command_line(argv), "at_utc": provenance.now(),
-             "from_episode": int(ck["counters"]["episodes"]), **provenance.git_state()}]
-    else:
-        cfg["provenance"] = provenance.collect(argv)
-        if resume:  # a run started by a version that recorded none
-            cfg["provenance"]["note"] = "recorded when resumed; the start was not recorded"
+    record_provenance(cfg, resume, old_cfg, ck, argv)
 
     folder = runs.RunFolder(path, created=created)
     if not resume:
