@@ -26,9 +26,9 @@ from ..algos import registry
 from ..algos.population import PopulationLearner, population_evaluate, population_round
 from ..algos.population.learner import shape_key
 from . import checkpoints, provenance, run_lock, runs
-from .protocol import (Interrupted, ProtocolConfig, _summary, _take_lock, build_env,
-                       build_policy, eval_seed, idm_reference, read_resume_point,
-                       record_provenance, resolved_config)
+from .protocol import (Interrupted, ProtocolConfig, _take_lock, build_env, build_policy,
+                       eval_seed, read_resume_point, record_provenance, resolved_config,
+                       write_run_files, write_summary)
 
 __all__ = ["MemberSpec", "build_member", "group_members", "train_population", "MemberFailed",
            "LOCKED_ELSEWHERE"]
@@ -167,16 +167,11 @@ class _Member:
 
     def checkpoint(self, L: PopulationLearner, k: int, name: str) -> None:
         self.counters["wall_s"] = self.wall_before + time.perf_counter() - self.t0
-        runs.write_csv(self.path / "metrics.csv", runs.METRIC_COLUMNS, self.metric_rows)
-        runs.write_csv(self.path / "train.csv", runs.TRAIN_COLUMNS, self.train_rows)
         rng = {"torch": L.generators[k].get_state(),
                "numpy": checkpoints.numpy_state_to_plain(self.np_state),
                "env": checkpoints.plain(self.env.kernel.rng.bit_generator.state)}
-        runs.save_checkpoint({"policy": L.member(k).checkpoint_state(), "rng": rng,
-                              "counters": dict(self.counters), "metric_rows": self.metric_rows,
-                              "train_rows": self.train_rows, "config": self.cfg},
-                             self.path / "checkpoints" / name,
-                             keep=self.keep if name == "latest.pt" else None)
+        write_run_files(self.path, name, L.member(k), rng, self.counters, self.metric_rows,
+                        self.train_rows, self.cfg, self.keep)
         if name == "latest.pt":
             self.kept = self.counters["episodes"]
             self.folder.commit()
@@ -205,19 +200,9 @@ class _Member:
 
     def finish(self, L: PopulationLearner, k: int) -> dict:
         self.checkpoint(L, k, "final.pt")
-        idm = idm_reference(self.pc, self.eval_env, self.counters["evals"])
-        runs.plot_curve(self.metric_rows, self.path / "curve.png",
-                        f"{self.pc.algo} on {self.pc.scenario}, seed {self.pc.seed}", idm)
-        summary = _summary(self.pc, L.member(k), self.env, self.metric_rows, self.counters,
-                           self.counters["wall_s"])
-        summary["idm_reference"] = idm
-        summary["run_dir"] = str(self.path)
-        summary["population"] = self.cfg["population"]
-        summary["provenance"] = {**self.cfg["provenance"], "finished_utc": provenance.now()}
-        if self.cfg.get("resumed"):
-            summary["resumed"] = self.cfg["resumed"]
-        runs.write_json(self.path / "summary.json", summary)
-        return summary
+        return write_summary(self.pc, L.member(k), self.env, self.eval_env, self.path,
+                             self.metric_rows, self.counters, self.cfg,
+                             population=self.cfg["population"])
 
     def close(self) -> None:
         for e in (getattr(self, "env", None), getattr(self, "eval_env", None)):

@@ -299,6 +299,37 @@ def record_provenance(cfg: dict, resume: bool, old_cfg: dict, ck: dict | None, a
             cfg["provenance"]["note"] = "recorded when resumed; the start was not recorded"
 
 
+def write_run_files(path: Path, name: str, policy, rng: dict, counters: dict,
+                    metric_rows: list, train_rows: list, cfg: dict, keep: int) -> None:
+    """A run folder's CSVs and its checkpoint ``name`` (latest.pt keeps the ``keep`` newest;
+    final.pt is one file): what resume and eval read back."""
+    runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, metric_rows)
+    runs.write_csv(path / "train.csv", runs.TRAIN_COLUMNS, train_rows)
+    runs.save_checkpoint({"policy": policy.checkpoint_state(), "rng": rng,
+                          "counters": dict(counters), "metric_rows": metric_rows,
+                          "train_rows": train_rows, "config": cfg},
+                         path / "checkpoints" / name, keep=keep if name == "latest.pt" else None)
+
+
+def write_summary(pc: ProtocolConfig, policy, env, eval_env, path: Path, metric_rows: list,
+                  counters: dict, cfg: dict, **extra: Any) -> dict:
+    """A finished run's curve.png and summary.json (with IDM's score on the same test
+    traffic for a learner, and ``extra`` after the run folder); returns the summary."""
+    idm = None if pc.algo == "idm" else idm_reference(pc, eval_env, counters["evals"])
+    runs.plot_curve(metric_rows, path / "curve.png",
+                    f"{pc.algo} on {pc.scenario}, seed {pc.seed}", idm)
+    summary = _summary(pc, policy, env, metric_rows, counters, counters["wall_s"])
+    if idm is not None:
+        summary["idm_reference"] = idm
+    summary["run_dir"] = str(path)
+    summary.update(extra)
+    summary["provenance"] = {**cfg["provenance"], "finished_utc": provenance.now()}
+    if cfg.get("resumed"):
+        summary["resumed"] = cfg["resumed"]
+    runs.write_json(path / "summary.json", summary)
+    return summary
+
+
 def train(
     pc: ProtocolConfig,
     lc: VDPPOConfig,
@@ -421,13 +452,8 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
 
         def checkpoint(name: str) -> None:
             counters["wall_s"] = wall_before + time.perf_counter() - t0
-            runs.write_csv(path / "metrics.csv", runs.METRIC_COLUMNS, metric_rows)
-            runs.write_csv(path / "train.csv", runs.TRAIN_COLUMNS, train_rows)
-            runs.save_checkpoint({"policy": policy.checkpoint_state(), "rng": _rng_state(env),
-                                  "counters": dict(counters), "metric_rows": metric_rows,
-                                  "train_rows": train_rows, "config": cfg},
-                                 path / "checkpoints" / name,
-                                 keep=keep_checkpoints if name == "latest.pt" else None)
+            write_run_files(path, name, policy, _rng_state(env), counters, metric_rows,
+                            train_rows, cfg, keep_checkpoints)
             if name == "latest.pt":
                 kept["episode"] = counters["episodes"]
                 folder.commit()  # the new run is safe on disk: the replaced one can go
@@ -497,20 +523,9 @@ def _train_built(pc, lc, env, eval_env, path, state, ck, old_cfg, runs_dir, resu
         if counters["evals"] == 0:
             run_eval()
         checkpoint("final.pt")
-        idm = None if pc.algo == "idm" else idm_reference(pc, eval_env, counters["evals"])
-        runs.plot_curve(metric_rows, path / "curve.png",
-                        f"{pc.algo} on {pc.scenario}, seed {pc.seed}", idm)
-        summary = _summary(pc, policy, env, metric_rows, counters, counters["wall_s"])
-        if idm is not None:
-            summary["idm_reference"] = idm
-        summary["run_dir"] = str(path)
-        summary["steps_per_s_this_session"] = (steps_this_session
-                                               / max(time.perf_counter() - t0, 1e-9))
-        summary["provenance"] = {**cfg["provenance"], "finished_utc": provenance.now()}
-        if cfg.get("resumed"):
-            summary["resumed"] = cfg["resumed"]
-        runs.write_json(path / "summary.json", summary)
-        return summary
+        return write_summary(pc, policy, env, eval_env, path, metric_rows, counters, cfg,
+                             steps_per_s_this_session=steps_this_session
+                             / max(time.perf_counter() - t0, 1e-9))
     except BaseException as exc:
         if bar is not None:
             bar.close()
