@@ -81,7 +81,7 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
     from stable_baselines3.common.utils import set_random_seed
 
     from svmix.adapters.sb3 import SB3VecEnv
-    from svmix.experiments import protocol, provenance, run_lock, runs
+    from svmix.experiments import config, protocol, provenance, run_lock, runs
 
     # The protocol's own checks and its versioned benchmark ID (algo idm: no learner of svmix's)
     pc = protocol.ProtocolConfig(scenario=scenario, algo="idm", seed=seed, episodes=episodes,
@@ -172,7 +172,7 @@ def run_one(scenario: str, seed: int, runs_dir: Path, episodes: int, eval_every:
                    "final_utility_mean": float(np.mean([float(u) for u in last])),
                    "wall_s": state["wall_s"], "test_s": state["test_s"],
                    "starts": state["starts"],
-                   "idm_reference": protocol.idm_reference(pc, eval_env, state["evals"]),
+                   "idm_reference": config.idm_reference(pc, eval_env, state["evals"]),
                    "provenance": {**cfg["provenance"], "finished_utc": provenance.now()}}
         runs.plot_curve(rows, path / "curve.png", f"{ALGO} on {pc.scenario}, seed {seed}",
                         summary["idm_reference"])

@@ -187,8 +187,10 @@ def _configs_from_file(args, given: set[str]) -> tuple[protocol.ProtocolConfig, 
     from ..algos.presets import resolve
     from ..algos.registry import LearnerConfig
     from ..experiments import protocol
+    from ..experiments.config import protocol_of_config
+
     cfg = _from_file(args.config)
-    proto = protocol.protocol_of_config(cfg)
+    proto = protocol_of_config(cfg)
     learner = dict(cfg.get("learner") or {})
     for f in _PROTOCOL_FLAGS:
         if f in given or f not in proto:

@@ -26,9 +26,9 @@ from ..algos import registry
 from ..algos.population import PopulationLearner, population_evaluate, population_round
 from ..algos.population.learner import shape_key
 from . import checkpoints, provenance, run_lock, runs
-from .protocol import (Interrupted, ProtocolConfig, _take_lock, build_env, build_policy,
-                       eval_seed, read_resume_point, record_provenance, resolved_config,
-                       write_run_files, write_summary)
+from .config import ProtocolConfig, build_env, build_policy, eval_seed, resolved_config
+from .run_files import (Interrupted, _take_lock, read_resume_point, record_provenance,
+                        write_run_files, write_summary)
 
 __all__ = ["MemberSpec", "build_member", "group_members", "train_population", "MemberFailed",
            "LOCKED_ELSEWHERE"]
