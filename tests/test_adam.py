@@ -66,11 +66,15 @@ def test_bad_state_and_params_are_named():
         FusedAdam(p[:2], lr=1e-3).load_state_dict(FusedAdam(p, lr=1e-3).state_dict())
 
 
-@pytest.mark.parametrize("size", [1, 3])
-def test_stacked_adam_steps_each_member_as_torch_adam_does(size):
-    # A population's Adam (its own learning rate per member; a population of one takes the
-    # fused path) against torch's Adam run member by member on the same gradients.
+@pytest.mark.parametrize("size,fused", [(1, True), (1, False), (3, True)])
+def test_stacked_adam_steps_each_member_as_torch_adam_does(size, fused, monkeypatch):
+    # A population's Adam (its own learning rate per member; a population of one takes
+    # torch's fused kernel, or foreach calls where that kernel is missing) against torch's
+    # Adam run member by member on the same gradients.
+    from svmix.algos.population import flat
     from svmix.algos.population.flat import Stacked, StackedAdam
+
+    monkeypatch.setattr(flat, "fused_kernel_available", lambda: fused)
 
     members = [_params(seed=s) for s in range(size)]
     lrs = [1e-3 * (k + 1) for k in range(size)]

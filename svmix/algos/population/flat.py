@@ -15,6 +15,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..adam import fused_kernel_available
+
 __all__ = ["Stacked", "StackedAdam", "clip_members_", "clip_groups_"]
 
 
@@ -159,11 +161,21 @@ class StackedAdam:
                 v_all.index_copy_(0, ids, v)
 
     def _step_one(self, grads: list[torch.Tensor]) -> None:
-        """A population of one (a solo run): the same rule with plain scalars, as fused
-        foreach calls over all parameters (per-tensor calls cost more than the arithmetic
-        on these small networks)."""
+        """A population of one (a solo run): the same rule in one call over all parameters
+        (per-tensor calls cost more than the arithmetic on these small networks). torch's
+        fused Adam kernel where it exists, the one the solo learner's FusedAdam calls, so a
+        population of one steps as its solo run does, to the bit; else foreach calls."""
         self.steps += 1
         t = float(self.steps[0])
+        if fused_kernel_available():
+            # the kernel reads one float32 step tensor per parameter, as torch keeps them
+            steps = [torch.full((), t, dtype=torch.float32) for _ in self.params.tensors]
+            torch._fused_adam_(
+                self.params.tensors, grads, self.exp_avg, self.exp_avg_sq, [], steps,
+                amsgrad=False, lr=float(self.lr[0]), beta1=self.beta1, beta2=self.beta2,
+                weight_decay=0.0, eps=self.eps, maximize=False, grad_scale=None,
+                found_inf=None)
+            return
         step_size = float(self.lr[0]) / (1 - self.beta1 ** t)
         bc2_sqrt = (1 - self.beta2 ** t) ** 0.5
         params = self.params.tensors
