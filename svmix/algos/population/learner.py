@@ -128,7 +128,9 @@ class PopulationLearner:
         subset, and not to be used)."""
         with torch.inference_mode():
             o = torch.as_tensor(obs, dtype=torch.float32)
-            mean, std = self.policy(self.actor.select(torch.as_tensor(ids)), o)
+            theta = self.actor.tensors if self.actor.is_all(ids) else \
+                self.actor.select(torch.as_tensor(ids))
+            mean, std = self.policy(theta, o)
             if deterministic:
                 mean = self.actor_t.to_env(mean)
                 return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)

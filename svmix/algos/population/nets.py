@@ -49,6 +49,14 @@ def agent_mlp(p: dict, prefix: str, x: torch.Tensor, n_layers: int) -> torch.Ten
     P, R, N, _ = x.shape
     w0 = p[f"{prefix}.net.0.weight"]
     shared = w0.shape[1] == 1
+    if P == 1 and not shared:  # a population of one: the solo module's ops, no fold copy
+        h = x[0].transpose(0, 1)  # (N, R, in)
+        for i in range(n_layers):
+            w, b = p[f"{prefix}.net.{2 * i}.weight"][0], p[f"{prefix}.net.{2 * i}.bias"][0]
+            h = torch.baddbmm(b.unsqueeze(1), h, w)
+            if i < n_layers - 1:
+                h = torch.tanh(h)
+        return h.transpose(0, 1).unsqueeze(0)
     if shared:
         h = x.reshape(P, R * N, x.shape[-1])
     else:
@@ -69,8 +77,9 @@ def agent_mlp(p: dict, prefix: str, x: torch.Tensor, n_layers: int) -> torch.Ten
     return h.reshape(P, N, R, out).transpose(1, 2)
 
 
-def _n_layers(p: dict, prefix: str) -> int:
-    return sum(1 for k in p if k.startswith(f"{prefix}.net.") and k.endswith(".weight"))
+def _n_layers(body) -> int:
+    """The linear layers of a solo AgentMLP (read off the module: acting asks every step)."""
+    return (len(body._layers) + 1) // 2
 
 
 def actor_forward(p: dict, actor: GaussianActor, obs: torch.Tensor
@@ -78,7 +87,7 @@ def actor_forward(p: dict, actor: GaussianActor, obs: torch.Tensor
     """GaussianActor.forward of every member: obs (P, R, N, d) -> mean, std (P, R, N);
     ``actor`` is any member's solo module (its flags and constants, not its weights)."""
     x = with_agent_id(obs) if actor.agent_id else obs
-    out = agent_mlp(p, "body", x, _n_layers(p, "body"))
+    out = agent_mlp(p, "body", x, _n_layers(actor.body))
     mean = out[..., 0]
     if actor.state_dependent_std:
         raw = out[..., 1]
@@ -91,7 +100,7 @@ def actor_forward(p: dict, actor: GaussianActor, obs: torch.Tensor
 def critic_forward(p: dict, critic, obs: torch.Tensor) -> torch.Tensor:
     """AgentCritic.forward of every member: (P, R, N, d) -> (P, R, N)."""
     x = with_agent_id(obs) if critic.agent_id else obs
-    return agent_mlp(p, "body", x, _n_layers(p, "body"))[..., 0]
+    return agent_mlp(p, "body", x, _n_layers(critic.body))[..., 0]
 
 
 # -- mixers -----------------------------------------------------------------------------
