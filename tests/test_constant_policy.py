@@ -35,3 +35,13 @@ def test_bad_ranges_are_named():
         constant_policy.main(["--seeds", "a-b"])
     with pytest.raises(SystemExit, match="--accels"):
         constant_policy.main(["--accels", "fast"])
+
+
+def test_idm_on_the_merge_reports_its_outflow_and_queue():
+    rows = constant_policy.constant_policy_rows("merge1-v2", ["idm", 0.0], seeds=[0],
+                                                evals=[1], test_episodes=1)
+    idm, still = rows
+    assert idm["accel_mps2"] == "idm" and idm["episodes"] == 1
+    assert idm["exited"] > 0 and idm["waiting_end"] >= 0
+    # RL cars standing still block the main road: fewer out than under IDM
+    assert still["exited"] < idm["exited"]
