@@ -8,6 +8,9 @@ second of wall time (test episodes excluded; they are cheaper). Sizes run interl
 rounds so drifting machine load hits them alike; the median of the rounds is reported.
 
     python benchmarks/bench_population.py --algos svmix,qmix --sizes 1,4,10,32 --rounds 3
+
+``--cpu-time`` counts the process's CPU seconds instead of wall seconds (one thread: on a
+machine shared with other jobs, much steadier).
 """
 
 from __future__ import annotations
@@ -32,13 +35,17 @@ def _member(scenario, algo, preset, seed):
     return env, policy, gen
 
 
+#: the clock rates are timed with (main's --cpu-time swaps in time.process_time)
+clock = time.perf_counter
+
+
 def solo_rate(scenario, algo, preset, episodes) -> float:
     env, policy, _ = _member(scenario, algo, preset, 0)
     train_round(policy, env)  # warm-up
-    t, steps = time.perf_counter(), 0
+    t, steps = clock(), 0
     for _ in range(episodes):
         steps += train_round(policy, env)[2]
-    return steps / (time.perf_counter() - t)
+    return steps / (clock() - t)
 
 
 def population_rate(scenario, algo, preset, size, episodes) -> float:
@@ -47,10 +54,10 @@ def population_rate(scenario, algo, preset, size, episodes) -> float:
     envs = {k: b[0] for k, b in enumerate(built)}
     members = list(range(size))
     population_round(L, envs, members)  # warm-up
-    t, steps = time.perf_counter(), 0
+    t, steps = clock(), 0
     for _ in range(episodes):
         steps += sum(r[2] for r in population_round(L, envs, members).values())
-    return steps / (time.perf_counter() - t)
+    return steps / (clock() - t)
 
 
 def main() -> None:
@@ -62,7 +69,11 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=2)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--cpu-time", action="store_true", help="CPU seconds, not wall seconds")
     a = ap.parse_args()
+    global clock
+    if a.cpu_time:
+        clock = time.process_time
     torch.set_num_threads(1)
     sizes = [int(s) for s in a.sizes.split(",")]
     rows = []
@@ -77,7 +88,7 @@ def main() -> None:
             med = {k: statistics.median(v) for k, v in rates.items()}
             rows.append({"scenario": scenario, "algo": algo, "preset": a.preset, **med})
             print(f"{scenario:13s} {algo:6s} " + "  ".join(
-                f"{k} {v:7.0f} ({v / med['solo']:.1f}x)" for k, v in med.items()), flush=True)
+                f"{k} {v:7.0f} ({v / med['solo']:.3f}x)" for k, v in med.items()), flush=True)
     if a.json:
         with open(a.json, "w") as f:
             json.dump(rows, f, indent=1)

@@ -40,8 +40,8 @@ def population_round(L: PopulationLearner, envs: dict[int, object], members: lis
     steps = [0] * S
     graphs: list = [None] * S
     running = np.ones(S, dtype=bool)
-    while running.any():
-        run = np.flatnonzero(running)
+    run = list(range(S))  # the members still in their round (kept in step with running)
+    while run:
         stacked = obs[0][None] if S == 1 else np.stack(obs)  # a view, for one member
         samples, logp = L.act(stacked, members, draw=running)
         env_a = L.env_actions(samples)
@@ -81,8 +81,10 @@ def population_round(L: PopulationLearner, envs: dict[int, object], members: lis
                 segs.append(seg)
             for i, lg in zip(group, L.update([members[i] for i in group], segs)):
                 updates[i].append(lg)
-        for i in run:
-            running[i] = active[i].any()
+        if any(not active[i].any() for i in run):
+            for i in run:
+                running[i] = active[i].any()
+            run = [i for i in run if running[i]]
     return {k: (episodes[i], updates[i], steps[i]) for i, k in enumerate(members)}
 
 
