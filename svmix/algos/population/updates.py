@@ -36,8 +36,9 @@ class _Batch:
     solo return functions take (members side by side as extra env columns)."""
 
     def __init__(self, segs: list) -> None:
-        for f in _FIELDS:
-            setattr(self, f, torch.stack([getattr(s, f) for s in segs]))
+        for f in _FIELDS:  # one member (a solo run): a view, not a stacked copy
+            setattr(self, f, getattr(segs[0], f).unsqueeze(0) if len(segs) == 1 else
+                    torch.stack([getattr(s, f) for s in segs]))
         self.P, self.T, self.B = self.rewards.shape
         self.N = self.mask.shape[-1]
         self.TB = self.T * self.B
