@@ -71,6 +71,29 @@ def test_a_population_of_one_equals_its_solo_run(algo, preset, monkeypatch):
     _check_members_equal_solo_runs(algo, preset, (2,), monkeypatch)
 
 
+@pytest.mark.parametrize("algo", ["qmix", "ippo"])
+def test_a_population_of_one_acts_with_its_updated_parameters(algo):
+    # A population of one acts through its solo actor module, aliased to the stacked rows:
+    # after the round's first update its segments must still be its solo run's.
+    env, policy, _ = _build(algo, "paper", 2)
+    rec = _record_solo(policy)
+    train_round(policy, env)
+    env1, one, gen = _build(algo, "paper", 2)
+    L = PopulationLearner([one], [gen])
+    segs = []
+    update = L.update
+
+    def spy_update(ids, ss):
+        segs.append(ss[0])
+        return update(ids, ss)
+
+    L.update = spy_update
+    population_round(L, {0: env1}, [0])
+    assert len(segs) == len(rec["segs"]) >= 2
+    for mine, theirs in zip(segs[1:], rec["segs"][1:]):  # acted after an update
+        torch.testing.assert_close(mine.actions, theirs.actions, rtol=0, atol=1e-5)
+
+
 def _check_members_equal_solo_runs(algo, preset, seeds, monkeypatch):
     SEEDS = seeds
     solo = {}

@@ -81,6 +81,14 @@ class PopulationLearner:
         shape = (self.num_agents,) if self.independent else ()
         self.value_norm = PopValueNorm(self.size, shape) if self.config.value_norm else None
         self.sgnn = getattr(self.mixer_t, "sgnn", None)
+        if self.size == 1:
+            # A population of one acts through its solo actor module, whose parameters are
+            # made views of the stacked rows (every write to those is in place, so the
+            # module always holds the live parameters): acting once per env step, the
+            # module's forward is cheaper than the member-axis one.
+            with torch.no_grad():
+                for prm, t in zip(first.actor.parameters(), self.actor.tensors):
+                    prm.data = t[0]
 
     @staticmethod
     def _value_named(solo) -> list[tuple[str, torch.nn.Parameter]]:
@@ -128,6 +136,12 @@ class PopulationLearner:
         subset, and not to be used)."""
         with torch.inference_mode():
             o = torch.as_tensor(obs, dtype=torch.float32)
+            if self.size == 1 and (draw is None or draw[0]):  # the solo actor, aliased
+                if deterministic:
+                    mean = self.actor_t.to_env(self.actor_t(o[0])[0]).unsqueeze(0)
+                    return mean.numpy().astype(np.float64), np.zeros(mean.shape, np.float32)
+                a, logp = self.actor_t.sample(o[0], generator=self.generators[0])
+                return a.unsqueeze(0).numpy().astype(np.float64), logp.unsqueeze(0).numpy()
             theta = self.actor.tensors if self.actor.is_all(ids) else \
                 self.actor.select(torch.as_tensor(ids))
             mean, std = self.policy(theta, o)
@@ -179,7 +193,7 @@ class PopulationLearner:
     def _to_solo(self, k: int) -> None:
         solo = self.solos[k]
         for p, t in zip(solo.actor.parameters(), self.actor.member(k)):
-            p.copy_(t)
+            p.copy_(t)  # (a population of one's actor is a view of its row: the same values)
         for (_, p), t in zip(self._value_named(solo), self.value.member(k)):
             p.copy_(t)
 
