@@ -168,7 +168,7 @@ def test_population_run_folders_match_solo_runs(tmp_path):
 
 
 def test_nan_member_is_stopped_and_marked_alone(tmp_path, monkeypatch):
-    clean = pop.train_population(_specs(tmp_path / "clean", seeds=(0, 2)), progress=False)
+    pop.train_population(_specs(tmp_path / "clean", seeds=(0, 2)), progress=False)
     update = PopulationLearner.update
     calls = {"n": 0}
 

@@ -132,6 +132,7 @@ class StackedAdam:
         self.exp_avg = [torch.zeros_like(t) for t in params.tensors]
         self.exp_avg_sq = [torch.zeros_like(t) for t in params.tensors]
         self.steps = torch.zeros(params.size, dtype=torch.float64)
+        self._fused_steps: list[torch.Tensor] | None = None  # a population of one's, fused
 
     @torch.no_grad()
     def step(self, grads: list[torch.Tensor], ids: torch.Tensor) -> None:
@@ -169,7 +170,12 @@ class StackedAdam:
         t = float(self.steps[0])
         if fused_kernel_available():
             # the kernel reads one float32 step tensor per parameter, as torch keeps them
-            steps = [torch.full((), t, dtype=torch.float32) for _ in self.params.tensors]
+            steps = self._fused_steps
+            if steps is None or float(steps[0]) != t - 1:  # the first step, or moments loaded
+                steps = self._fused_steps = [torch.full((), t, dtype=torch.float32)
+                                             for _ in self.params.tensors]
+            else:
+                torch._foreach_add_(steps, 1.0)
             torch._fused_adam_(
                 self.params.tensors, grads, self.exp_avg, self.exp_avg_sq, [], steps,
                 amsgrad=False, lr=float(self.lr[0]), beta1=self.beta1, beta2=self.beta2,

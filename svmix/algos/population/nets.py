@@ -24,12 +24,18 @@ from ...nn.sgnn import _pair_tables, res_filter
 __all__ = ["linear", "agent_mlp", "actor_forward", "critic_forward", "draw_res_noise",
            "mixer_forward"]
 
+def _one(t: torch.Tensor) -> torch.Tensor:
+    """A population of one's row: squeeze, not t[0], since select's backward allocates a
+    zero tensor of the whole input and copies into it, squeeze's is a view."""
+    return t.squeeze(0)
+
+
 def linear(p: dict, name: str, x: torch.Tensor) -> torch.Tensor:
     """nn.Linear ``name`` of every member: x (P, ..., in) -> (P, ..., out)."""
     w = p[f"{name}.weight"]  # (P, out, in)
     b = p.get(f"{name}.bias")
     if w.shape[0] == 1:  # a population of one (a solo run): the plain product is cheaper
-        return F.linear(x[0], w[0], None if b is None else b[0]).unsqueeze(0)
+        return F.linear(_one(x), _one(w), None if b is None else _one(b)).unsqueeze(0)
     lead = x.shape[1:-1]
     x2 = x.reshape(x.shape[0], -1, x.shape[-1])
     y = torch.bmm(x2, w.transpose(1, 2)) if b is None else \
@@ -50,9 +56,9 @@ def agent_mlp(p: dict, prefix: str, x: torch.Tensor, n_layers: int) -> torch.Ten
     w0 = p[f"{prefix}.net.0.weight"]
     shared = w0.shape[1] == 1
     if P == 1 and not shared:  # a population of one: the solo module's ops, no fold copy
-        h = x[0].transpose(0, 1)  # (N, R, in)
+        h = _one(x).transpose(0, 1)  # (N, R, in)
         for i in range(n_layers):
-            w, b = p[f"{prefix}.net.{2 * i}.weight"][0], p[f"{prefix}.net.{2 * i}.bias"][0]
+            w, b = _one(p[f"{prefix}.net.{2 * i}.weight"]), _one(p[f"{prefix}.net.{2 * i}.bias"])
             h = torch.baddbmm(b.unsqueeze(1), h, w)
             if i < n_layers - 1:
                 h = torch.tanh(h)
@@ -64,7 +70,7 @@ def agent_mlp(p: dict, prefix: str, x: torch.Tensor, n_layers: int) -> torch.Ten
     for i in range(n_layers):
         w, b = p[f"{prefix}.net.{2 * i}.weight"], p[f"{prefix}.net.{2 * i}.bias"]
         if shared and P == 1:  # a population of one: one plain product
-            h = torch.addmm(b[0, 0], h[0], w[0, 0]).unsqueeze(0)
+            h = torch.addmm(_one(_one(b)), _one(h), _one(_one(w))).unsqueeze(0)
         elif shared:
             h = torch.baddbmm(b[:, 0].unsqueeze(1), h, w[:, 0])
         else:
