@@ -71,7 +71,7 @@ def test_a_population_of_one_equals_its_solo_run(algo, preset, monkeypatch):
     _check_members_equal_solo_runs(algo, preset, (2,), monkeypatch)
 
 
-@pytest.mark.parametrize("algo", ["qmix", "ippo"])
+@pytest.mark.parametrize("algo", ["qmix", "ippo", "firl"])
 def test_a_population_of_one_acts_with_its_updated_parameters(algo):
     # A population of one acts through its solo actor module, aliased to the stacked rows:
     # after the round's first update its segments must still be its solo run's.
