@@ -1,16 +1,17 @@
 """Two ways to run a learner's arithmetic over a member axis, side by side: the batched
 products of ``svmix.algos.population.nets`` against ``torch.func`` (``stack_module_state``,
-``functional_call``, ``vmap``), and, as the floor, P solo modules in a Python loop.
+``functional_call``, ``vmap``), and, as the baseline, P solo modules in a Python loop.
 
 One measurement is the core of a PPO step of P members: the actor's and the value path's
 forward passes (critic, then the algorithm's mixer), a clipped policy loss and a squared
 value loss, and the gradient of both with respect to every member's parameters. Inputs are
 of the paper's update shape (N_batch = 256 rows of the scenario's obs, state and mask) and
 are random, since only the arithmetic is timed. The solo SVMIX mixer cannot be vmapped as it
-is written: its SGNN draws the RES edges in place inside the forward and branches on the
-data (it skips the pair masking when every agent is present); vmap refuses both, and the
-script says so for that algorithm. The batched products take the draws as inputs and match
-each member's solo run exactly.
+is written. Its SGNN draws the RES edges in place inside the forward, which vmap allows only
+as one draw shared by every member (``randomness="same"``, used here), and it branches on the
+data (it skips the pair masking when every agent is present), which vmap refuses; the
+script says so for that algorithm. The batched products take each member's draws as inputs
+and match its solo run to float rounding.
 
     python benchmarks/bench_member_axis.py --algos svmix,qmix,mgan --sizes 1,4,10 --rounds 5
 
